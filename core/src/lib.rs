@@ -1,0 +1,14 @@
+#![no_std]
+#![deny(unsafe_code)]
+//! S3M-Net inference core: `#![no_std]`, never `alloc`, no panics on any input.
+//!
+//! This crate holds everything that must run inside a vehicle's ECU image: the class tables of
+//! the datasets the network is trained on and the paper's evaluation metrics (Sect. IV-C,
+//! s3m decisions 14–15). The forward pass joins it in later modules. All errors are values
+//! of [`Error`].
+
+pub mod classes;
+pub mod error;
+pub mod metrics;
+
+pub use error::Error;

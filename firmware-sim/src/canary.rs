@@ -1,0 +1,33 @@
+//! No-std canary: a `#![no_std] #![no_main]` binary that links the core's metrics.
+//!
+//! If any dependency of the core pulled in `std`, linking fails with "duplicate lang item
+//! `panic_impl`"; if anything allocated, with "no global memory allocator found". Build it with
+//! `firmware-sim/canary.sh` (panic=abort, no C start files).
+#![no_std]
+#![no_main]
+
+use s3m_core::metrics::{ConfusionMatrix, StereoAccumulator};
+
+#[panic_handler]
+fn panic(_: &core::panic::PanicInfo) -> ! {
+    loop {}
+}
+
+/// The host's prebuilt `libcore` refers to this symbol from its unwind tables; with
+/// panic=abort nothing ever calls it.
+#[unsafe(no_mangle)]
+pub extern "C" fn rust_eh_personality() {}
+
+/// Entry point in place of the C runtime's; returns a value derived from the core so the
+/// linker keeps the code.
+#[unsafe(no_mangle)]
+pub extern "C" fn _start() -> ! {
+    let mut stereo = StereoAccumulator::default();
+    stereo.add(1.5, 1.0);
+    let mut seg = ConfusionMatrix::new(2).unwrap_or_else(|_| loop {});
+    seg.add(0, 1);
+    let keep = stereo.metrics().pixels + seg.total();
+    loop {
+        core::hint::black_box(keep);
+    }
+}

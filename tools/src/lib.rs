@@ -1,0 +1,7 @@
+//! The `s3m` command line as a library, so that the cross-crate tests drive the same code.
+
+pub mod score;
+pub mod synth;
+
+/// Error of any `s3m` command: a message that names the file and the problem.
+pub type CliError = Box<dyn std::error::Error + Send + Sync>;
