@@ -1,5 +1,6 @@
 //! The `s3m` command line as a library, so that the cross-crate tests drive the same code.
 
+pub mod pictures;
 pub mod score;
 pub mod synth;
 

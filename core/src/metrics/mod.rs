@@ -3,9 +3,11 @@
 //! Both accumulators pool over a whole evaluation set: feed every frame, then read the result
 //! once. Rates are returned as percentages, as the paper's tables print them.
 
+pub mod report;
 pub mod segmentation;
 pub mod stereo;
 
+pub use report::ClassIou;
 pub use segmentation::{ConfusionMatrix, SegmentationMetrics, MAX_CLASSES};
 pub use stereo::{StereoAccumulator, StereoMetrics, MAX_DISPARITY};
 
