@@ -1,1 +1,78 @@
-fn main() {}
+//! `s3m-train`: the training side's command line.
+
+use clap::{Args, Parser, Subcommand};
+use s3m_trainer::data::{self, Format, Summary};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "s3m-train",
+    version,
+    about = "S3M-Net training: datasets, training and export"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Read every sample of a dataset and summarise it (sizes, disparity coverage, labels).
+    Data(DataArgs),
+}
+
+#[derive(Args)]
+struct DataArgs {
+    /// Dataset layout: vkitti2, kitti2015, kitti2012, flyingthings3d, middlebury or list.
+    #[arg(long)]
+    format: Format,
+    /// Dataset root (for `list`: the list file).
+    #[arg(long)]
+    data: PathBuf,
+    /// Read only the first N samples.
+    #[arg(long)]
+    limit: Option<usize>,
+}
+
+fn main() -> ExitCode {
+    match Cli::parse().command {
+        Command::Data(args) => run_data(&args),
+    }
+}
+
+/// Reads the samples, reporting each unreadable one and going on, so that one run lists every
+/// broken file of a set; fails if any was unreadable.
+fn run_data(args: &DataArgs) -> ExitCode {
+    let set = match data::open(args.format, &args.data) {
+        Ok(set) => set,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let n = args.limit.map_or(set.len(), |l| l.min(set.len()));
+    let mut summary = Summary::new(args.format.classes());
+    let mut failed = 0;
+    for i in 0..n {
+        match set.sample(i) {
+            Ok(s) => summary.add(&s),
+            Err(e) => {
+                eprintln!("error: sample {}: {e}", set.id(i));
+                failed += 1;
+            }
+        }
+    }
+    println!(
+        "{} set {} ({} samples, {n} read)",
+        args.format,
+        args.data.display(),
+        set.len()
+    );
+    print!("{summary}");
+    if failed > 0 {
+        eprintln!("error: {failed} of {n} samples could not be read");
+        return ExitCode::FAILURE;
+    }
+    ExitCode::SUCCESS
+}
