@@ -86,3 +86,18 @@ fn describe(color: ColorType) -> String {
     };
     format!("{bits}-bit{float} {kind}")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::describe;
+    use image::ColorType;
+
+    #[test]
+    fn pixel_types_are_described_as_people_name_them() {
+        assert_eq!(describe(ColorType::L8), "8-bit gray");
+        assert_eq!(describe(ColorType::La16), "16-bit gray+alpha");
+        assert_eq!(describe(ColorType::Rgb8), "8-bit RGB");
+        assert_eq!(describe(ColorType::Rgba16), "16-bit RGBA");
+        assert_eq!(describe(ColorType::Rgb32F), "32-bit float RGB");
+    }
+}
