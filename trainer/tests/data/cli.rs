@@ -1,0 +1,65 @@
+//! `s3m-train data` on the real KITTI 2015 frame, and on a folder it cannot read.
+
+use crate::fixtures::shared_data;
+use std::process::Command;
+
+fn s3m_train(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_s3m-train"))
+        .args(args)
+        .output()
+        .unwrap();
+    let text = |b: Vec<u8>| String::from_utf8(b).unwrap();
+    (out.status.success(), text(out.stdout), text(out.stderr))
+}
+
+#[test]
+fn data_command_summarises_the_kitti2015_frame() {
+    let Some(shared) = shared_data("data_command_summarises_the_kitti2015_frame") else {
+        return;
+    };
+    let root = shared.join("kitti2015/training");
+    let (ok, out, err) = s3m_train(&[
+        "data",
+        "--format",
+        "kitti2015",
+        "--data",
+        root.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    // Numbers as in real.rs: 88975 valid pixels of 1242·375 = 465750; 116061 road pixels.
+    assert!(
+        out.contains("image size  1242x375 in 1 of 1 samples"),
+        "{out}"
+    );
+    assert!(
+        out.contains("88975 of 465750 pixels valid (19.10 %)"),
+        "{out}"
+    );
+    let road = out
+        .lines()
+        .find(|l| l.trim_start().starts_with("0  road"))
+        .expect("a road row");
+    assert!(road.contains("116061"), "{road}");
+    assert!(
+        out.lines()
+            .any(|l| l.trim_start().starts_with("255  (ignore)") && l.contains(" 723 ")),
+        "{out}"
+    );
+}
+
+#[test]
+fn data_command_fails_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().to_str().unwrap();
+    let (ok, _, err) = s3m_train(&["data", "--format", "middlebury", "--data", path]);
+    assert!(!ok);
+    assert!(
+        err.contains(&format!("no Middlebury scenes under {path}")),
+        "{err}"
+    );
+    let (ok, _, err) = s3m_train(&["data", "--format", "kitti", "--data", path]);
+    assert!(
+        !ok && err.contains("unknown dataset format \"kitti\""),
+        "{err}"
+    );
+}
