@@ -2,6 +2,7 @@
 
 use clap::{Args, Parser, Subcommand};
 use s3m_trainer::data::{self, Format, Summary};
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -63,13 +64,19 @@ fn run_data(args: &DataArgs) -> ExitCode {
             }
         }
     }
-    println!(
-        "{} set {} ({} samples, {n} read)",
+    let report = format!(
+        "{} set {}: {} samples, {n} read, {failed} unreadable\n{summary}",
         args.format,
         args.data.display(),
         set.len()
     );
-    print!("{summary}");
+    // Written by hand: print! panics when stdout is a closed pipe (`| head`).
+    if let Err(e) = std::io::stdout().write_all(report.as_bytes())
+        && e.kind() != std::io::ErrorKind::BrokenPipe
+    {
+        eprintln!("error: cannot write the summary: {e}");
+        return ExitCode::FAILURE;
+    }
     if failed > 0 {
         eprintln!("error: {failed} of {n} samples could not be read");
         return ExitCode::FAILURE;

@@ -1,6 +1,6 @@
 //! `s3m-train data` on the real KITTI 2015 frame, and on a folder it cannot read.
 
-use crate::fixtures::shared_data;
+use crate::fixtures::{rgb, shared_data};
 use std::process::Command;
 
 fn s3m_train(args: &[&str]) -> (bool, String, String) {
@@ -62,4 +62,42 @@ fn data_command_fails_with_the_reason() {
         !ok && err.contains("unknown dataset format \"kitti\""),
         "{err}"
     );
+}
+
+#[test]
+fn data_command_reports_every_unreadable_sample_and_fails() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, right_width) in [("000000_10", 4), ("000001_10", 5), ("000002_10", 4)] {
+        rgb(&dir.path().join(format!("image_2/{name}.png")), 4, 3);
+        rgb(
+            &dir.path().join(format!("image_3/{name}.png")),
+            right_width,
+            3,
+        );
+    }
+    let (ok, out, err) = s3m_train(&[
+        "data",
+        "--format",
+        "kitti2012",
+        "--data",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(!ok && err.contains("no KITTI 2012 pairs"), "{err}");
+    let (ok, out2, err2) = s3m_train(&[
+        "data",
+        "--format",
+        "kitti2015",
+        "--data",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(!ok, "{out2}");
+    assert!(
+        err2.contains("sample 000001_10: ") && err2.contains("image_3/000001_10.png: size 5x3"),
+        "{err2}"
+    );
+    assert!(
+        out2.contains(": 3 samples, 3 read, 1 unreadable\nsamples     2\n"),
+        "{out2}"
+    );
+    assert!(out.is_empty());
 }
