@@ -10,7 +10,9 @@ pub fn shared_data(test: &str) -> Option<PathBuf> {
     if dir.is_dir() {
         Some(dir)
     } else {
-        eprintln!("SKIPPED: {test}: no real samples at {}", dir.display());
+        // Straight to stderr: eprintln! would be captured and hidden by the test harness.
+        let line = format!("SKIPPED: {test}: no real samples at {}\n", dir.display());
+        std::io::Write::write_all(&mut std::io::stderr(), line.as_bytes()).unwrap();
         None
     }
 }
