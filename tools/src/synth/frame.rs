@@ -1,0 +1,87 @@
+//! A rendered stereo frame with its exact ground truth.
+
+use super::kind::Kind;
+use super::light::{Light, Variation};
+use super::render::{self, Hits};
+use super::rig::Rig;
+use super::scene::Scene;
+use image::RgbImage;
+
+/// Both views of one scene under one variation, with ground truth. Per-pixel vectors are
+/// row-major, `width × height`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    pub width: u32,
+    pub height: u32,
+    pub left: RgbImage,
+    pub right: RgbImage,
+    /// Z-depth of each camera's pixels (m), `f32::INFINITY` for sky.
+    pub depth_left: Vec<f32>,
+    pub depth_right: Vec<f32>,
+    /// Left-view disparity fx·B/Z (px); 0.0 where there is no ground truth (sky).
+    pub disparity: Vec<f32>,
+    /// Left pixels not visible in the right view (see [`render::occlusion`]).
+    pub occluded: Vec<bool>,
+    kinds: [Vec<Kind>; 2],
+}
+
+impl Frame {
+    /// Class ids of camera `cam` (0 left, 1 right) in [`s3m_core::classes::VKITTI2`].
+    pub fn vkitti2_labels(&self, cam: usize) -> Vec<u8> {
+        self.kinds[cam].iter().map(|k| k.vkitti2_id()).collect()
+    }
+
+    /// Cityscapes label ids of camera `cam` (0 left, 1 right).
+    pub fn cityscapes_label_ids(&self, cam: usize) -> Vec<u8> {
+        self.kinds[cam].iter().map(|k| k.cityscapes_id()).collect()
+    }
+}
+
+/// Renders frame `index` of the scene sequence under `seed` (deterministic).
+pub fn render_frame(rig: &Rig, seed: u64, index: u32, variation: Variation) -> Frame {
+    let mut frames = render_variations(rig, seed, index, &[variation]);
+    frames.remove(0)
+}
+
+/// One frame under several variations: the geometry is traced once and shaded per variation.
+pub fn render_variations(rig: &Rig, seed: u64, index: u32, variations: &[Variation]) -> Vec<Frame> {
+    let scene = Scene::generate(rig, seed, index);
+    let hits = [render::trace(&scene, rig, 0), render::trace(&scene, rig, 1)];
+    let depth = |h: &Hits| h.depth.iter().map(|&z| z as f32).collect::<Vec<_>>();
+    let disparity = hits[0]
+        .depth
+        .iter()
+        .map(|&z| {
+            if z.is_finite() {
+                rig.disparity(z) as f32
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let truth = Frame {
+        width: rig.width,
+        height: rig.height,
+        left: RgbImage::default(),
+        right: RgbImage::default(),
+        depth_left: depth(&hits[0]),
+        depth_right: depth(&hits[1]),
+        disparity,
+        occluded: render::occlusion(rig, &hits[0], &hits[1]),
+        kinds: [
+            render::kinds(&scene, rig, &hits[0]),
+            render::kinds(&scene, rig, &hits[1]),
+        ],
+    };
+    variations
+        .iter()
+        .map(|&v| {
+            let light = Light::new(v, scene.sun_azimuth);
+            Frame {
+                left: render::shade(&scene, rig, &hits[0], &light),
+                right: render::shade(&scene, rig, &hits[1], &light),
+                ..truth.clone()
+            }
+        })
+        .collect()
+}

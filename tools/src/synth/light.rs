@@ -1,0 +1,225 @@
+//! Light and weather in the style of vKITTI2's variations. Geometry never depends on them, and
+//! all shading is view-independent (Lambertian sun + hemispherical ambient, fog by z-depth), so
+//! the two cameras give one surface point the same colour.
+
+use super::texture::{Rgb, Sample, fbm, mix, scaled};
+use super::vec3::{Vec3, v3};
+use std::fmt;
+use std::str::FromStr;
+
+/// vKITTI2's light and weather variations (its camera-rotation variations are not rendered).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Variation {
+    Clone,
+    Morning,
+    Sunset,
+    Overcast,
+    Fog,
+    Rain,
+}
+
+impl Variation {
+    pub const ALL: [Variation; 6] = [
+        Variation::Clone,
+        Variation::Morning,
+        Variation::Sunset,
+        Variation::Overcast,
+        Variation::Fog,
+        Variation::Rain,
+    ];
+
+    /// vKITTI2's folder name of the variation.
+    pub fn name(self) -> &'static str {
+        match self {
+            Variation::Clone => "clone",
+            Variation::Morning => "morning",
+            Variation::Sunset => "sunset",
+            Variation::Overcast => "overcast",
+            Variation::Fog => "fog",
+            Variation::Rain => "rain",
+        }
+    }
+}
+
+impl fmt::Display for Variation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Variation {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Variation, String> {
+        Variation::ALL
+            .into_iter()
+            .find(|v| v.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<_> = Variation::ALL.iter().map(|v| v.name()).collect();
+                format!("unknown variation {s:?} (one of {})", names.join(", "))
+            })
+    }
+}
+
+/// Everything the shading of one variation needs.
+pub struct Light {
+    /// Unit vector towards the sun (camera axes: y down).
+    sun: Vec3,
+    sun_color: Rgb,
+    ambient: Rgb,
+    zenith: Rgb,
+    horizon: Rgb,
+    clouds: f32,
+    fog: Rgb,
+    /// Extinction per metre of z-depth.
+    fog_density: f32,
+    /// 0 dry … 1 soaked: darker, puddled road.
+    pub wet: f32,
+    saturation: f32,
+}
+
+impl Light {
+    /// The light of `variation` with the sun at `azimuth` (radians from the driving direction).
+    pub fn new(variation: Variation, azimuth: f64) -> Light {
+        let sun = |deg: f64| {
+            let e = deg.to_radians();
+            v3(e.cos() * azimuth.sin(), -e.sin(), e.cos() * azimuth.cos())
+        };
+        let clear = Light {
+            sun: sun(50.0),
+            sun_color: [0.78, 0.75, 0.68],
+            ambient: [0.40, 0.43, 0.48],
+            zenith: [0.30, 0.52, 0.86],
+            horizon: [0.72, 0.82, 0.94],
+            clouds: 0.25,
+            fog: [0.0; 3],
+            fog_density: 0.0,
+            wet: 0.0,
+            saturation: 1.0,
+        };
+        let overcast = Light {
+            sun: sun(45.0),
+            sun_color: [0.16, 0.16, 0.17],
+            ambient: [0.64, 0.64, 0.66],
+            zenith: [0.62, 0.64, 0.68],
+            horizon: [0.78, 0.79, 0.80],
+            clouds: 0.9,
+            ..clear
+        };
+        match variation {
+            Variation::Clone => clear,
+            Variation::Morning => Light {
+                sun: sun(16.0),
+                sun_color: [0.82, 0.68, 0.50],
+                ambient: [0.36, 0.39, 0.47],
+                zenith: [0.42, 0.58, 0.86],
+                horizon: [0.96, 0.84, 0.68],
+                ..clear
+            },
+            Variation::Sunset => Light {
+                sun: sun(5.0),
+                sun_color: [0.85, 0.50, 0.24],
+                ambient: [0.30, 0.26, 0.32],
+                zenith: [0.28, 0.32, 0.58],
+                horizon: [1.0, 0.58, 0.32],
+                clouds: 0.4,
+                ..clear
+            },
+            Variation::Overcast => overcast,
+            Variation::Fog => Light {
+                fog: [0.74, 0.75, 0.77],
+                fog_density: 0.022,
+                clouds: 0.0,
+                ..overcast
+            },
+            Variation::Rain => Light {
+                sun_color: [0.08, 0.08, 0.09],
+                ambient: [0.42, 0.43, 0.46],
+                zenith: [0.40, 0.42, 0.45],
+                horizon: [0.55, 0.56, 0.58],
+                fog: [0.50, 0.51, 0.53],
+                fog_density: 0.006,
+                wet: 1.0,
+                saturation: 0.65,
+                ..overcast
+            },
+        }
+    }
+
+    /// Light reaching a surface with outward normal `n`, times its albedo.
+    pub fn surface(&self, albedo: Rgb, n: Vec3) -> Rgb {
+        let direct = n.dot(self.sun).max(0.0) as f32;
+        // More sky light on faces that look up (−y).
+        let sky = 0.75 - 0.25 * n.y as f32;
+        let wet = 1.0 - 0.15 * self.wet;
+        std::array::from_fn(|c| {
+            albedo[c] * (self.ambient[c] * sky + self.sun_color[c] * direct) * wet
+        })
+    }
+
+    /// The sky along a view direction: a gradient and clouds, by direction only (at infinity).
+    pub fn sky(&self, d: Vec3, seed: u32) -> Rgb {
+        let d = d.normalized();
+        let up = (-d.y).max(0.0) as f32;
+        let base = mix(self.horizon, self.zenith, up.sqrt());
+        if self.clouds == 0.0 {
+            return base;
+        }
+        // Clouds on a plane high above, by direction only.
+        let k = 1.0 / (d.y.abs().max(0.02) as f32);
+        let s = Sample {
+            a: d.x as f32 * k,
+            b: d.z as f32 * k,
+            fa: 1e-3 * k * k,
+            fb: 1e-3 * k * k,
+        };
+        let cover =
+            ((fbm(seed, &s, [0.6; 2], 4) + 0.5 - (1.0 - self.clouds)) * 2.5).clamp(0.0, 1.0);
+        mix(
+            base,
+            scaled(self.horizon, 1.05),
+            cover * (1.0 - 0.6 * (1.0 - up)),
+        )
+    }
+
+    /// Weather over a shaded colour seen at z-depth `z` (infinite for sky), as 8-bit RGB.
+    pub fn finish(&self, c: Rgb, z: f64) -> [u8; 3] {
+        let grey = (c[0] + c[1] + c[2]) / 3.0;
+        let mut c = c.map(|v| grey + (v - grey) * self.saturation);
+        if self.fog_density > 0.0 {
+            c = mix(c, self.fog, 1.0 - (-(z as f32) * self.fog_density).exp());
+        }
+        c.map(|v| (v * 255.0).round().clamp(0.0, 255.0) as u8)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_parse_back() {
+        for v in Variation::ALL {
+            assert_eq!(v.name().parse::<Variation>(), Ok(v));
+        }
+        assert!(
+            "15-deg-left"
+                .parse::<Variation>()
+                .unwrap_err()
+                .contains("clone, morning")
+        );
+    }
+
+    #[test]
+    fn fog_hides_distance_and_sun_lights_faces_it() {
+        let fog = Light::new(Variation::Fog, 0.0);
+        assert_eq!(
+            fog.finish([0.1; 3], f64::INFINITY),
+            fog.finish(fog.fog, 0.0)
+        );
+        let noon = Light::new(Variation::Clone, 0.0);
+        let up = noon.surface([0.5; 3], v3(0.0, -1.0, 0.0));
+        let down = noon.surface([0.5; 3], v3(0.0, 1.0, 0.0));
+        assert!(up[0] > 2.0 * down[0]);
+    }
+}

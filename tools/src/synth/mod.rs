@@ -1,0 +1,34 @@
+//! `s3m synth`: procedural street scenes of real 3-D geometry, rendered from a calibrated,
+//! rectified stereo rig with exact depth, disparity, occlusion and class ground truth, and
+//! written in the vKITTI2 or KITTI 2015 layout.
+//!
+//! A frame is an independent random scene drawn from (seed, frame index) ([`scene`]): a road
+//! with lane markings, sidewalks or terrain, buildings, vehicles, poles, signs, traffic lights,
+//! trees, vegetation, guard rails, small objects and sky, all 14 vKITTI2 classes. Visibility is
+//! a z-buffer per camera ([`render`]); textures live in world space ([`texture`]) and light is
+//! view-independent ([`light`]), so both views agree on every surface point.
+
+mod cli;
+mod frame;
+mod ground;
+mod kind;
+mod light;
+mod objects;
+mod preview;
+mod primitives;
+mod random;
+mod render;
+mod rig;
+mod scene;
+mod texture;
+mod vec3;
+mod write;
+
+pub use cli::{SynthArgs, run};
+pub use frame::{Frame, render_frame};
+pub use light::Variation;
+pub use rig::Rig;
+pub use write::{Layout, write_frame, write_vkitti2_text};
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,219 @@
+//! Z-buffer rendering of one camera, the shading pass, class maps and occlusion.
+//!
+//! Visibility is resolved before any shading: the ground plane analytically per pixel, then
+//! every primitive over the pixels of its conservative screen-space box only, ray-intersected
+//! there. Shading then runs once per pixel on the surviving hit.
+
+use super::ground::GROUND_FAR;
+use super::kind::Kind;
+use super::light::Light;
+use super::primitives::NEAR;
+use super::rig::Rig;
+use super::scene::Scene;
+use super::texture::{Sample, albedo};
+use super::vec3::{Vec3, v3};
+use image::{Rgb, RgbImage};
+
+/// Surface id of a pixel that sees the sky; the ground is 0, primitive `i` is `i + 1`.
+pub const SKY: u32 = u32::MAX;
+const GROUND: u32 = 0;
+
+/// The visible surface of every pixel of one camera.
+pub struct Hits {
+    pub cam: usize,
+    /// Z-depth (m), infinite for sky.
+    pub depth: Vec<f64>,
+    pub id: Vec<u32>,
+}
+
+/// Resolves visibility for camera `cam` (0 left, 1 right).
+pub fn trace(scene: &Scene, rig: &Rig, cam: usize) -> Hits {
+    let (w, h) = (rig.width as usize, rig.height as usize);
+    let mut depth = vec![f64::INFINITY; w * h];
+    let mut id = vec![SKY; w * h];
+    for v in 0..h {
+        let below = v as f64 - rig.cy;
+        if below > 0.0 {
+            let z = rig.camera_height * rig.fy / below;
+            if z <= GROUND_FAR {
+                depth[v * w..(v + 1) * w].fill(z);
+                id[v * w..(v + 1) * w].fill(GROUND);
+            }
+        }
+    }
+    let o = rig.origin(cam);
+    for (i, prim) in scene.prims.iter().enumerate() {
+        let (lo, hi) = prim.shape.bounds();
+        let Some((u0, u1, v0, v1)) = screen_box(rig, o, lo, hi) else {
+            continue;
+        };
+        for v in v0..=v1 {
+            let dy = (v as f64 - rig.cy) / rig.fy;
+            for u in u0..=u1 {
+                let k = v * w + u;
+                // No point of the solid is nearer than its box.
+                if depth[k] <= lo.z {
+                    continue;
+                }
+                let d = v3((u as f64 - rig.cx) / rig.fx, dy, 1.0);
+                if let Some(t) = prim.shape.hit(o, d)
+                    && t < depth[k]
+                {
+                    depth[k] = t;
+                    id[k] = i as u32 + 1;
+                }
+            }
+        }
+    }
+    Hits { cam, depth, id }
+}
+
+/// Inclusive pixel ranges (u0, u1, v0, v1) whose centres can see the box [lo, hi]: the hull of
+/// its projected corners, or the whole image when the box reaches the near plane.
+fn screen_box(rig: &Rig, o: Vec3, lo: Vec3, hi: Vec3) -> Option<(usize, usize, usize, usize)> {
+    let (w, h) = (rig.width as f64, rig.height as f64);
+    if hi.z <= NEAR {
+        return None;
+    }
+    let (mut umin, mut umax, mut vmin, mut vmax) = (0.0, w - 1.0, 0.0, h - 1.0);
+    if lo.z > NEAR {
+        (umin, umax, vmin, vmax) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for x in [lo.x, hi.x] {
+            for y in [lo.y, hi.y] {
+                for z in [lo.z, hi.z] {
+                    let (u, v) = (
+                        rig.cx + rig.fx * (x - o.x) / z,
+                        rig.cy + rig.fy * (y - o.y) / z,
+                    );
+                    (umin, umax, vmin, vmax) = (umin.min(u), umax.max(u), vmin.min(v), vmax.max(v));
+                }
+            }
+        }
+    }
+    // A hair of slack for rounding at the hull's edge.
+    let (u0, u1) = (
+        (umin - 1e-6).ceil().max(0.0),
+        (umax + 1e-6).floor().min(w - 1.0),
+    );
+    let (v0, v1) = (
+        (vmin - 1e-6).ceil().max(0.0),
+        (vmax + 1e-6).floor().min(h - 1.0),
+    );
+    (u0 <= u1 && v0 <= v1).then_some((u0 as usize, u1 as usize, v0 as usize, v1 as usize))
+}
+
+/// Ray direction of pixel `k`.
+fn ray_of(rig: &Rig, k: usize) -> Vec3 {
+    let w = rig.width as usize;
+    rig.ray((k % w) as f64, (k / w) as f64)
+}
+
+/// The class of every pixel.
+pub fn kinds(scene: &Scene, rig: &Rig, hits: &Hits) -> Vec<Kind> {
+    let o = rig.origin(hits.cam);
+    (0..hits.id.len())
+        .map(|k| match hits.id[k] {
+            SKY => Kind::Sky,
+            GROUND => scene.ground.kind(o.x + hits.depth[k] * ray_of(rig, k).x),
+            i => scene.prims[i as usize - 1].material.kind,
+        })
+        .collect()
+}
+
+/// The colour image of one camera under `light`.
+pub fn shade(scene: &Scene, rig: &Rig, hits: &Hits, light: &Light) -> RgbImage {
+    let o = rig.origin(hits.cam);
+    let mut img = RgbImage::new(rig.width, rig.height);
+    for (k, px) in img.pixels_mut().enumerate() {
+        let d = ray_of(rig, k);
+        let t = hits.depth[k];
+        let rgb = match hits.id[k] {
+            SKY => light.sky(d, scene.sky_seed),
+            GROUND => {
+                let (p, n) = (o + d * t, v3(0.0, -1.0, 0.0));
+                let s = sample(rig, p, n, d, t);
+                light.surface(scene.ground.albedo(p.x, &s, light.wet), n)
+            }
+            i => {
+                let prim = &scene.prims[i as usize - 1];
+                let p = o + d * t;
+                let n = prim.shape.normal(p);
+                let a = albedo(&prim.material, &sample(rig, p, n, d, t));
+                if prim.material.emissive {
+                    a
+                } else {
+                    light.surface(a, n)
+                }
+            }
+        };
+        *px = Rgb(light.finish(rgb, t));
+    }
+    img
+}
+
+/// Texture coordinates of surface point `p` (normal `n`, seen along `d` at depth `t`) and the
+/// pixel's footprint along them: the extent of the parallelogram that a one-pixel step in u and
+/// in v sweeps on the tangent plane. Coordinates are picked by the normal's main axis, so they
+/// are a property of the point, not of the view; b runs upwards on walls.
+fn sample(rig: &Rig, p: Vec3, n: Vec3, d: Vec3, t: f64) -> Sample {
+    let nd = n.dot(d).min(-1e-6);
+    let du = v3(t / rig.fx, 0.0, 0.0) - d * (t * n.x / rig.fx / nd);
+    let dv = v3(0.0, t / rig.fy, 0.0) - d * (t * n.y / rig.fy / nd);
+    let extent = |f: fn(Vec3) -> f64| (f(du).abs() + f(dv).abs()) as f32;
+    let (ex, ey, ez) = (extent(|v| v.x), extent(|v| v.y), extent(|v| v.z));
+    let up = (rig.camera_height - p.y) as f32;
+    let (ax, ay, az) = (n.x.abs(), n.y.abs(), n.z.abs());
+    if ay >= ax && ay >= az {
+        Sample {
+            a: p.x as f32,
+            b: p.z as f32,
+            fa: ex,
+            fb: ez,
+        }
+    } else if ax >= az {
+        Sample {
+            a: p.z as f32,
+            b: up,
+            fa: ez,
+            fb: ey,
+        }
+    } else {
+        Sample {
+            a: p.x as f32,
+            b: up,
+            fa: ex,
+            fb: ey,
+        }
+    }
+}
+
+/// Left pixels whose surface point the right camera does not see. A pixel with depth Z and
+/// disparity d = fx·B/Z maps to xR = u − d on the same right row; it is occluded when xR lies
+/// outside [0, width − 1], or when either right column floor(xR) or ceil(xR) holds another
+/// surface (another surface id, or a depth more than 1 % away from Z). Sky is never occluded
+/// (it has no ground truth).
+pub fn occlusion(rig: &Rig, left: &Hits, right: &Hits) -> Vec<bool> {
+    let w = rig.width as usize;
+    (0..left.id.len())
+        .map(|k| {
+            let (id, z) = (left.id[k], left.depth[k]);
+            if id == SKY {
+                return false;
+            }
+            let xr = (k % w) as f64 - rig.disparity(z);
+            if xr < 0.0 || xr > (w - 1) as f64 {
+                return true;
+            }
+            let row = k - k % w;
+            [xr.floor(), xr.ceil()].into_iter().any(|c| {
+                let kr = row + c as usize;
+                right.id[kr] != id || (right.depth[kr] - z).abs() > 0.01 * z
+            })
+        })
+        .collect()
+}
