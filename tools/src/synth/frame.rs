@@ -5,6 +5,7 @@ use super::light::{Light, Variation};
 use super::render::{self, Hits};
 use super::rig::Rig;
 use super::scene::Scene;
+use super::shade;
 use image::RgbImage;
 
 /// Both views of one scene under one variation, with ground truth. Per-pixel vectors are
@@ -43,22 +44,19 @@ pub fn render_frame(rig: &Rig, seed: u64, index: u32, variation: Variation) -> F
     frames.remove(0)
 }
 
-/// One frame under several variations: the geometry is traced once and shaded per variation.
+/// One frame under several variations: geometry and textures are evaluated once, the light per
+/// variation.
 pub fn render_variations(rig: &Rig, seed: u64, index: u32, variations: &[Variation]) -> Vec<Frame> {
     let scene = Scene::generate(rig, seed, index);
-    let hits = [render::trace(&scene, rig, 0), render::trace(&scene, rig, 1)];
-    let depth = |h: &Hits| h.depth.iter().map(|&z| z as f32).collect::<Vec<_>>();
-    let disparity = hits[0]
-        .depth
-        .iter()
-        .map(|&z| {
-            if z.is_finite() {
-                rig.disparity(z) as f32
-            } else {
-                0.0
-            }
-        })
-        .collect();
+    let hits = [0, 1].map(|cam| render::trace(&scene, rig, cam));
+    let depth = |h: &Hits| h.depth.iter().map(|&z| z as f32).collect();
+    let disparity = |&z: &f64| {
+        if z.is_finite() {
+            rig.disparity(z) as f32
+        } else {
+            0.0
+        }
+    };
     let truth = Frame {
         width: rig.width,
         height: rig.height,
@@ -66,22 +64,30 @@ pub fn render_variations(rig: &Rig, seed: u64, index: u32, variations: &[Variati
         right: RgbImage::default(),
         depth_left: depth(&hits[0]),
         depth_right: depth(&hits[1]),
-        disparity,
+        disparity: hits[0].depth.iter().map(disparity).collect(),
         occluded: render::occlusion(rig, &hits[0], &hits[1]),
-        kinds: [
-            render::kinds(&scene, rig, &hits[0]),
-            render::kinds(&scene, rig, &hits[1]),
-        ],
+        kinds: hits.each_ref().map(|h| render::kinds(&scene, rig, h)),
     };
-    variations
+    let lights: Vec<Light> = variations
         .iter()
-        .map(|&v| {
-            let light = Light::new(v, scene.sun_azimuth);
-            Frame {
-                left: render::shade(&scene, rig, &hits[0], &light),
-                right: render::shade(&scene, rig, &hits[1], &light),
-                ..truth.clone()
-            }
-        })
-        .collect()
+        .map(|&v| Light::new(v, scene.sun_azimuth))
+        .collect();
+    let wet = lights.iter().any(|l| l.wet > 0.0);
+    let frame = |[left, right]: [RgbImage; 2]| Frame {
+        left,
+        right,
+        ..truth.clone()
+    };
+    if let [light] = &lights[..] {
+        // A single light: stream the textures straight into it rather than keep them.
+        let shaded = |h| shade::shade(rig, h, shade::surfaces(&scene, rig, h, wet), light);
+        return vec![frame(hits.each_ref().map(shaded))];
+    }
+    let surfaces: [Vec<_>; 2] = hits
+        .each_ref()
+        .map(|h| shade::surfaces(&scene, rig, h, wet).collect());
+    let images = |light| {
+        [0, 1].map(|cam| shade::shade(rig, &hits[cam], surfaces[cam].iter().copied(), light))
+    };
+    lights.iter().map(|light| frame(images(light))).collect()
 }

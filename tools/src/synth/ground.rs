@@ -41,17 +41,18 @@ impl Ground {
         }
     }
 
-    /// Albedo at ground point (x, z); `s` holds the same point as texture coordinates (a = x,
-    /// b = z) with its footprint. `wet` darkens the road and opens puddles.
-    pub fn albedo(&self, x: f64, s: &Sample, wet: f32) -> Rgb {
+    /// Dry albedo at ground point (x, z); `s` holds the same point as texture coordinates
+    /// (a = x, b = z) with its footprint.
+    pub fn albedo(&self, x: f64, s: &Sample) -> Rgb {
         if self.kind(x) == Kind::Terrain {
             let edge = (x - self.road.0).abs().min((x - self.road.1).abs()) as f32;
+            let grass = albedo(&self.terrain, s);
             let cover = band(edge, 0.0, self.shoulder, s.fa);
-            let gravel = scaled(
-                self.gravel,
-                1.0 + 0.5 * fbm(self.terrain.seed ^ 7, s, [10.0; 2], 2),
-            );
-            return mix(albedo(&self.terrain, s), gravel, cover);
+            if cover == 0.0 {
+                return grass;
+            }
+            let grit = 1.0 + 0.5 * fbm(self.terrain.seed ^ 7, s, [10.0; 2], 2);
+            return mix(grass, scaled(self.gravel, grit), cover);
         }
         // Low-frequency repairs and wear under the fine asphalt grain.
         let patches = 1.0 + 0.5 * fbm(self.asphalt.seed ^ 1, s, [0.3, 0.05], 2);
@@ -67,15 +68,13 @@ impl Ground {
                 c = mix(c, PAINT, cover * 0.9);
             }
         }
-        if wet > 0.0 {
-            let puddle =
-                ((fbm(self.asphalt.seed ^ 2, s, [0.5, 0.15], 3) + 0.1) * 6.0).clamp(0.0, 1.0);
-            c = mix(
-                scaled(c, 1.0 - 0.35 * wet),
-                [0.10, 0.11, 0.13],
-                0.6 * wet * puddle,
-            );
-        }
         c
+    }
+
+    /// How much standing water the road holds at this point when it rains (0 … 1, from
+    /// shallow dips in the surface); `None` off the road.
+    pub fn puddle(&self, x: f64, s: &Sample) -> Option<f32> {
+        let dip = fbm(self.asphalt.seed ^ 2, s, [0.5, 0.15], 3);
+        (self.kind(x) == Kind::Road).then(|| ((dip + 0.1) * 6.0).clamp(0.0, 1.0))
     }
 }

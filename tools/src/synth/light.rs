@@ -3,7 +3,7 @@
 //! the two cameras give one surface point the same colour.
 
 use super::texture::{Rgb, Sample, fbm, mix, scaled};
-use super::vec3::{Vec3, v3};
+use super::vec3::Vec3;
 use std::fmt;
 use std::str::FromStr;
 
@@ -61,10 +61,32 @@ impl FromStr for Variation {
     }
 }
 
+/// Colour of standing water on a road in the rain.
+const WATER: Rgb = [0.10, 0.11, 0.13];
+
+/// Cloud noise (about ±0.5) along view direction `d`: on a plane high above, by direction
+/// only, since clouds are at infinity for both cameras.
+pub fn cloud_noise(d: Vec3, seed: u32) -> f32 {
+    let d = d.normalized();
+    let k = 1.0 / (d.y.abs().max(0.02) as f32);
+    let f = 1e-3 * k * k;
+    fbm(
+        seed,
+        &Sample {
+            a: d.x as f32 * k,
+            b: d.z as f32 * k,
+            fa: f,
+            fb: f,
+        },
+        [0.6; 2],
+        3,
+    )
+}
+
 /// Everything the shading of one variation needs.
 pub struct Light {
     /// Unit vector towards the sun (camera axes: y down).
-    sun: Vec3,
+    sun: [f32; 3],
     sun_color: Rgb,
     ambient: Rgb,
     zenith: Rgb,
@@ -83,7 +105,7 @@ impl Light {
     pub fn new(variation: Variation, azimuth: f64) -> Light {
         let sun = |deg: f64| {
             let e = deg.to_radians();
-            v3(e.cos() * azimuth.sin(), -e.sin(), e.cos() * azimuth.cos())
+            [e.cos() * azimuth.sin(), -e.sin(), e.cos() * azimuth.cos()].map(|c| c as f32)
         };
         let clear = Light {
             sun: sun(50.0),
@@ -146,35 +168,32 @@ impl Light {
         }
     }
 
-    /// Light reaching a surface with outward normal `n`, times its albedo.
-    pub fn surface(&self, albedo: Rgb, n: Vec3) -> Rgb {
-        let direct = n.dot(self.sun).max(0.0) as f32;
+    /// Light reaching a surface with outward normal `n`, times its albedo; a road point that
+    /// can hold water (`puddle`) darkens and pools in the rain.
+    pub fn surface(&self, albedo: Rgb, n: [f32; 3], puddle: Option<f32>) -> Rgb {
+        let albedo = match puddle {
+            Some(p) if self.wet > 0.0 => mix(
+                scaled(albedo, 1.0 - 0.35 * self.wet),
+                WATER,
+                0.6 * self.wet * p,
+            ),
+            _ => albedo,
+        };
+        let direct = (n[0] * self.sun[0] + n[1] * self.sun[1] + n[2] * self.sun[2]).max(0.0);
         // More sky light on faces that look up (−y).
-        let sky = 0.75 - 0.25 * n.y as f32;
+        let sky = 0.75 - 0.25 * n[1];
         let wet = 1.0 - 0.15 * self.wet;
         std::array::from_fn(|c| {
             albedo[c] * (self.ambient[c] * sky + self.sun_color[c] * direct) * wet
         })
     }
 
-    /// The sky along a view direction: a gradient and clouds, by direction only (at infinity).
-    pub fn sky(&self, d: Vec3, seed: u32) -> Rgb {
-        let d = d.normalized();
-        let up = (-d.y).max(0.0) as f32;
+    /// The sky along a view direction: a gradient, and clouds where the direction's
+    /// [`cloud_noise`] exceeds this light's clear share.
+    pub fn sky(&self, d: Vec3, cloud_noise: f32) -> Rgb {
+        let up = (-d.normalized().y).max(0.0) as f32;
         let base = mix(self.horizon, self.zenith, up.sqrt());
-        if self.clouds == 0.0 {
-            return base;
-        }
-        // Clouds on a plane high above, by direction only.
-        let k = 1.0 / (d.y.abs().max(0.02) as f32);
-        let s = Sample {
-            a: d.x as f32 * k,
-            b: d.z as f32 * k,
-            fa: 1e-3 * k * k,
-            fb: 1e-3 * k * k,
-        };
-        let cover =
-            ((fbm(seed, &s, [0.6; 2], 4) + 0.5 - (1.0 - self.clouds)) * 2.5).clamp(0.0, 1.0);
+        let cover = ((cloud_noise + 0.5 - (1.0 - self.clouds)) * 2.5).clamp(0.0, 1.0);
         mix(
             base,
             scaled(self.horizon, 1.05),
@@ -184,12 +203,16 @@ impl Light {
 
     /// Weather over a shaded colour seen at z-depth `z` (infinite for sky), as 8-bit RGB.
     pub fn finish(&self, c: Rgb, z: f64) -> [u8; 3] {
-        let grey = (c[0] + c[1] + c[2]) / 3.0;
-        let mut c = c.map(|v| grey + (v - grey) * self.saturation);
+        let mut c = c;
+        if self.saturation != 1.0 {
+            let grey = (c[0] + c[1] + c[2]) / 3.0;
+            c = c.map(|v| grey + (v - grey) * self.saturation);
+        }
         if self.fog_density > 0.0 {
             c = mix(c, self.fog, 1.0 - (-(z as f32) * self.fog_density).exp());
         }
-        c.map(|v| (v * 255.0).round().clamp(0.0, 255.0) as u8)
+        // Rounded; the cast saturates at 0 and 255.
+        c.map(|v| (v * 255.0 + 0.5) as u8)
     }
 }
 
@@ -218,8 +241,15 @@ mod tests {
             fog.finish(fog.fog, 0.0)
         );
         let noon = Light::new(Variation::Clone, 0.0);
-        let up = noon.surface([0.5; 3], v3(0.0, -1.0, 0.0));
-        let down = noon.surface([0.5; 3], v3(0.0, 1.0, 0.0));
+        let up = noon.surface([0.5; 3], [0.0, -1.0, 0.0], None);
+        let down = noon.surface([0.5; 3], [0.0, 1.0, 0.0], None);
         assert!(up[0] > 2.0 * down[0]);
+        // Rain darkens roads, most where water stands; other surfaces keep their albedo.
+        let rain = Light::new(Variation::Rain, 0.0);
+        let road = |p| rain.surface([0.5; 3], [0.0, -1.0, 0.0], Some(p))[0];
+        assert!(
+            road(1.0) < road(0.0) && road(0.0) < rain.surface([0.5; 3], [0.0, -1.0, 0.0], None)[0]
+        );
+        assert_eq!(noon.surface([0.5; 3], [0.0, -1.0, 0.0], Some(1.0)), up);
     }
 }

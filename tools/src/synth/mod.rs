@@ -5,7 +5,7 @@
 //! A frame is an independent random scene drawn from (seed, frame index) ([`scene`]): a road
 //! with lane markings, sidewalks or terrain, buildings, vehicles, poles, signs, traffic lights,
 //! trees, vegetation, guard rails, small objects and sky, all 14 vKITTI2 classes. Visibility is
-//! a z-buffer per camera ([`render`]); textures live in world space ([`texture`]) and light is
+//! a z-buffer per camera ([`render`]), shaded once per pixel ([`shade`]); textures live in world space ([`texture`]) and light is
 //! view-independent ([`light`]), so both views agree on every surface point.
 
 mod cli;
@@ -20,6 +20,7 @@ mod random;
 mod render;
 mod rig;
 mod scene;
+mod shade;
 mod texture;
 mod vec3;
 mod write;

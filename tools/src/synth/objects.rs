@@ -3,7 +3,7 @@
 
 use super::kind::Kind;
 use super::primitives::Axis;
-use super::scene::Builder;
+use super::scene::{Builder, NEAREST};
 use super::texture::{Pattern, Rgb};
 
 const GLASS: Rgb = [0.07, 0.09, 0.12];
@@ -40,7 +40,15 @@ pub fn vehicle(b: &mut Builder, kind: Kind, x: f64, z: f64, oncoming: bool) -> f
             amount: 0.06,
         },
     );
-    let glass = b.material(kind, GLASS, Pattern::Flat);
+    // Nearly texture-less: a faint smudge at most.
+    let glass = b.material(
+        kind,
+        GLASS,
+        Pattern::Grain {
+            scale: [0.8; 2],
+            amount: 0.5,
+        },
+    );
     let (length, width, top, wheel) = match kind {
         Kind::Car => (
             b.rng.range(3.8, 4.8),
@@ -153,6 +161,8 @@ pub fn tree(b: &mut Builder, x: f64, z: f64, scale: f64) {
     let size = scale * b.rng.range(0.6, 1.3);
     let trunk_height = size * b.rng.range(1.8, 3.5);
     let r = size * b.rng.range(1.4, 3.2);
+    // Keep the crown clear of the cameras (see `scene::NEAREST`).
+    let z = z.max(NEAREST + 1.2 * r);
     let bark = b.tone([0.3, 0.22, 0.16], 0.2);
     let bark = b.material(
         Kind::Tree,

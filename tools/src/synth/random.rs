@@ -8,17 +8,63 @@ pub const fn mix64(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-/// Hash of a 2-D integer lattice point under a texture seed, uniform in [0, 1). A 32-bit mixer
-/// (not [`mix64`]) because textures call it a dozen times per pixel.
+/// Random value of a 2-D integer lattice point under a texture seed, uniform in [0, 1).
+/// Textures call this a dozen times per pixel, so it is table look-ups rather than a full
+/// hash; the field repeats every 256 cells, metres to kilometres at texture frequencies.
 pub fn lattice(seed: u32, i: i32, j: i32) -> f32 {
-    let mut h = seed ^ (i as u32).wrapping_mul(0x27d4_eb2d) ^ (j as u32).wrapping_mul(0x1656_67b1);
-    h ^= h >> 16;
-    h = h.wrapping_mul(0x7feb_352d);
-    h ^= h >> 15;
-    h = h.wrapping_mul(0x846c_a68b);
-    h ^= h >> 16;
-    (h >> 8) as f32 * (1.0 / (1u32 << 24) as f32)
+    VALUES[PERM[column(seed, i) + row(seed, j)] as usize]
 }
+
+/// The values at the corners (i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1) of a lattice cell,
+/// as [`lattice`] gives them.
+pub fn cell(seed: u32, i: i32, j: i32) -> [f32; 4] {
+    let (c0, c1) = (column(seed, i), column(seed, i.wrapping_add(1)));
+    let (r0, r1) = (row(seed, j), row(seed, j.wrapping_add(1)));
+    [c0 + r0, c1 + r0, c0 + r1, c1 + r1].map(|k| VALUES[PERM[k] as usize])
+}
+
+fn column(seed: u32, i: i32) -> usize {
+    PERM[(i as u32 ^ seed) as u8 as usize] as usize
+}
+
+fn row(seed: u32, j: i32) -> usize {
+    (j as u32).wrapping_add(seed >> 8) as u8 as usize
+}
+
+/// A fixed shuffle of 0..=255, twice, so that `PERM[a] + b` needs no wrap.
+static PERM: [u8; 512] = {
+    let mut p = [0u8; 512];
+    let mut i = 0;
+    while i < 256 {
+        p[i] = i as u8;
+        i += 1;
+    }
+    // Fisher–Yates with the mixer as the random source.
+    let mut i = 255;
+    while i > 0 {
+        let j = (mix64(i as u64) % (i as u64 + 1)) as usize;
+        let t = p[i];
+        p[i] = p[j];
+        p[j] = t;
+        i -= 1;
+    }
+    let mut i = 0;
+    while i < 256 {
+        p[256 + i] = p[i];
+        i += 1;
+    }
+    p
+};
+
+static VALUES: [f32; 256] = {
+    let mut v = [0f32; 256];
+    let mut i = 0;
+    while i < 256 {
+        v[i] = (mix64(i as u64 ^ 0x5851_f42d_4c95_7f2d) >> 40) as f32 / (1u64 << 24) as f32;
+        i += 1;
+    }
+    v
+};
 
 /// The random stream of one scene.
 pub struct Rng(u64);

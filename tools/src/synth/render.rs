@@ -1,22 +1,19 @@
-//! Z-buffer rendering of one camera, the shading pass, class maps and occlusion.
+//! Visibility: the z-buffer of one camera, its class map, and occlusion between the cameras.
 //!
-//! Visibility is resolved before any shading: the ground plane analytically per pixel, then
-//! every primitive over the pixels of its conservative screen-space box only, ray-intersected
-//! there. Shading then runs once per pixel on the surviving hit.
+//! The ground plane is intersected analytically per pixel, then every primitive over the
+//! pixels of its conservative screen-space box only. Shading ([`super::shade`]) runs
+//! afterwards, once per pixel, on the surviving hit.
 
 use super::ground::GROUND_FAR;
 use super::kind::Kind;
-use super::light::Light;
 use super::primitives::NEAR;
 use super::rig::Rig;
 use super::scene::Scene;
-use super::texture::{Sample, albedo};
 use super::vec3::{Vec3, v3};
-use image::{Rgb, RgbImage};
 
 /// Surface id of a pixel that sees the sky; the ground is 0, primitive `i` is `i + 1`.
 pub const SKY: u32 = u32::MAX;
-const GROUND: u32 = 0;
+pub const GROUND: u32 = 0;
 
 /// The visible surface of every pixel of one camera.
 pub struct Hits {
@@ -108,7 +105,7 @@ fn screen_box(rig: &Rig, o: Vec3, lo: Vec3, hi: Vec3) -> Option<(usize, usize, u
 }
 
 /// Ray direction of pixel `k`.
-fn ray_of(rig: &Rig, k: usize) -> Vec3 {
+pub fn ray_of(rig: &Rig, k: usize) -> Vec3 {
     let w = rig.width as usize;
     rig.ray((k % w) as f64, (k / w) as f64)
 }
@@ -123,73 +120,6 @@ pub fn kinds(scene: &Scene, rig: &Rig, hits: &Hits) -> Vec<Kind> {
             i => scene.prims[i as usize - 1].material.kind,
         })
         .collect()
-}
-
-/// The colour image of one camera under `light`.
-pub fn shade(scene: &Scene, rig: &Rig, hits: &Hits, light: &Light) -> RgbImage {
-    let o = rig.origin(hits.cam);
-    let mut img = RgbImage::new(rig.width, rig.height);
-    for (k, px) in img.pixels_mut().enumerate() {
-        let d = ray_of(rig, k);
-        let t = hits.depth[k];
-        let rgb = match hits.id[k] {
-            SKY => light.sky(d, scene.sky_seed),
-            GROUND => {
-                let (p, n) = (o + d * t, v3(0.0, -1.0, 0.0));
-                let s = sample(rig, p, n, d, t);
-                light.surface(scene.ground.albedo(p.x, &s, light.wet), n)
-            }
-            i => {
-                let prim = &scene.prims[i as usize - 1];
-                let p = o + d * t;
-                let n = prim.shape.normal(p);
-                let a = albedo(&prim.material, &sample(rig, p, n, d, t));
-                if prim.material.emissive {
-                    a
-                } else {
-                    light.surface(a, n)
-                }
-            }
-        };
-        *px = Rgb(light.finish(rgb, t));
-    }
-    img
-}
-
-/// Texture coordinates of surface point `p` (normal `n`, seen along `d` at depth `t`) and the
-/// pixel's footprint along them: the extent of the parallelogram that a one-pixel step in u and
-/// in v sweeps on the tangent plane. Coordinates are picked by the normal's main axis, so they
-/// are a property of the point, not of the view; b runs upwards on walls.
-fn sample(rig: &Rig, p: Vec3, n: Vec3, d: Vec3, t: f64) -> Sample {
-    let nd = n.dot(d).min(-1e-6);
-    let du = v3(t / rig.fx, 0.0, 0.0) - d * (t * n.x / rig.fx / nd);
-    let dv = v3(0.0, t / rig.fy, 0.0) - d * (t * n.y / rig.fy / nd);
-    let extent = |f: fn(Vec3) -> f64| (f(du).abs() + f(dv).abs()) as f32;
-    let (ex, ey, ez) = (extent(|v| v.x), extent(|v| v.y), extent(|v| v.z));
-    let up = (rig.camera_height - p.y) as f32;
-    let (ax, ay, az) = (n.x.abs(), n.y.abs(), n.z.abs());
-    if ay >= ax && ay >= az {
-        Sample {
-            a: p.x as f32,
-            b: p.z as f32,
-            fa: ex,
-            fb: ez,
-        }
-    } else if ax >= az {
-        Sample {
-            a: p.z as f32,
-            b: up,
-            fa: ez,
-            fb: ey,
-        }
-    } else {
-        Sample {
-            a: p.x as f32,
-            b: up,
-            fa: ex,
-            fb: ey,
-        }
-    }
 }
 
 /// Left pixels whose surface point the right camera does not see. A pixel with depth Z and

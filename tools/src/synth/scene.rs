@@ -14,6 +14,10 @@ use super::texture::{Material, Pattern, Rgb};
 use super::vec3::v3;
 use std::f64::consts::PI;
 
+/// Nothing is placed nearer to the cameras than this z (m): disparities stay below 130 px at
+/// the default rig, well inside KITTI's 16-bit encoding (< 256 px).
+pub const NEAREST: f64 = 3.0;
+
 /// A solid and what it is made of.
 #[derive(Debug, Clone, Copy)]
 pub struct Prim {
@@ -243,10 +247,11 @@ fn road(b: &mut Builder, baseline: f64, parking: [bool; 2]) -> (Vec<Lane>, Groun
 
 /// Vehicles along one lane, nose to tail with random gaps.
 fn traffic(b: &mut Builder, lane: &Lane) {
+    // Lamps and plates stand 4 cm proud of the near end.
     let mut z = if lane.own {
         b.rng.range(7.0, 25.0)
     } else {
-        b.rng.range(3.0, 15.0)
+        b.rng.range(NEAREST + 0.1, 15.0)
     };
     while z < 110.0 {
         let kind = match b.rng.unit() {
@@ -261,7 +266,7 @@ fn traffic(b: &mut Builder, lane: &Lane) {
 
 /// Parked cars and vans along a parking lane centred on `x`.
 fn parked(b: &mut Builder, x: f64) {
-    let mut z = b.rng.range(3.0, 10.0);
+    let mut z = b.rng.range(NEAREST + 0.1, 10.0);
     while z < 80.0 {
         if b.rng.chance(0.75) {
             let kind = if b.rng.chance(0.8) {

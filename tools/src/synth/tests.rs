@@ -7,7 +7,7 @@ use super::light::Variation;
 use super::primitives::Shape;
 use super::render;
 use super::rig::Rig;
-use super::scene::{Prim, Scene};
+use super::scene::{NEAREST, Prim, Scene};
 use super::texture::{Material, Pattern};
 use super::vec3::v3;
 use super::write::{Layout, write_frame, write_vkitti2_text};
@@ -55,6 +55,24 @@ fn every_vkitti2_class_covers_a_thousandth_of_the_first_20_frames() {
             "{} covers only {n} of {total} pixels",
             VKITTI2[id].name
         );
+    }
+}
+
+#[test]
+fn nothing_is_nearer_than_the_nearest_placement() {
+    let rig = Rig::default();
+    for index in 0..20 {
+        let scene = Scene::generate(&rig, 0, index);
+        for cam in 0..2 {
+            let near = render::trace(&scene, &rig, cam)
+                .depth
+                .into_iter()
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                near >= NEAREST,
+                "frame {index} camera {cam}: a surface at {near} m"
+            );
+        }
     }
 }
 

@@ -6,7 +6,7 @@
 //! instead of aliasing, which would make the two views disagree.
 
 use super::kind::Kind;
-use super::random::lattice;
+use super::random::{cell, lattice};
 
 /// Linear colour, 1.0 = white.
 pub type Rgb = [f32; 3];
@@ -93,13 +93,13 @@ pub fn albedo(m: &Material, s: &Sample) -> Rgb {
             joint,
             mortar,
         } => {
-            let row = (s.b / size[1]).floor();
+            let row = floor(s.b / size[1]);
             let shift = if row as i32 % 2 == 0 {
                 0.0
             } else {
                 0.5 * size[0]
             };
-            let col = ((s.a + shift) / size[0]).floor();
+            let col = floor((s.a + shift) / size[0]);
             // Per-brick tint, faded out where a pixel spans several bricks.
             let lod = fade(s.footprint() / size[1].min(size[0]));
             let tint = 1.0 + 0.25 * lod * (lattice(m.seed, col as i32, row as i32) - 0.5);
@@ -117,13 +117,13 @@ pub fn albedo(m: &Material, s: &Sample) -> Rgb {
             // Lines centred on the window centres; the first row starts 1 m above the ground.
             let b = s.b - 1.0 - 0.5 * size[1];
             let cover = lines(s.a, period[0], size[0], s.fa) * lines(b, period[1], size[1], s.fb);
-            let col = (s.a / period[0]).round() as i32;
-            let row = (b / period[1]).round() as i32;
+            let col = floor(s.a / period[0] + 0.5) as i32;
+            let row = floor(b / period[1] + 0.5) as i32;
             let lit = 0.6 + 0.8 * lattice(m.seed, col, row) * fade(s.footprint() / period[0]);
             mix(wall, scaled(glass, lit), cover)
         }
         Pattern::Foliage { shade } => {
-            let n = fbm(m.seed, s, [1.5; 2], 4);
+            let n = fbm(m.seed, s, [1.5; 2], 3);
             mix(m.color, shade, (0.5 + 1.6 * n).clamp(0.0, 1.0))
         }
         Pattern::Stripes {
@@ -168,16 +168,19 @@ fn fade(r: f32) -> f32 {
 
 /// Smoothly interpolated lattice noise in [0, 1).
 fn value(seed: u32, x: f32, y: f32) -> f32 {
-    let (xf, yf) = (x.floor(), y.floor());
-    let (i, j) = (xf as i32, yf as i32);
+    let (xf, yf) = (floor(x), floor(y));
     let smooth = |t: f32| t * t * (3.0 - 2.0 * t);
     let (tx, ty) = (smooth(x - xf), smooth(y - yf));
-    let row = |j| {
-        let l = lattice(seed, i, j);
-        l + (lattice(seed, i + 1, j) - l) * tx
-    };
-    let r0 = row(j);
-    r0 + (row(j + 1) - r0) * ty
+    let [a, b, c, d] = cell(seed, xf as i32, yf as i32);
+    let (r0, r1) = (a + (b - a) * tx, c + (d - c) * tx);
+    r0 + (r1 - r0) * ty
+}
+
+/// `x.floor()` without a libm call (std only inlines it with SSE4.1); exact for |x| < 2³¹,
+/// far beyond any scene coordinate times texture frequency.
+fn floor(x: f32) -> f32 {
+    let t = x as i32 as f32;
+    if t > x { t - 1.0 } else { t }
 }
 
 /// Fraction of the footprint [x − f/2, x + f/2] covered by lines of `width` centred on the
@@ -185,7 +188,7 @@ fn value(seed: u32, x: f32, y: f32) -> f32 {
 pub fn lines(x: f32, period: f32, width: f32, f: f32) -> f32 {
     let covered = |y: f32| {
         let y = y + 0.5 * width;
-        let k = (y / period).floor();
+        let k = floor(y / period);
         k * width + (y - k * period).min(width)
     };
     let f = f.max(1e-4);

@@ -28,16 +28,21 @@ pub enum Layout {
 /// JPEG quality of vKITTI2's RGB frames.
 const JPEG_QUALITY: u8 = 95;
 
+/// `x.round()` for 0.5 ≤ x, without a libm call (std only inlines it with SSE4.1): adding
+/// 0.5 is exact there, and the cast truncates and saturates.
+fn round_u16(x: f32) -> u16 {
+    (x + 0.5) as u16
+}
+
 /// vKITTI2 depth value: z in whole centimetres, 65535 for sky and anything at or beyond 655.35 m.
 fn depth_cm(z: f32) -> u16 {
-    let cm = (z * 100.0).round();
-    if cm < 65535.0 { cm as u16 } else { 65535 }
+    round_u16(z * 100.0)
 }
 
 /// KITTI disparity value: d·256 rounded, 0 for no ground truth; saturates (≥ 256 px) rather than
 /// wrapping, which the scenes never reach at the default rig (nothing is nearer than 3 m).
 fn disparity_u16(d: f32) -> u16 {
-    (d * 256.0).round().min(65535.0) as u16
+    if d > 0.0 { round_u16(d * 256.0) } else { 0 }
 }
 
 /// Writes one rendered frame of scene `scene`, frame number `index`, in `layout` under `out`.

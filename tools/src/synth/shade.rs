@@ -1,0 +1,132 @@
+//! Shading: the textured surface behind every pixel, then its colour under a light.
+//!
+//! The surface pass (textures, the costly part) does not depend on the light, so one frame
+//! under several variations can evaluate it once per camera and keep it; a single variation
+//! streams it straight into the shading instead.
+
+use super::light::{Light, cloud_noise};
+use super::render::{GROUND, Hits, SKY, ray_of};
+use super::rig::Rig;
+use super::scene::Scene;
+use super::texture::{Rgb, Sample, albedo};
+use super::vec3::{Vec3, v3};
+use image::{Rgb as Pixel, RgbImage};
+
+/// What a pixel sees, before light.
+#[derive(Debug, Clone, Copy)]
+pub enum Surface {
+    Sky {
+        cloud: f32,
+    },
+    Solid {
+        albedo: Rgb,
+        normal: [f32; 3],
+        /// Road points: how much water they hold in the rain.
+        puddle: Option<f32>,
+        emissive: bool,
+    },
+}
+
+/// The surfaces of one camera's pixels, in pixel order; puddles only if some light is `wet`.
+pub fn surfaces<'a>(
+    scene: &'a Scene,
+    rig: &'a Rig,
+    hits: &'a Hits,
+    wet: bool,
+) -> impl Iterator<Item = Surface> + 'a {
+    let o = rig.origin(hits.cam);
+    (0..hits.id.len()).map(move |k| {
+        let (d, t) = (ray_of(rig, k), hits.depth[k]);
+        let p = o + d * t;
+        match hits.id[k] {
+            SKY => Surface::Sky {
+                cloud: cloud_noise(d, scene.sky_seed),
+            },
+            GROUND => {
+                let n = v3(0.0, -1.0, 0.0);
+                let s = sample(rig, p, n, d, t);
+                let g = &scene.ground;
+                Surface::Solid {
+                    albedo: g.albedo(p.x, &s),
+                    normal: [0.0, -1.0, 0.0],
+                    puddle: if wet { g.puddle(p.x, &s) } else { None },
+                    emissive: false,
+                }
+            }
+            i => {
+                let prim = &scene.prims[i as usize - 1];
+                let n = prim.shape.normal(p);
+                Surface::Solid {
+                    albedo: albedo(&prim.material, &sample(rig, p, n, d, t)),
+                    normal: [n.x as f32, n.y as f32, n.z as f32],
+                    puddle: None,
+                    emissive: prim.material.emissive,
+                }
+            }
+        }
+    })
+}
+
+/// The colour image of one camera under `light`, from its surfaces in pixel order.
+pub fn shade(
+    rig: &Rig,
+    hits: &Hits,
+    surfaces: impl Iterator<Item = Surface>,
+    light: &Light,
+) -> RgbImage {
+    let mut img = RgbImage::new(rig.width, rig.height);
+    for (k, (px, surface)) in img.pixels_mut().zip(surfaces).enumerate() {
+        let rgb = match surface {
+            Surface::Sky { cloud } => light.sky(ray_of(rig, k), cloud),
+            Surface::Solid {
+                albedo,
+                emissive: true,
+                ..
+            } => albedo,
+            Surface::Solid {
+                albedo,
+                normal,
+                puddle,
+                ..
+            } => light.surface(albedo, normal, puddle),
+        };
+        *px = Pixel(light.finish(rgb, hits.depth[k]));
+    }
+    img
+}
+
+/// Texture coordinates of surface point `p` (normal `n`, seen along `d` at depth `t`) and the
+/// pixel's footprint along them: the extent of the parallelogram that a one-pixel step in u and
+/// in v sweeps on the tangent plane. Coordinates are picked by the normal's main axis, so they
+/// are a property of the point, not of the view; b runs upwards on walls.
+fn sample(rig: &Rig, p: Vec3, n: Vec3, d: Vec3, t: f64) -> Sample {
+    let nd = n.dot(d).min(-1e-6);
+    let du = v3(t / rig.fx, 0.0, 0.0) - d * (t * n.x / rig.fx / nd);
+    let dv = v3(0.0, t / rig.fy, 0.0) - d * (t * n.y / rig.fy / nd);
+    let extent = |f: fn(Vec3) -> f64| (f(du).abs() + f(dv).abs()) as f32;
+    let (ex, ey, ez) = (extent(|v| v.x), extent(|v| v.y), extent(|v| v.z));
+    let up = (rig.camera_height - p.y) as f32;
+    let (ax, ay, az) = (n.x.abs(), n.y.abs(), n.z.abs());
+    if ay >= ax && ay >= az {
+        Sample {
+            a: p.x as f32,
+            b: p.z as f32,
+            fa: ex,
+            fb: ez,
+        }
+    } else if ax >= az {
+        Sample {
+            a: p.z as f32,
+            b: up,
+            fa: ez,
+            fb: ey,
+        }
+    } else {
+        Sample {
+            a: p.x as f32,
+            b: up,
+            fa: ex,
+            fb: ey,
+        }
+    }
+}
