@@ -97,8 +97,8 @@ fn vkitti2_round_trip_depth_and_labels() {
 /// around x − d, so the only difference is linear interpolation of a texture sampled at pixel
 /// centres: zero for smooth texture, up to the full contrast at a hard texture edge (lane
 /// markings, mortar lines, window frames) that falls between the two columns. So the mean
-/// error must be small (≤ 3 of 255) and only edge pixels may differ by more than 24 levels
-/// (≤ 5 % of the pixels). A wrong disparity sign, scale or a one-pixel offset breaks both.
+/// error must be small (≤ 1 of 255) and only edge pixels may differ by more than 24 levels
+/// (≤ 0.5 % of the values). A wrong disparity sign, scale or a one-pixel offset breaks both.
 #[test]
 fn warping_right_by_gt_disparity_reproduces_left() {
     let rig = small_rig();
@@ -137,9 +137,10 @@ fn warping_right_by_gt_disparity_reproduces_left() {
         (sum / n as f64, big as f64 / n as f64, n)
     };
     let (mean, frac_big, n) = err(0.0);
-    assert!(n > 3 * (w * h / 3) as usize, "most pixels are non-occluded ground truth");
-    assert!(mean <= 3.0, "mean warp error {mean:.3}");
-    assert!(frac_big <= 0.05, "{:.2} % of values off by more than 24", 100.0 * frac_big);
     let (mean_off, _, _) = err(1.0);
+    eprintln!("warp error on {n} values: mean {mean:.3}, {:.3} % > 24; shifted by 1 px: mean {mean_off:.3}", 100.0 * frac_big);
+    assert!(n > 3 * (w * h / 3) as usize, "most pixels are non-occluded ground truth");
+    assert!(mean <= 1.0, "mean warp error {mean:.3}");
+    assert!(frac_big <= 0.005, "{:.2} % of values off by more than 24", 100.0 * frac_big);
     assert!(mean_off > 2.0 * mean, "a one-pixel error must be visible: {mean_off:.3} vs {mean:.3}");
 }
