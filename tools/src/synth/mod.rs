@@ -8,6 +8,7 @@
 //! a z-buffer per camera ([`render`]), shaded once per pixel ([`shade`]); textures live in world space ([`texture`]) and light is
 //! view-independent ([`light`]), so both views agree on every surface point.
 
+mod builder;
 mod cli;
 mod frame;
 mod ground;
@@ -19,6 +20,7 @@ mod primitives;
 mod random;
 mod render;
 mod rig;
+mod roadside;
 mod scene;
 mod shade;
 mod texture;
