@@ -21,7 +21,10 @@ pub struct Frame {
     pub depth_right: Vec<f32>,
     /// Left-view disparity fx·B/Z (px); 0.0 where there is no ground truth (sky).
     pub disparity: Vec<f32>,
-    /// Left pixels not visible in the right view (see [`render::occlusion`]).
+    /// Left pixels whose surface point the right camera does not see: with d = fx·B/Z and
+    /// xR = u − d, xR lies outside [0, width − 1], or one of the right pixels (floor(xR), v),
+    /// (ceil(xR), v) shows another surface (another object, or a depth more than 1 % from Z).
+    /// False for sky, which has no ground truth.
     pub occluded: Vec<bool>,
     kinds: [Vec<Kind>; 2],
 }

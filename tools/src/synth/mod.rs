@@ -2,11 +2,12 @@
 //! rectified stereo rig with exact depth, disparity, occlusion and class ground truth, and
 //! written in the vKITTI2 or KITTI 2015 layout.
 //!
-//! A frame is an independent random scene drawn from (seed, frame index) ([`scene`]): a road
-//! with lane markings, sidewalks or terrain, buildings, vehicles, poles, signs, traffic lights,
-//! trees, vegetation, guard rails, small objects and sky, all 14 vKITTI2 classes. Visibility is
-//! a z-buffer per camera ([`render`]), shaded once per pixel ([`shade`]); textures live in world space ([`texture`]) and light is
-//! view-independent ([`light`]), so both views agree on every surface point.
+//! A frame is an independent random scene drawn from (seed, frame index) (`scene`,
+//! `roadside`, `objects`): a road with lane markings, sidewalks or terrain, buildings,
+//! vehicles, poles, signs, traffic lights, trees, vegetation, guard rails, small objects and
+//! sky, all 14 vKITTI2 classes. Visibility is a z-buffer per camera (`render`), shaded once per
+//! pixel (`shade`); textures live in world space (`texture`) and light is view-independent
+//! (`light`), so both views agree on every surface point.
 
 mod builder;
 mod cli;
