@@ -3,6 +3,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo fmt --all -- --check
-cargo test --workspace --locked
+# firmware-sim is a no_std binary (panic=abort); canary.sh builds it
+cargo test --workspace --exclude s3m-firmware-sim --locked
 bash scripts/audit-no-std.sh
 bash firmware-sim/canary.sh

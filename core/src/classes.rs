@@ -14,7 +14,10 @@ pub struct Class {
 }
 
 const fn c(name: &'static str, r: u8, g: u8, b: u8) -> Class {
-    Class { name, color: [r, g, b] }
+    Class {
+        name,
+        color: [r, g, b],
+    }
 }
 
 /// Virtual KITTI 2 classes in the order of its `colors.txt`; the id of a class is its index.
@@ -52,7 +55,12 @@ pub struct CityscapesLabel {
 }
 
 const fn l(id: u8, name: &'static str, train_id: u8, r: u8, g: u8, b: u8) -> CityscapesLabel {
-    CityscapesLabel { id, name, train_id, color: [r, g, b] }
+    CityscapesLabel {
+        id,
+        name,
+        train_id,
+        color: [r, g, b],
+    }
 }
 
 const X: u8 = IGNORE;
@@ -102,7 +110,10 @@ pub const CITYSCAPES_TRAIN: [Class; 19] = {
     while i < CITYSCAPES_LABELS.len() {
         let label = CITYSCAPES_LABELS[i];
         if label.train_id != IGNORE {
-            out[label.train_id as usize] = Class { name: label.name, color: label.color };
+            out[label.train_id as usize] = Class {
+                name: label.name,
+                color: label.color,
+            };
         }
         i += 1;
     }

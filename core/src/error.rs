@@ -17,10 +17,16 @@ impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
             Error::LengthMismatch { expected, got } => {
-                write!(f, "buffer length mismatch: expected {expected} elements, got {got}")
+                write!(
+                    f,
+                    "buffer length mismatch: expected {expected} elements, got {got}"
+                )
             }
             Error::TooManyClasses { classes, max } => {
-                write!(f, "{classes} classes requested, the core supports at most {max}")
+                write!(
+                    f,
+                    "{classes} classes requested, the core supports at most {max}"
+                )
             }
             Error::NoClasses => write!(f, "a label space needs at least one class"),
         }

@@ -9,7 +9,10 @@ pub fn shared_data() -> Option<PathBuf> {
     if root.join("README.md").is_file() {
         Some(root)
     } else {
-        eprintln!("SKIPPED: {} is absent; real-data checks need the shared samples", root.display());
+        eprintln!(
+            "SKIPPED: {} is absent; real-data checks need the shared samples",
+            root.display()
+        );
         None
     }
 }

@@ -6,16 +6,35 @@ use s3m_trainer::data::{self, Format};
 
 fn small_rig() -> Rig {
     // Half the vKITTI2 resolution keeps the test quick; intrinsics scaled to the same view.
-    Rig { width: 621, height: 188, fx: 362.50435, fy: 362.50435, cx: 310.25, cy: 93.25, ..Rig::default() }
+    Rig {
+        width: 621,
+        height: 188,
+        fx: 362.50435,
+        fy: 362.50435,
+        cx: 310.25,
+        cy: 93.25,
+        ..Rig::default()
+    }
 }
 
 #[test]
 fn kitti2015_round_trip_disparity_and_labels() {
     let rig = small_rig();
     let dir = tempfile::tempdir().unwrap();
-    let frames: Vec<_> = (0..2).map(|i| render_frame(&rig, 7, i, Variation::Clone)).collect();
+    let frames: Vec<_> = (0..2)
+        .map(|i| render_frame(&rig, 7, i, Variation::Clone))
+        .collect();
     for (i, f) in frames.iter().enumerate() {
-        write_frame(Layout::Kitti2015, dir.path(), 1, i as u32, Variation::Clone, &rig, f).unwrap();
+        write_frame(
+            Layout::Kitti2015,
+            dir.path(),
+            1,
+            i as u32,
+            Variation::Clone,
+            &rig,
+            f,
+        )
+        .unwrap();
     }
     let set = data::open(Format::Kitti2015, &dir.path().join("training")).unwrap();
     assert_eq!(set.len(), 2);
@@ -26,16 +45,31 @@ fn kitti2015_round_trip_disparity_and_labels() {
         assert_eq!(s.right, f.right);
         let disp = s.gt.disparity.expect("disp_occ_0 written");
         let mut valid = 0;
-        for (k, (&want, (&got, &ok))) in f.disparity.iter().zip(disp.values.iter().zip(&disp.valid)).enumerate() {
+        for (k, (&want, (&got, &ok))) in f
+            .disparity
+            .iter()
+            .zip(disp.values.iter().zip(&disp.valid))
+            .enumerate()
+        {
             assert_eq!(ok, want > 0.0, "pixel {k}: validity follows GT presence");
             if ok {
                 valid += 1;
-                assert!((got - want).abs() <= 0.5 / 256.0 + 1e-6, "pixel {k}: {got} vs {want}");
+                assert!(
+                    (got - want).abs() <= 0.5 / 256.0 + 1e-6,
+                    "pixel {k}: {got} vs {want}"
+                );
             }
         }
-        assert!(valid > (rig.width * rig.height / 2) as usize, "most pixels are not sky");
+        assert!(
+            valid > (rig.width * rig.height / 2) as usize,
+            "most pixels are not sky"
+        );
         let labels = s.gt.labels.expect("semantic written");
-        let expected: Vec<u8> = f.cityscapes_label_ids(0).iter().map(|&id| cityscapes_train_id(id)).collect();
+        let expected: Vec<u8> = f
+            .cityscapes_label_ids(0)
+            .iter()
+            .map(|&id| cityscapes_train_id(id))
+            .collect();
         assert_eq!(labels.ids, expected);
     }
 }
@@ -45,9 +79,20 @@ fn kitti2015_noc_is_subset_of_occ() {
     let rig = small_rig();
     let dir = tempfile::tempdir().unwrap();
     let f = render_frame(&rig, 3, 0, Variation::Overcast);
-    write_frame(Layout::Kitti2015, dir.path(), 1, 0, Variation::Overcast, &rig, &f).unwrap();
-    let occ = data::read_kitti_disparity(&dir.path().join("training/disp_occ_0/000000_10.png")).unwrap();
-    let noc = data::read_kitti_disparity(&dir.path().join("training/disp_noc_0/000000_10.png")).unwrap();
+    write_frame(
+        Layout::Kitti2015,
+        dir.path(),
+        1,
+        0,
+        Variation::Overcast,
+        &rig,
+        &f,
+    )
+    .unwrap();
+    let occ =
+        data::read_kitti_disparity(&dir.path().join("training/disp_occ_0/000000_10.png")).unwrap();
+    let noc =
+        data::read_kitti_disparity(&dir.path().join("training/disp_noc_0/000000_10.png")).unwrap();
     let (mut n_occ, mut n_noc) = (0, 0);
     for k in 0..occ.valid.len() {
         n_occ += occ.valid[k] as usize;
@@ -58,7 +103,10 @@ fn kitti2015_noc_is_subset_of_occ() {
         }
         assert_eq!(noc.valid[k], occ.valid[k] && !f.occluded[k]);
     }
-    assert!(n_noc < n_occ, "a street scene has occluded pixels ({n_noc} noc, {n_occ} occ)");
+    assert!(
+        n_noc < n_occ,
+        "a street scene has occluded pixels ({n_noc} noc, {n_occ} occ)"
+    );
 }
 
 #[test]
@@ -79,14 +127,21 @@ fn vkitti2_round_trip_depth_and_labels() {
             assert!(disp.valid[k]);
             // the file holds whole centimetres; the reader divides f·B by them
             let want = fb_cm / cm;
-            assert!((disp.values[k] - want).abs() <= want * 1e-6, "pixel {k}: {} vs {want}", disp.values[k]);
+            assert!(
+                (disp.values[k] - want).abs() <= want * 1e-6,
+                "pixel {k}: {} vs {want}",
+                disp.values[k]
+            );
         } else {
             assert!(!disp.valid[k], "pixel {k}: far cap must be invalid");
         }
     }
     let labels = s.gt.labels.expect("classgt written");
     assert_eq!(labels.ids, f.vkitti2_labels(0));
-    assert!(!labels.ids.contains(&IGNORE), "the renderer labels every pixel");
+    assert!(
+        !labels.ids.contains(&IGNORE),
+        "the renderer labels every pixel"
+    );
 }
 
 /// Warping the right image by the ground-truth disparity reproduces the left image on
@@ -104,7 +159,16 @@ fn warping_right_by_gt_disparity_reproduces_left() {
     let rig = small_rig();
     let dir = tempfile::tempdir().unwrap();
     let f = render_frame(&rig, 0, 1, Variation::Clone);
-    write_frame(Layout::Kitti2015, dir.path(), 1, 0, Variation::Clone, &rig, &f).unwrap();
+    write_frame(
+        Layout::Kitti2015,
+        dir.path(),
+        1,
+        0,
+        Variation::Clone,
+        &rig,
+        &f,
+    )
+    .unwrap();
     let root = dir.path().join("training");
     let set = data::open_kitti2015_noc(&root).unwrap();
     let s = set.sample(0).unwrap();
@@ -138,9 +202,22 @@ fn warping_right_by_gt_disparity_reproduces_left() {
     };
     let (mean, frac_big, n) = err(0.0);
     let (mean_off, _, _) = err(1.0);
-    eprintln!("warp error on {n} values: mean {mean:.3}, {:.3} % > 24; shifted by 1 px: mean {mean_off:.3}", 100.0 * frac_big);
-    assert!(n > 3 * (w * h / 3) as usize, "most pixels are non-occluded ground truth");
+    eprintln!(
+        "warp error on {n} values: mean {mean:.3}, {:.3} % > 24; shifted by 1 px: mean {mean_off:.3}",
+        100.0 * frac_big
+    );
+    assert!(
+        n > 3 * (w * h / 3) as usize,
+        "most pixels are non-occluded ground truth"
+    );
     assert!(mean <= 1.0, "mean warp error {mean:.3}");
-    assert!(frac_big <= 0.005, "{:.2} % of values off by more than 24", 100.0 * frac_big);
-    assert!(mean_off > 2.0 * mean, "a one-pixel error must be visible: {mean_off:.3} vs {mean:.3}");
+    assert!(
+        frac_big <= 0.005,
+        "{:.2} % of values off by more than 24",
+        100.0 * frac_big
+    );
+    assert!(
+        mean_off > 2.0 * mean,
+        "a one-pixel error must be visible: {mean_off:.3} vs {mean:.3}"
+    );
 }

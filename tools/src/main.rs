@@ -4,7 +4,11 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "s3m", version, about = "S3M-Net: joint stereo matching and semantic segmentation")]
+#[command(
+    name = "s3m",
+    version,
+    about = "S3M-Net: joint stereo matching and semantic segmentation"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

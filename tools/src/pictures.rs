@@ -23,7 +23,13 @@ fn ramp(t: f32) -> Rgb<u8> {
 }
 
 /// Disparity in px drawn with a colour ramp from 0 to `max` px; invalid pixels are black.
-pub fn disparity_picture(width: u32, height: u32, values: &[f32], valid: Option<&[bool]>, max: f32) -> RgbImage {
+pub fn disparity_picture(
+    width: u32,
+    height: u32,
+    values: &[f32],
+    valid: Option<&[bool]>,
+    max: f32,
+) -> RgbImage {
     RgbImage::from_fn(width, height, |x, y| {
         let i = (y * width + x) as usize;
         let ok = valid.is_none_or(|v| v.get(i).copied().unwrap_or(false));
@@ -46,7 +52,9 @@ pub fn label_picture(width: u32, height: u32, ids: &[u8], classes: &[Class]) -> 
 pub fn overlay(base: &RgbImage, top: &RgbImage, alpha: f32) -> RgbImage {
     RgbImage::from_fn(base.width(), base.height(), |x, y| {
         let (b, t) = (base.get_pixel(x, y), top.get_pixel(x, y));
-        Rgb(core::array::from_fn(|k| (b[k] as f32 * (1.0 - alpha) + t[k] as f32 * alpha).round() as u8))
+        Rgb(core::array::from_fn(|k| {
+            (b[k] as f32 * (1.0 - alpha) + t[k] as f32 * alpha).round() as u8
+        }))
     })
 }
 
@@ -66,7 +74,10 @@ mod tests {
 
     #[test]
     fn labels_and_overlay() {
-        let classes = [Class { name: "a", color: [200, 100, 0] }];
+        let classes = [Class {
+            name: "a",
+            color: [200, 100, 0],
+        }];
         let img = label_picture(2, 1, &[0, IGNORE], &classes);
         assert_eq!(img.get_pixel(0, 0), &Rgb([200, 100, 0]));
         assert_eq!(img.get_pixel(1, 0), &Rgb([0, 0, 0]));

@@ -12,7 +12,9 @@ use crate::CliError;
 use clap::Args;
 use rayon::prelude::*;
 use s3m_core::classes::{Class, cityscapes_train_id};
-use s3m_core::metrics::{ClassIou, ConfusionMatrix, MAX_DISPARITY, SegmentationMetrics, StereoAccumulator, StereoMetrics};
+use s3m_core::metrics::{
+    ClassIou, ConfusionMatrix, MAX_DISPARITY, SegmentationMetrics, StereoAccumulator, StereoMetrics,
+};
 use s3m_trainer::data::{self, Format, StereoDataset};
 use std::path::{Path, PathBuf};
 
@@ -61,18 +63,32 @@ struct Partial {
 pub fn score(args: &ScoreArgs) -> Result<Scores, CliError> {
     let classes = match args.format {
         Format::Kitti2015 | Format::Vkitti2 => args.format.classes().unwrap_or(&[]),
-        other => return Err(format!("score: --format {} is not supported (kitti2015 or vkitti2)", other.name()).into()),
+        other => {
+            return Err(format!(
+                "score: --format {} is not supported (kitti2015 or vkitti2)",
+                other.name()
+            )
+            .into());
+        }
     };
     let set = data::open(args.format, &args.gt)?;
     let disp_dir = args.pred.join("disp_0");
     let sem_dir = args.pred.join("semantic");
     let (score_disp, score_sem) = (disp_dir.is_dir(), sem_dir.is_dir());
     if !score_disp && !score_sem {
-        return Err(format!("{}: neither disp_0/ nor semantic/ found: nothing to score", args.pred.display()).into());
+        return Err(format!(
+            "{}: neither disp_0/ nor semantic/ found: nothing to score",
+            args.pred.display()
+        )
+        .into());
     }
     let empty = Partial {
         stereo: score_disp.then(|| StereoAccumulator::new(args.max_disparity)),
-        seg: if score_sem { Some(ConfusionMatrix::new(classes.len())?) } else { None },
+        seg: if score_sem {
+            Some(ConfusionMatrix::new(classes.len())?)
+        } else {
+            None
+        },
     };
     let progress = indicatif::ProgressBar::new(set.len() as u64);
     let total = (0..set.len())
@@ -118,7 +134,11 @@ fn score_frame(
     if let (Some(acc), Some(gt_disp)) = (part.stereo.as_mut(), &gt.disparity) {
         let path = disp_dir.join(format!("{name}.png"));
         let pred = data::read_kitti_disparity(&path)?;
-        check_size(&path, (pred.width, pred.height), (gt_disp.width, gt_disp.height))?;
+        check_size(
+            &path,
+            (pred.width, pred.height),
+            (gt_disp.width, gt_disp.height),
+        )?;
         acc.add_frame(&pred.values, &gt_disp.values, &gt_disp.valid)?;
     }
     if let (Some(matrix), Some(gt_labels)) = (part.seg.as_mut(), &gt.labels) {
@@ -154,7 +174,12 @@ pub fn to_json(s: &Scores) -> serde_json::Value {
     let mut o = serde_json::Map::new();
     o.insert("frames".into(), s.frames.into());
     if let Some(m) = &s.stereo {
-        for (k, v) in [("epe", m.epe), ("pep1", m.pep1), ("pep3", m.pep3), ("d1", m.d1)] {
+        for (k, v) in [
+            ("epe", m.epe),
+            ("pep1", m.pep1),
+            ("pep3", m.pep3),
+            ("d1", m.d1),
+        ] {
             o.insert(k.into(), v.into());
         }
         o.insert("stereo_pixels".into(), m.pixels.into());
@@ -176,7 +201,12 @@ pub fn to_json(s: &Scores) -> serde_json::Value {
         }
         o.insert("seg_pixels".into(), m.pixels.into());
         let iou: serde_json::Map<_, _> = (0..matrix.classes())
-            .filter_map(|c| Some((s.classes.get(c)?.name.to_string(), (100.0 * matrix.iou(c)?).into())))
+            .filter_map(|c| {
+                Some((
+                    s.classes.get(c)?.name.to_string(),
+                    (100.0 * matrix.iou(c)?).into(),
+                ))
+            })
             .collect();
         o.insert("iou".into(), iou.into());
     }
@@ -191,7 +221,13 @@ pub fn print_tables(s: &Scores) {
     }
     if let Some((m, matrix)) = &s.segmentation {
         println!("{m}");
-        println!("{}", ClassIou { matrix, classes: s.classes });
+        println!(
+            "{}",
+            ClassIou {
+                matrix,
+                classes: s.classes
+            }
+        );
     }
 }
 

@@ -5,8 +5,15 @@ use std::path::Path;
 use std::process::Command;
 
 fn s3m(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_s3m")).args(args).output().expect("run s3m");
-    (out.status.success(), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+    let out = Command::new(env!("CARGO_BIN_EXE_s3m"))
+        .args(args)
+        .output()
+        .expect("run s3m");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
 }
 
 fn json(stdout: &str) -> serde_json::Value {
@@ -28,7 +35,17 @@ fn read8(path: &Path) -> ImageBuffer<Luma<u8>, Vec<u8>> {
 fn scores_of_edited_ground_truth() {
     let dir = tempfile::tempdir().unwrap();
     let gt = dir.path().join("gt");
-    let (ok, _, err) = s3m(&["synth", "--out", gt.to_str().unwrap(), "--frames", "3", "--size", "320x96", "--seed", "5"]);
+    let (ok, _, err) = s3m(&[
+        "synth",
+        "--out",
+        gt.to_str().unwrap(),
+        "--frames",
+        "3",
+        "--size",
+        "320x96",
+        "--seed",
+        "5",
+    ]);
     assert!(ok, "synth failed: {err}");
     let training = gt.join("training");
     let pred = dir.path().join("pred");
@@ -57,7 +74,14 @@ fn scores_of_edited_ground_truth() {
         sem.save(pred.join("semantic").join(&name)).unwrap();
     }
     assert!(road > 0 && valid > 0);
-    let (ok, out, err) = s3m(&["score", "--pred", pred.to_str().unwrap(), "--gt", training.to_str().unwrap(), "--json"]);
+    let (ok, out, err) = s3m(&[
+        "score",
+        "--pred",
+        pred.to_str().unwrap(),
+        "--gt",
+        training.to_str().unwrap(),
+        "--json",
+    ]);
     assert!(ok, "score failed: {err}");
     let j = json(&out);
     assert_eq!(j["frames"], 3);
@@ -68,22 +92,54 @@ fn scores_of_edited_ground_truth() {
     assert_eq!(j["d1"], 0.0);
     assert_eq!(j["seg_pixels"], labelled);
     let acc = 100.0 * (labelled - road) as f64 / labelled as f64;
-    assert!((j["acc"].as_f64().unwrap() - acc).abs() < 1e-9, "{} vs {acc}", j["acc"]);
+    assert!(
+        (j["acc"].as_f64().unwrap() - acc).abs() < 1e-9,
+        "{} vs {acc}",
+        j["acc"]
+    );
     assert_eq!(j["iou"]["road"], 0.0);
     assert_eq!(j["iou"]["building"], 100.0);
-    for key in ["macc", "miou", "fwiou", "precision", "recall", "f1", "precision_macro", "recall_macro", "f1_macro"] {
+    for key in [
+        "macc",
+        "miou",
+        "fwiou",
+        "precision",
+        "recall",
+        "f1",
+        "precision_macro",
+        "recall_macro",
+        "f1_macro",
+    ] {
         assert!(j[key].is_number(), "missing {key}");
     }
-    assert_eq!(j["recall"], j["acc"], "weighted recall over one matrix equals Acc");
+    assert_eq!(
+        j["recall"], j["acc"],
+        "weighted recall over one matrix equals Acc"
+    );
 
     // The same files as tables for people.
-    let (ok, out, _) = s3m(&["score", "--pred", pred.to_str().unwrap(), "--gt", training.to_str().unwrap()]);
+    let (ok, out, _) = s3m(&[
+        "score",
+        "--pred",
+        pred.to_str().unwrap(),
+        "--gt",
+        training.to_str().unwrap(),
+    ]);
     assert!(ok);
-    assert!(out.contains("EPE") && out.contains("mIoU") && out.contains("per-class IoU"), "{out}");
+    assert!(
+        out.contains("EPE") && out.contains("mIoU") && out.contains("per-class IoU"),
+        "{out}"
+    );
 
     // A frame missing inside a present prediction folder is an error naming the file.
     std::fs::remove_file(pred.join("disp_0/000001_10.png")).unwrap();
-    let (ok, _, err) = s3m(&["score", "--pred", pred.to_str().unwrap(), "--gt", training.to_str().unwrap()]);
+    let (ok, _, err) = s3m(&[
+        "score",
+        "--pred",
+        pred.to_str().unwrap(),
+        "--gt",
+        training.to_str().unwrap(),
+    ]);
     assert!(!ok);
     assert!(err.contains("000001_10.png"), "{err}");
 }
@@ -92,8 +148,25 @@ fn scores_of_edited_ground_truth() {
 fn nothing_to_score_is_an_error() {
     let dir = tempfile::tempdir().unwrap();
     let gt = dir.path().join("gt");
-    assert!(s3m(&["synth", "--out", gt.to_str().unwrap(), "--frames", "1", "--size", "64x32"]).0);
-    let (ok, _, err) = s3m(&["score", "--pred", dir.path().to_str().unwrap(), "--gt", gt.join("training").to_str().unwrap()]);
+    assert!(
+        s3m(&[
+            "synth",
+            "--out",
+            gt.to_str().unwrap(),
+            "--frames",
+            "1",
+            "--size",
+            "64x32"
+        ])
+        .0
+    );
+    let (ok, _, err) = s3m(&[
+        "score",
+        "--pred",
+        dir.path().to_str().unwrap(),
+        "--gt",
+        gt.join("training").to_str().unwrap(),
+    ]);
     assert!(!ok);
     assert!(err.contains("nothing to score"), "{err}");
 }

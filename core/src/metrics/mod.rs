@@ -8,13 +8,21 @@ pub mod segmentation;
 pub mod stereo;
 
 pub use report::ClassIou;
-pub use segmentation::{ConfusionMatrix, SegmentationMetrics, MAX_CLASSES};
-pub use stereo::{StereoAccumulator, StereoMetrics, MAX_DISPARITY};
+pub use segmentation::{ConfusionMatrix, MAX_CLASSES, SegmentationMetrics};
+pub use stereo::{MAX_DISPARITY, StereoAccumulator, StereoMetrics};
 
 fn percent(part: u64, whole: u64) -> f64 {
-    if whole == 0 { 0.0 } else { 100.0 * part as f64 / whole as f64 }
+    if whole == 0 {
+        0.0
+    } else {
+        100.0 * part as f64 / whole as f64
+    }
 }
 
 fn check_len(expected: usize, got: usize) -> Result<(), crate::Error> {
-    if expected == got { Ok(()) } else { Err(crate::Error::LengthMismatch { expected, got }) }
+    if expected == got {
+        Ok(())
+    } else {
+        Err(crate::Error::LengthMismatch { expected, got })
+    }
 }

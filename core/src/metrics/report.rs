@@ -13,7 +13,11 @@ impl fmt::Display for StereoMetrics {
         writeln!(f, "  PEP>3   {:>8.3} %", self.pep3)?;
         write!(f, "  D1-all  {:>8.3} %  (>3 px and >5 %)", self.d1)?;
         if self.non_finite_predictions > 0 {
-            write!(f, "\n  warning: {} non-finite predictions counted as outliers", self.non_finite_predictions)?;
+            write!(
+                f,
+                "\n  warning: {} non-finite predictions counted as outliers",
+                self.non_finite_predictions
+            )?;
         }
         Ok(())
     }
@@ -27,10 +31,25 @@ impl fmt::Display for SegmentationMetrics {
         writeln!(f, "  mIoU    {:>8.3} %", self.miou)?;
         writeln!(f, "  fwIoU   {:>8.3} %", self.fwiou)?;
         writeln!(f, "                weighted   macro")?;
-        writeln!(f, "  Pre     {:>8.3} % {:>8.3} %", self.precision_weighted, self.precision_macro)?;
-        writeln!(f, "  Rec     {:>8.3} % {:>8.3} %", self.recall_weighted, self.recall_macro)?;
-        writeln!(f, "  F1      {:>8.3} % {:>8.3} %", self.f1_weighted, self.f1_macro)?;
-        write!(f, "  (weighted = by GT support; weighted Rec over one global matrix equals Acc)")
+        writeln!(
+            f,
+            "  Pre     {:>8.3} % {:>8.3} %",
+            self.precision_weighted, self.precision_macro
+        )?;
+        writeln!(
+            f,
+            "  Rec     {:>8.3} % {:>8.3} %",
+            self.recall_weighted, self.recall_macro
+        )?;
+        writeln!(
+            f,
+            "  F1      {:>8.3} % {:>8.3} %",
+            self.f1_weighted, self.f1_macro
+        )?;
+        write!(
+            f,
+            "  (weighted = by GT support; weighted Rec over one global matrix equals Acc)"
+        )
     }
 }
 

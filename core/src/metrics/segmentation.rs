@@ -45,7 +45,9 @@ pub struct SegmentationMetrics {
 
 impl core::fmt::Debug for ConfusionMatrix {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.debug_struct("ConfusionMatrix").field("classes", &self.classes).finish_non_exhaustive()
+        f.debug_struct("ConfusionMatrix")
+            .field("classes", &self.classes)
+            .finish_non_exhaustive()
     }
 }
 
@@ -59,9 +61,15 @@ impl ConfusionMatrix {
             return Err(Error::NoClasses);
         }
         if classes > MAX_CLASSES {
-            return Err(Error::TooManyClasses { classes, max: MAX_CLASSES });
+            return Err(Error::TooManyClasses {
+                classes,
+                max: MAX_CLASSES,
+            });
         }
-        Ok(Self { classes, counts: [[0; MAX_CLASSES + 1]; MAX_CLASSES] })
+        Ok(Self {
+            classes,
+            counts: [[0; MAX_CLASSES + 1]; MAX_CLASSES],
+        })
     }
 
     pub fn classes(&self) -> usize {
@@ -99,17 +107,26 @@ impl ConfusionMatrix {
 
     /// `M[gt][pred]`; `pred == classes()` reads the out-of-space column.
     pub fn count(&self, gt: usize, pred: usize) -> u64 {
-        self.counts.get(gt).and_then(|r| r.get(pred)).copied().unwrap_or(0)
+        self.counts
+            .get(gt)
+            .and_then(|r| r.get(pred))
+            .copied()
+            .unwrap_or(0)
     }
 
     /// Ground-truth support n_c.
     pub fn support(&self, c: usize) -> u64 {
-        self.counts.get(c).map_or(0, |r| r[..=self.classes].iter().sum())
+        self.counts
+            .get(c)
+            .map_or(0, |r| r[..=self.classes].iter().sum())
     }
 
     /// Predicted count p_c.
     pub fn predicted(&self, c: usize) -> u64 {
-        self.counts[..self.classes].iter().map(|r| r.get(c).copied().unwrap_or(0)).sum()
+        self.counts[..self.classes]
+            .iter()
+            .map(|r| r.get(c).copied().unwrap_or(0))
+            .sum()
     }
 
     pub fn total(&self) -> u64 {
@@ -230,7 +247,8 @@ mod tests {
         let mut a = ConfusionMatrix::new(3).unwrap();
         a.add_frame(&[0, 0, 0, 0], &[0, 0, 0, 1]).unwrap();
         let mut b = ConfusionMatrix::new(3).unwrap();
-        b.add_frame(&[1, 1, 1, 1, IGNORE], &[1, 1, 2, 2, 0]).unwrap();
+        b.add_frame(&[1, 1, 1, 1, IGNORE], &[1, 1, 2, 2, 0])
+            .unwrap();
         a.merge(&b).unwrap();
         assert_eq!(a, example());
         assert!(a.merge(&ConfusionMatrix::new(2).unwrap()).is_err());
@@ -239,7 +257,10 @@ mod tests {
     #[test]
     fn bad_label_spaces_are_errors() {
         assert_eq!(ConfusionMatrix::new(0).unwrap_err(), Error::NoClasses);
-        assert!(matches!(ConfusionMatrix::new(65), Err(Error::TooManyClasses { .. })));
+        assert!(matches!(
+            ConfusionMatrix::new(65),
+            Err(Error::TooManyClasses { .. })
+        ));
         let mut m = ConfusionMatrix::new(3).unwrap();
         assert!(m.add_frame(&[0], &[0, 1]).is_err());
     }

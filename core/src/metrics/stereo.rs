@@ -108,7 +108,11 @@ impl StereoAccumulator {
 
     pub fn metrics(&self) -> StereoMetrics {
         StereoMetrics {
-            epe: if self.pixels == 0 { 0.0 } else { self.sum_abs_error / self.pixels as f64 },
+            epe: if self.pixels == 0 {
+                0.0
+            } else {
+                self.sum_abs_error / self.pixels as f64
+            },
             pep1: percent(self.over_1px, self.pixels),
             pep3: percent(self.over_3px, self.pixels),
             d1: percent(self.d1_outliers, self.pixels),
@@ -147,7 +151,8 @@ mod tests {
         let mut acc = StereoAccumulator::default();
         acc.add_frame(&[14.0], &[10.0], &[true]).unwrap();
         let mut b = StereoAccumulator::default();
-        b.add_frame(&[5.0, 6.0, 7.0], &[5.0, 6.0, 7.0], &[true; 3]).unwrap();
+        b.add_frame(&[5.0, 6.0, 7.0], &[5.0, 6.0, 7.0], &[true; 3])
+            .unwrap();
         acc.merge(&b);
         assert!((acc.metrics().epe - 1.0).abs() < 1e-12);
         assert!((acc.metrics().pep3 - 25.0).abs() < 1e-12);
@@ -168,7 +173,10 @@ mod tests {
         let mut acc = StereoAccumulator::default();
         assert_eq!(
             acc.add_frame(&[1.0], &[1.0, 2.0], &[true, true]),
-            Err(Error::LengthMismatch { expected: 2, got: 1 })
+            Err(Error::LengthMismatch {
+                expected: 2,
+                got: 1
+            })
         );
         assert_eq!(acc.metrics().pixels, 0);
     }
