@@ -3,7 +3,7 @@
 use super::super::builder::Builder;
 use super::super::kind::Kind;
 use super::super::scene::NEAREST;
-use super::super::texture::{Pattern, Rgb};
+use super::super::texture::{Material, Pattern, Rgb};
 
 const LEAVES: [Rgb; 4] = [
     [0.16, 0.34, 0.1],
@@ -43,17 +43,22 @@ pub fn tree(b: &mut Builder, x: f64, z: f64, scale: f64) {
     }
 }
 
+/// A leafy material: `base` jittered by `tone`, its shadows `shade` times as bright.
+fn foliage(b: &mut Builder, kind: Kind, base: Rgb, tone: f64, shade: f32) -> Material {
+    let c = b.tone(base, tone);
+    b.material(
+        kind,
+        c,
+        Pattern::Foliage {
+            shade: c.map(|v| v * shade),
+        },
+    )
+}
+
 /// The leaves of a tree.
 pub fn crown(b: &mut Builder, at: [f64; 3], radii: [f64; 3]) {
     let leaves = b.rng.pick(&LEAVES);
-    let leaves = b.tone(leaves, 0.15);
-    let m = b.material(
-        Kind::Tree,
-        leaves,
-        Pattern::Foliage {
-            shade: leaves.map(|c| c * 0.45),
-        },
-    );
+    let m = foliage(b, Kind::Tree, leaves, 0.15, 0.45);
     b.blob(at, radii, m);
 }
 
@@ -65,14 +70,7 @@ pub fn bush(b: &mut Builder, x: f64, z: f64) {
         b.rng.range(0.4, 1.5),
     ];
     let leaves = b.rng.pick(&LEAVES);
-    let leaves = b.tone(leaves, 0.2);
-    let m = b.material(
-        Kind::Vegetation,
-        leaves,
-        Pattern::Foliage {
-            shade: leaves.map(|c| c * 0.5),
-        },
-    );
+    let m = foliage(b, Kind::Vegetation, leaves, 0.2, 0.5);
     b.blob([x, 0.5 * r[1], z], r, m);
 }
 
@@ -80,26 +78,12 @@ pub fn bush(b: &mut Builder, x: f64, z: f64) {
 pub fn hedge(b: &mut Builder, x: f64, z: [f64; 2]) {
     let (depth, height) = (b.rng.range(0.6, 1.2), b.rng.range(0.8, 2.0));
     let leaves = b.rng.pick(&LEAVES);
-    let leaves = b.tone(leaves, 0.15);
-    let m = b.material(
-        Kind::Vegetation,
-        leaves,
-        Pattern::Foliage {
-            shade: leaves.map(|c| c * 0.55),
-        },
-    );
+    let m = foliage(b, Kind::Vegetation, leaves, 0.15, 0.55);
     b.cuboid([x - 0.5 * depth, x + 0.5 * depth], [0.0, height], z, m);
 }
 
 /// A grassy hill far away.
 pub fn hill(b: &mut Builder, at: [f64; 3], radii: [f64; 3]) {
-    let grass = b.tone([0.3, 0.4, 0.16], 0.15);
-    let m = b.material(
-        Kind::Terrain,
-        grass,
-        Pattern::Foliage {
-            shade: grass.map(|c| c * 0.6),
-        },
-    );
+    let m = foliage(b, Kind::Terrain, [0.3, 0.4, 0.16], 0.15, 0.6);
     b.blob(at, radii, m);
 }
