@@ -170,3 +170,49 @@ fn nothing_to_score_is_an_error() {
     assert!(!ok);
     assert!(err.contains("nothing to score"), "{err}");
 }
+
+/// vKITTI2 ground truth: predictions are vKITTI2 class ids named by the reader's frame order.
+#[test]
+fn vkitti2_labels_scored_against_themselves() {
+    let dir = tempfile::tempdir().unwrap();
+    let gt = dir.path().join("gt");
+    let args = [
+        "synth",
+        "--out",
+        gt.to_str().unwrap(),
+        "--layout",
+        "vkitti2",
+        "--frames",
+        "2",
+        "--size",
+        "160x64",
+    ];
+    assert!(s3m(&args).0);
+    let set = s3m_trainer::data::open(s3m_trainer::data::Format::Vkitti2, &gt).unwrap();
+    let pred = dir.path().join("pred/semantic");
+    std::fs::create_dir_all(&pred).unwrap();
+    for i in 0..set.len() {
+        let labels = set.ground_truth(i).unwrap().labels.unwrap();
+        let img =
+            ImageBuffer::<Luma<u8>, _>::from_raw(labels.width, labels.height, labels.ids).unwrap();
+        img.save(pred.join(format!("{i:06}_10.png"))).unwrap();
+    }
+    let pred_root = dir.path().join("pred");
+    let (ok, out, err) = s3m(&[
+        "score",
+        "--pred",
+        pred_root.to_str().unwrap(),
+        "--gt",
+        gt.to_str().unwrap(),
+        "--format",
+        "vkitti2",
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let j = json(&out);
+    assert_eq!(j["frames"], 2);
+    assert_eq!(j["seg_pixels"], 2 * 160 * 64);
+    assert_eq!(j["acc"], 100.0);
+    assert_eq!(j["miou"], 100.0);
+    assert!(j.get("epe").is_none(), "no disp_0/, no stereo scores");
+}
