@@ -1,0 +1,184 @@
+//! Building blocks shared by the network's parts: convolutions with PyTorch's padding rule,
+//! normalisation layers with fixed BN statistics, RAFT-Stereo's residual block and ResNet's
+//! basic and bottleneck blocks.
+
+use crate::config::{BlockKind, Norm};
+use burn::module::Module;
+use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::{BatchNorm, BatchNormConfig, InstanceNorm, InstanceNormConfig, PaddingConfig2d};
+use burn::tensor::activation::relu;
+use burn::tensor::{Device, Tensor};
+
+/// A k×k convolution with padding k/2 and the given stride (PyTorch's default initialisation).
+pub fn conv(cin: usize, cout: usize, k: usize, stride: usize, bias: bool, device: &Device) -> Conv2d {
+    let p = k / 2;
+    Conv2dConfig::new([cin, cout], [k, k])
+        .with_stride([stride, stride])
+        .with_padding(PaddingConfig2d::Explicit(p, p, p, p))
+        .with_bias(bias)
+        .init(device)
+}
+
+/// A normalisation layer. Batch norm uses its stored statistics whenever `fixed_statistics`
+/// is set (decision 11: RAFT-Stereo's frozen BN, so small batches cannot destabilise it and
+/// the int8 exporter can fold it); γ and β still train.
+#[derive(Module, Debug)]
+pub struct NormLayer {
+    pub batch: Option<BatchNorm>,
+    pub instance: Option<InstanceNorm>,
+    pub fixed_statistics: bool,
+}
+
+impl NormLayer {
+    pub fn new(norm: Norm, channels: usize, device: &Device) -> Self {
+        Self {
+            batch: (norm == Norm::Batch).then(|| BatchNormConfig::new(channels).init(device)),
+            instance: (norm == Norm::Instance)
+                .then(|| InstanceNormConfig::new(channels).with_affine(false).init(device)),
+            fixed_statistics: true,
+        }
+    }
+
+    pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        match (&self.batch, &self.instance) {
+            (Some(bn), _) if self.fixed_statistics => burn::tensor::module::batch_norm(
+                x,
+                bn.gamma.val(),
+                bn.beta.val(),
+                bn.running_mean.value(),
+                bn.running_var.value(),
+                bn.epsilon,
+            ),
+            (Some(bn), _) => bn.forward(x),
+            (None, Some(inorm)) => inorm.forward(x),
+            (None, None) => x,
+        }
+    }
+}
+
+/// conv → norm → ReLU.
+#[derive(Module, Debug)]
+pub struct ConvNormRelu {
+    pub conv: Conv2d,
+    pub norm: NormLayer,
+}
+
+impl ConvNormRelu {
+    pub fn new(cin: usize, cout: usize, k: usize, stride: usize, norm: Norm, device: &Device) -> Self {
+        Self { conv: conv(cin, cout, k, stride, true, device), norm: NormLayer::new(norm, cout, device) }
+    }
+
+    pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        relu(self.norm.forward(self.conv.forward(x)))
+    }
+}
+
+/// 1×1 projection shortcut with its norm, for blocks that change stride or width.
+#[derive(Module, Debug)]
+pub struct Shortcut {
+    pub conv: Conv2d,
+    pub norm: NormLayer,
+}
+
+impl Shortcut {
+    fn needed(cin: usize, cout: usize, stride: usize, norm: Norm, bias: bool, device: &Device) -> Option<Self> {
+        (stride != 1 || cin != cout)
+            .then(|| Self { conv: conv(cin, cout, 1, stride, bias, device), norm: NormLayer::new(norm, cout, device) })
+    }
+
+    fn forward(this: &Option<Self>, x: Tensor<4>) -> Tensor<4> {
+        match this {
+            Some(s) => s.norm.forward(s.conv.forward(x)),
+            None => x,
+        }
+    }
+}
+
+/// RAFT-Stereo's residual block (architecture §1.1): two 3×3 convs with bias, norm and ReLU
+/// after each, ReLU after the sum.
+#[derive(Module, Debug)]
+pub struct ResidualBlock {
+    pub conv1: Conv2d,
+    pub norm1: NormLayer,
+    pub conv2: Conv2d,
+    pub norm2: NormLayer,
+    pub downsample: Option<Shortcut>,
+}
+
+impl ResidualBlock {
+    pub fn new(cin: usize, cout: usize, norm: Norm, stride: usize, device: &Device) -> Self {
+        Self {
+            conv1: conv(cin, cout, 3, stride, true, device),
+            norm1: NormLayer::new(norm, cout, device),
+            conv2: conv(cout, cout, 3, 1, true, device),
+            norm2: NormLayer::new(norm, cout, device),
+            downsample: Shortcut::needed(cin, cout, stride, norm, true, device),
+        }
+    }
+
+    pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        let y = relu(self.norm1.forward(self.conv1.forward(x.clone())));
+        let y = relu(self.norm2.forward(self.conv2.forward(y)));
+        relu(Shortcut::forward(&self.downsample, x) + y)
+    }
+}
+
+/// A ResNet block (torchvision v1.5: the stride sits on the 3×3 conv), convs without bias,
+/// BN after each conv, ReLU after the sum. Basic: 3×3, 3×3. Bottleneck: 1×1, 3×3, 1×1 ×4.
+#[derive(Module, Debug)]
+pub struct ResNetBlock {
+    pub convs: Vec<Conv2d>,
+    pub norms: Vec<NormLayer>,
+    pub downsample: Option<Shortcut>,
+}
+
+impl ResNetBlock {
+    /// Output channels of a block of inner width `width`.
+    pub fn out_channels(kind: BlockKind, width: usize) -> usize {
+        match kind {
+            BlockKind::Basic => width,
+            BlockKind::Bottleneck => 4 * width,
+        }
+    }
+
+    pub fn new(kind: BlockKind, cin: usize, width: usize, stride: usize, device: &Device) -> Self {
+        let cout = Self::out_channels(kind, width);
+        // (in, out, kernel, stride) of each conv
+        let shapes: Vec<(usize, usize, usize, usize)> = match kind {
+            BlockKind::Basic => vec![(cin, width, 3, stride), (width, width, 3, 1)],
+            BlockKind::Bottleneck => vec![(cin, width, 1, 1), (width, width, 3, stride), (width, cout, 1, 1)],
+        };
+        Self {
+            convs: shapes.iter().map(|&(i, o, k, s)| conv(i, o, k, s, false, device)).collect(),
+            norms: shapes.iter().map(|&(_, o, _, _)| NormLayer::new(Norm::Batch, o, device)).collect(),
+            downsample: Shortcut::needed(cin, cout, stride, Norm::Batch, false, device),
+        }
+    }
+
+    pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        let last = self.convs.len() - 1;
+        let mut y = x.clone();
+        for (i, (c, n)) in self.convs.iter().zip(&self.norms).enumerate() {
+            y = n.forward(c.forward(y));
+            if i < last {
+                y = relu(y);
+            }
+        }
+        relu(Shortcut::forward(&self.downsample, x) + y)
+    }
+}
+
+/// A ResNet stage: `blocks` blocks, the first carrying the stride and the width change.
+pub fn resnet_stage(
+    kind: BlockKind,
+    cin: usize,
+    width: usize,
+    blocks: usize,
+    stride: usize,
+    device: &Device,
+) -> Vec<ResNetBlock> {
+    let cout = ResNetBlock::out_channels(kind, width);
+    (0..blocks.max(1))
+        .map(|i| if i == 0 { ResNetBlock::new(kind, cin, width, stride, device) } else { ResNetBlock::new(kind, cout, width, 1, device) })
+        .collect()
+}
