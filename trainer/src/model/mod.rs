@@ -1,0 +1,3 @@
+//! The S3M-Net network in Burn, one module per concept of the paper.
+
+pub mod blocks;
