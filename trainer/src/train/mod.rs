@@ -1,0 +1,8 @@
+//! Training: AdamW with a one-cycle schedule, global gradient clipping, fixed-statistics BN,
+//! decision-12 augmentation, validation on a held-out split, JSON-lines metrics and atomic
+//! checkpoints with exact resume.
+
+pub mod batch;
+pub mod checkpoint;
+pub mod clip;
+pub mod schedule;
