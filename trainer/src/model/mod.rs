@@ -1,3 +1,5 @@
 //! The S3M-Net network in Burn, one module per concept of the paper.
 
 pub mod blocks;
+pub mod decoder;
+pub mod ffa;
