@@ -1,5 +1,7 @@
 //! The S3M-Net network in Burn, one module per concept of the paper.
 
 pub mod blocks;
+pub mod corr;
 pub mod decoder;
 pub mod ffa;
+pub mod upsample;
