@@ -4,4 +4,5 @@ pub mod blocks;
 pub mod corr;
 pub mod decoder;
 pub mod ffa;
+pub mod update;
 pub mod upsample;
