@@ -3,6 +3,7 @@
 pub mod blocks;
 pub mod corr;
 pub mod decoder;
+pub mod encoder;
 pub mod ffa;
 pub mod update;
 pub mod upsample;
