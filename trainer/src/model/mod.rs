@@ -5,5 +5,6 @@ pub mod corr;
 pub mod decoder;
 pub mod encoder;
 pub mod ffa;
+pub mod stereo;
 pub mod update;
 pub mod upsample;
