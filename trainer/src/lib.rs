@@ -4,5 +4,6 @@
 pub mod augment;
 pub mod config;
 pub mod data;
+pub mod loss;
 pub mod model;
 pub mod train;
