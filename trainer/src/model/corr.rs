@@ -36,8 +36,11 @@ impl CorrBlock {
     pub fn new(fmap1: Tensor<4>, fmap2: Tensor<4>, cfg: &CorrConfig) -> Self {
         let [b, d, h, w] = fmap1.dims();
         let scale = 1.0 / (d as f64).sqrt();
-        // [B·h, w, D]: one row of the image per batch entry.
-        let rows = |f: Tensor<4>| f.permute([0, 2, 3, 1]).reshape([b * h, w, d]);
+        // [B·h, w_k, D]: one row of the image per batch entry.
+        let rows = |f: Tensor<4>| {
+            let wk = f.dims()[3];
+            f.permute([0, 2, 3, 1]).reshape([b * h, wk, d])
+        };
         let store = match cfg.implementation {
             CorrImpl::Reg => {
                 let volume = rows(fmap1)
@@ -58,11 +61,7 @@ impl CorrBlock {
                 let mut right = vec![rows(level.clone())];
                 while right.len() < cfg.levels && level.dims()[3] >= 2 {
                     level = halve_width(level);
-                    right.push(level.clone().permute([0, 2, 3, 1]).reshape([
-                        b * h,
-                        level.dims()[3],
-                        d,
-                    ]));
+                    right.push(rows(level.clone()));
                 }
                 Store::Features {
                     left: Box::new(rows(fmap1).mul_scalar(scale)),
@@ -163,8 +162,15 @@ impl Taps {
             .greater_equal_elem(0.0)
             .bool_and(column.clone().lower_equal_elem(last))
             .float();
+        // Some backends do not bounds-check gather: a diverged (NaN) coordinate must still
+        // index inside the level; the NaN still reaches the output through `frac`.
+        let index = column
+            .clone()
+            .mask_fill(column.is_nan(), 0.0)
+            .clamp(0.0, last)
+            .int();
         Self {
-            index: column.clamp(0.0, last).int(),
+            index,
             inside,
             frac,
         }
