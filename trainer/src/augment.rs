@@ -83,18 +83,24 @@ impl Jitter {
 
     fn apply(&self, img: &mut RgbImage) {
         let n = (img.width() * img.height()).max(1) as f32;
-        let mean_gray = img.pixels().map(|p| gray(p.0.map(f32::from))).sum::<f32>() / n * self.brightness;
+        let mean_gray =
+            img.pixels().map(|p| gray(p.0.map(f32::from))).sum::<f32>() / n * self.brightness;
         // Hue: rotation about the grey axis in RGB space.
         let (s, c) = (self.hue * std::f32::consts::TAU).sin_cos();
         let k = (1.0 - c) / 3.0;
         let r3 = 3f32.sqrt().recip() * s;
-        let rot = [[c + k, k - r3, k + r3], [k + r3, c + k, k - r3], [k - r3, k + r3, c + k]];
+        let rot = [
+            [c + k, k - r3, k + r3],
+            [k + r3, c + k, k - r3],
+            [k - r3, k + r3, c + k],
+        ];
         for p in img.pixels_mut() {
             let v = p.0.map(|x| f32::from(x) * self.brightness);
             let v = v.map(|x| mean_gray + (x - mean_gray) * self.contrast);
             let g = gray(v);
             let v = v.map(|x| g + (x - g) * self.saturation);
-            let v: [f32; 3] = std::array::from_fn(|i| rot[i][0] * v[0] + rot[i][1] * v[1] + rot[i][2] * v[2]);
+            let v: [f32; 3] =
+                std::array::from_fn(|i| rot[i][0] * v[0] + rot[i][1] * v[1] + rot[i][2] * v[2]);
             p.0 = v.map(|x| x.round().clamp(0.0, 255.0) as u8);
         }
     }
@@ -108,11 +114,18 @@ fn erase(img: &mut RgbImage, cfg: &AugmentConfig, rng: &mut impl Rng) {
     let (w, h) = img.dimensions();
     let n = (w * h).max(1) as u64;
     let mut sum = [0u64; 3];
-    img.pixels().for_each(|p| (0..3).for_each(|c| sum[c] += u64::from(p[c])));
+    img.pixels()
+        .for_each(|p| (0..3).for_each(|c| sum[c] += u64::from(p[c])));
     let mean = Rgb(sum.map(|s| (s / n) as u8));
     for _ in 0..rng.random_range(1..=2) {
-        let (lo, hi) = (cfg.eraser_size[0].min(w).min(h), cfg.eraser_size[1].min(w).min(h));
-        let (dw, dh) = (rng.random_range(lo..=hi.max(lo)), rng.random_range(lo..=hi.max(lo)));
+        let (lo, hi) = (
+            cfg.eraser_size[0].min(w).min(h),
+            cfg.eraser_size[1].min(w).min(h),
+        );
+        let (dw, dh) = (
+            rng.random_range(lo..=hi.max(lo)),
+            rng.random_range(lo..=hi.max(lo)),
+        );
         let (x0, y0) = (rng.random_range(0..=w - dw), rng.random_range(0..=h - dh));
         for y in y0..y0 + dh {
             for x in x0..x0 + dw {
@@ -149,7 +162,12 @@ fn resize_disparity(d: &Disparity, w: u32, h: u32, sx: f32, sy: f32) -> Disparit
             let fx = source(x, sx);
             let (x0, y0) = (fx.floor() as i64, fy.floor() as i64);
             let (tx, ty) = (fx - x0 as f32, fy - y0 as f32);
-            let taps = [at(x0, y0), at(x0 + 1, y0), at(x0, y0 + 1), at(x0 + 1, y0 + 1)];
+            let taps = [
+                at(x0, y0),
+                at(x0 + 1, y0),
+                at(x0, y0 + 1),
+                at(x0 + 1, y0 + 1),
+            ];
             let v = match taps {
                 [Some(a), Some(b), Some(c), Some(e)] => {
                     Some((a * (1.0 - tx) + b * tx) * (1.0 - ty) + (c * (1.0 - tx) + e * tx) * ty)
@@ -160,7 +178,12 @@ fn resize_disparity(d: &Disparity, w: u32, h: u32, sx: f32, sy: f32) -> Disparit
             valid.push(v.is_some());
         }
     }
-    Disparity { width: w, height: h, values, valid }
+    Disparity {
+        width: w,
+        height: h,
+        values,
+        valid,
+    }
 }
 
 fn resize_labels(l: &Labels, w: u32, h: u32, sx: f32, sy: f32) -> Labels {
@@ -172,7 +195,11 @@ fn resize_labels(l: &Labels, w: u32, h: u32, sx: f32, sy: f32) -> Labels {
             ids.push(l.ids[(sy_ * l.width + sx_) as usize]);
         }
     }
-    Labels { width: w, height: h, ids }
+    Labels {
+        width: w,
+        height: h,
+        ids,
+    }
 }
 
 fn crop_rgb(img: &RgbImage, x0: u32, y0: u32, w: u32, h: u32) -> RgbImage {
@@ -180,7 +207,13 @@ fn crop_rgb(img: &RgbImage, x0: u32, y0: u32, w: u32, h: u32) -> RgbImage {
 }
 
 fn crop_vec<T: Copy>(v: &[T], width: u32, x0: u32, y0: u32, w: u32, h: u32) -> Vec<T> {
-    (y0..y0 + h).flat_map(|y| v[(y * width + x0) as usize..(y * width + x0 + w) as usize].iter().copied()).collect()
+    (y0..y0 + h)
+        .flat_map(|y| {
+            v[(y * width + x0) as usize..(y * width + x0 + w) as usize]
+                .iter()
+                .copied()
+        })
+        .collect()
 }
 
 /// One augmented training crop of `sample`. The crop must fit the image at the smallest
@@ -190,7 +223,11 @@ pub fn augment(sample: &Sample, cfg: &AugmentConfig, rng: &mut impl Rng) -> Samp
     let (mut left, mut right) = (sample.left.clone(), sample.right.clone());
     if let Some(p) = &cfg.photometric {
         let a = Jitter::draw(p, rng);
-        let b = if rng.random_bool(p.asymmetric) { Jitter::draw(p, rng) } else { a };
+        let b = if rng.random_bool(p.asymmetric) {
+            Jitter::draw(p, rng)
+        } else {
+            a
+        };
         a.apply(&mut left);
         b.apply(&mut right);
     }
@@ -207,11 +244,22 @@ pub fn augment(sample: &Sample, cfg: &AugmentConfig, rng: &mut impl Rng) -> Samp
         sy *= 2f32.powf(rng.random_range(-cfg.stretch..=cfg.stretch));
     }
     let (sx, sy) = (sx.max(min_scale), sy.max(min_scale));
-    let (nw, nh) = (((w as f32) * sx).round() as u32, ((h as f32) * sy).round() as u32);
+    let (nw, nh) = (
+        ((w as f32) * sx).round() as u32,
+        ((h as f32) * sy).round() as u32,
+    );
     let (sx, sy) = (nw as f32 / w as f32, nh as f32 / h as f32);
     let (left, right) = (resize_rgb(&left, nw, nh), resize_rgb(&right, nw, nh));
-    let disparity = sample.gt.disparity.as_ref().map(|d| resize_disparity(d, nw, nh, sx, sy));
-    let labels = sample.gt.labels.as_ref().map(|l| resize_labels(l, nw, nh, sx, sy));
+    let disparity = sample
+        .gt
+        .disparity
+        .as_ref()
+        .map(|d| resize_disparity(d, nw, nh, sx, sy));
+    let labels = sample
+        .gt
+        .labels
+        .as_ref()
+        .map(|l| resize_labels(l, nw, nh, sx, sy));
 
     let x0 = rng.random_range(0..=nw - cw);
     let y0 = rng.random_range(0..=nh - ch);
@@ -228,7 +276,11 @@ pub fn augment(sample: &Sample, cfg: &AugmentConfig, rng: &mut impl Rng) -> Samp
                 values: crop_vec(&d.values, nw, x0, y0, cw, ch),
                 valid: crop_vec(&d.valid, nw, x0, y0, cw, ch),
             }),
-            labels: labels.map(|l| Labels { width: cw, height: ch, ids: crop_vec(&l.ids, nw, x0, y0, cw, ch) }),
+            labels: labels.map(|l| Labels {
+                width: cw,
+                height: ch,
+                ids: crop_vec(&l.ids, nw, x0, y0, cw, ch),
+            }),
         },
     }
 }
@@ -243,28 +295,52 @@ mod tests {
         let left = RgbImage::from_fn(w, h, |x, y| Rgb([(x * 3) as u8, (y * 5) as u8, 90]));
         // Sparse GT: every fourth column valid with disparity 10 + x/10.
         let valid: Vec<bool> = (0..w * h).map(|i| i % w % 4 == 0).collect();
-        let values = (0..w * h).map(|i| if i % w % 4 == 0 { 10.0 + (i % w) as f32 / 10.0 } else { 0.0 }).collect();
+        let values = (0..w * h)
+            .map(|i| {
+                if i % w % 4 == 0 {
+                    10.0 + (i % w) as f32 / 10.0
+                } else {
+                    0.0
+                }
+            })
+            .collect();
         Sample {
             id: "t".into(),
             right: left.clone(),
             left,
             gt: GroundTruth {
-                disparity: Some(Disparity { width: w, height: h, values, valid }),
-                labels: Some(Labels { width: w, height: h, ids: (0..w * h).map(|i| (i % w < w / 2) as u8).collect() }),
+                disparity: Some(Disparity {
+                    width: w,
+                    height: h,
+                    values,
+                    valid,
+                }),
+                labels: Some(Labels {
+                    width: w,
+                    height: h,
+                    ids: (0..w * h).map(|i| (i % w < w / 2) as u8).collect(),
+                }),
             },
         }
     }
 
     #[test]
     fn crops_have_the_configured_size_and_valid_labels() {
-        let cfg = AugmentConfig { crop: [32, 64], eraser_size: [5, 10], ..AugmentConfig::default() };
+        let cfg = AugmentConfig {
+            crop: [32, 64],
+            eraser_size: [5, 10],
+            ..AugmentConfig::default()
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         for _ in 0..20 {
             let out = augment(&sample(80, 48), &cfg, &mut rng);
             assert_eq!(out.left.dimensions(), (64, 32));
             assert_eq!(out.right.dimensions(), (64, 32));
             let l = out.gt.labels.unwrap();
-            assert!(l.ids.iter().all(|&i| i <= 1), "nearest neighbour never invents a label");
+            assert!(
+                l.ids.iter().all(|&i| i <= 1),
+                "nearest neighbour never invents a label"
+            );
             let d = out.gt.disparity.unwrap();
             assert_eq!(d.values.len(), 64 * 32);
             for (&v, &ok) in d.values.iter().zip(&d.valid) {
@@ -279,19 +355,33 @@ mod tests {
         // Upscaling ×1.5: every output value must be a source value × 1.5 or a blend of four
         // valid ones; with every fourth column valid, no four-tap neighbourhood is all valid.
         let d = resize_disparity(s.gt.disparity.as_ref().unwrap(), 60, 12, 1.5, 1.5);
-        let sources: Vec<f32> = (0..40).filter(|x| x % 4 == 0).map(|x| (10.0 + x as f32 / 10.0) * 1.5).collect();
+        let sources: Vec<f32> = (0..40)
+            .filter(|x| x % 4 == 0)
+            .map(|x| (10.0 + x as f32 / 10.0) * 1.5)
+            .collect();
         for (&v, &ok) in d.values.iter().zip(&d.valid) {
             if ok {
-                assert!(sources.iter().any(|&s| (s - v).abs() < 1e-5), "{v} is not a scaled source value");
+                assert!(
+                    sources.iter().any(|&s| (s - v).abs() < 1e-5),
+                    "{v} is not a scaled source value"
+                );
             }
         }
         assert!(d.valid.iter().filter(|&&v| v).count() > 0);
-        assert!(d.valid.iter().filter(|&&v| !v).count() > 0, "sparse stays sparse");
+        assert!(
+            d.valid.iter().filter(|&&v| !v).count() > 0,
+            "sparse stays sparse"
+        );
     }
 
     #[test]
     fn dense_disparity_is_scaled_with_the_width() {
-        let d = Disparity { width: 8, height: 4, values: vec![5.0; 32], valid: vec![true; 32] };
+        let d = Disparity {
+            width: 8,
+            height: 4,
+            values: vec![5.0; 32],
+            valid: vec![true; 32],
+        };
         let r = resize_disparity(&d, 16, 4, 2.0, 1.0);
         assert!(r.valid.iter().all(|&v| v));
         assert!(r.values.iter().all(|&v| (v - 10.0).abs() < 1e-6));
@@ -301,11 +391,23 @@ mod tests {
     fn photometric_identity_and_hue_turn() {
         let mut img = RgbImage::from_fn(4, 4, |x, y| Rgb([(x * 60) as u8, (y * 60) as u8, 30]));
         let orig = img.clone();
-        Jitter { brightness: 1.0, contrast: 1.0, saturation: 1.0, hue: 0.0 }.apply(&mut img);
+        Jitter {
+            brightness: 1.0,
+            contrast: 1.0,
+            saturation: 1.0,
+            hue: 0.0,
+        }
+        .apply(&mut img);
         assert_eq!(img, orig);
         // A third of a turn maps pure red to pure green.
         let mut red = RgbImage::from_pixel(1, 1, Rgb([200, 0, 0]));
-        Jitter { brightness: 1.0, contrast: 1.0, saturation: 1.0, hue: 1.0 / 3.0 }.apply(&mut red);
+        Jitter {
+            brightness: 1.0,
+            contrast: 1.0,
+            saturation: 1.0,
+            hue: 1.0 / 3.0,
+        }
+        .apply(&mut red);
         assert_eq!(red.get_pixel(0, 0), &Rgb([0, 200, 0]));
     }
 }

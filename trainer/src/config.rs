@@ -177,7 +177,11 @@ impl Preset {
                     matching_norm: Norm::Instance,
                     matching_channels: 256,
                 },
-                corr: CorrConfig { levels: 4, radius: 4, implementation: CorrImpl::Reg },
+                corr: CorrConfig {
+                    levels: 4,
+                    radius: 4,
+                    implementation: CorrImpl::Reg,
+                },
                 update: UpdateConfig {
                     gru_levels: 3,
                     hidden: 128,
@@ -212,7 +216,11 @@ impl Preset {
                     matching_norm: Norm::Batch,
                     matching_channels: 128,
                 },
-                corr: CorrConfig { levels: 4, radius: 4, implementation: CorrImpl::Reg },
+                corr: CorrConfig {
+                    levels: 4,
+                    radius: 4,
+                    implementation: CorrImpl::Reg,
+                },
                 update: UpdateConfig {
                     gru_levels: 2,
                     hidden: 64,
@@ -247,7 +255,11 @@ impl Preset {
                     matching_norm: Norm::Batch,
                     matching_channels: 16,
                 },
-                corr: CorrConfig { levels: 2, radius: 2, implementation: CorrImpl::Reg },
+                corr: CorrConfig {
+                    levels: 2,
+                    radius: 2,
+                    implementation: CorrImpl::Reg,
+                },
                 update: UpdateConfig {
                     gru_levels: 3,
                     hidden: 16,
@@ -328,7 +340,13 @@ impl ModelConfig {
             BlockKind::Basic => 1,
             BlockKind::Bottleneck => 4,
         };
-        [e.stem, e.widths[0] * expansion, e.widths[1] * expansion, e.widths[2] * expansion, e.widths[3] * expansion]
+        [
+            e.stem,
+            e.widths[0] * expansion,
+            e.widths[1] * expansion,
+            e.widths[2] * expansion,
+            e.widths[3] * expansion,
+        ]
     }
 
     /// Checks everything a forward pass relies on; the message says what to change.
@@ -336,10 +354,16 @@ impl ModelConfig {
         let err = |m: String| Err(ConfigError(m));
         let (e, u, c) = (&self.encoder, &self.update, &self.corr);
         if !(2..=3).contains(&e.n_downsample) {
-            return err(format!("encoder.n_downsample is {}; use 2 or 3", e.n_downsample));
+            return err(format!(
+                "encoder.n_downsample is {}; use 2 or 3",
+                e.n_downsample
+            ));
         }
         if !(1..=3).contains(&u.gru_levels) {
-            return err(format!("update.gru_levels is {}; use 1, 2 or 3", u.gru_levels));
+            return err(format!(
+                "update.gru_levels is {}; use 1, 2 or 3",
+                u.gru_levels
+            ));
         }
         if u.slow_fast && u.gru_levels < 2 {
             return err("update.slow_fast needs at least 2 GRU levels".into());
@@ -351,13 +375,23 @@ impl ModelConfig {
             return err("update.train_iters and update.test_iters must be at least 1".into());
         }
         if u.motion[3] <= 2 || e.widths.contains(&0) || e.matching_channels == 0 || u.hidden == 0 {
-            return err("every width must be positive (update.motion[3] > 2: it makes room for the flow)".into());
+            return err(
+                "every width must be positive (update.motion[3] > 2: it makes room for the flow)"
+                    .into(),
+            );
         }
         if self.classes == 0 || self.classes > s3m_core::metrics::MAX_CLASSES {
-            return err(format!("classes is {}; use 1..={}", self.classes, s3m_core::metrics::MAX_CLASSES));
+            return err(format!(
+                "classes is {}; use 1..={}",
+                self.classes,
+                s3m_core::metrics::MAX_CLASSES
+            ));
         }
         if !(self.max_disparity > 0.0) {
-            return err(format!("max_disparity is {}; it must be positive", self.max_disparity));
+            return err(format!(
+                "max_disparity is {}; it must be positive",
+                self.max_disparity
+            ));
         }
         if self.task != Task::StereoOnly {
             let deepest = 2 + u.gru_levels;
@@ -403,9 +437,15 @@ mod tests {
     #[test]
     fn feature_scales_follow_the_stride_rule() {
         let paper = Preset::Paper.config(19);
-        assert_eq!((1..=5).map(|k| paper.feature_scale(k)).collect::<Vec<_>>(), [1, 2, 4, 8, 16]);
+        assert_eq!(
+            (1..=5).map(|k| paper.feature_scale(k)).collect::<Vec<_>>(),
+            [1, 2, 4, 8, 16]
+        );
         let edge = Preset::Edge.config(19);
-        assert_eq!((1..=4).map(|k| edge.feature_scale(k)).collect::<Vec<_>>(), [2, 4, 8, 16]);
+        assert_eq!(
+            (1..=4).map(|k| edge.feature_scale(k)).collect::<Vec<_>>(),
+            [2, 4, 8, 16]
+        );
         assert_eq!(paper.level_channels(), [64, 256, 512, 1024, 2048]);
         assert_eq!(edge.level_channels(), [32, 32, 64, 128, 256]);
         assert_eq!(Preset::Tiny.config(5).level_channels(), [8, 8, 16, 32, 64]);

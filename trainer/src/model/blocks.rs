@@ -10,7 +10,14 @@ use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
 
 /// A k×k convolution with padding k/2 and the given stride (PyTorch's default initialisation).
-pub fn conv(cin: usize, cout: usize, k: usize, stride: usize, bias: bool, device: &Device) -> Conv2d {
+pub fn conv(
+    cin: usize,
+    cout: usize,
+    k: usize,
+    stride: usize,
+    bias: bool,
+    device: &Device,
+) -> Conv2d {
     let p = k / 2;
     Conv2dConfig::new([cin, cout], [k, k])
         .with_stride([stride, stride])
@@ -33,8 +40,11 @@ impl NormLayer {
     pub fn new(norm: Norm, channels: usize, device: &Device) -> Self {
         Self {
             batch: (norm == Norm::Batch).then(|| BatchNormConfig::new(channels).init(device)),
-            instance: (norm == Norm::Instance)
-                .then(|| InstanceNormConfig::new(channels).with_affine(false).init(device)),
+            instance: (norm == Norm::Instance).then(|| {
+                InstanceNormConfig::new(channels)
+                    .with_affine(false)
+                    .init(device)
+            }),
             fixed_statistics: true,
         }
     }
@@ -64,8 +74,18 @@ pub struct ConvNormRelu {
 }
 
 impl ConvNormRelu {
-    pub fn new(cin: usize, cout: usize, k: usize, stride: usize, norm: Norm, device: &Device) -> Self {
-        Self { conv: conv(cin, cout, k, stride, true, device), norm: NormLayer::new(norm, cout, device) }
+    pub fn new(
+        cin: usize,
+        cout: usize,
+        k: usize,
+        stride: usize,
+        norm: Norm,
+        device: &Device,
+    ) -> Self {
+        Self {
+            conv: conv(cin, cout, k, stride, true, device),
+            norm: NormLayer::new(norm, cout, device),
+        }
     }
 
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
@@ -81,9 +101,18 @@ pub struct Shortcut {
 }
 
 impl Shortcut {
-    fn needed(cin: usize, cout: usize, stride: usize, norm: Norm, bias: bool, device: &Device) -> Option<Self> {
-        (stride != 1 || cin != cout)
-            .then(|| Self { conv: conv(cin, cout, 1, stride, bias, device), norm: NormLayer::new(norm, cout, device) })
+    fn needed(
+        cin: usize,
+        cout: usize,
+        stride: usize,
+        norm: Norm,
+        bias: bool,
+        device: &Device,
+    ) -> Option<Self> {
+        (stride != 1 || cin != cout).then(|| Self {
+            conv: conv(cin, cout, 1, stride, bias, device),
+            norm: NormLayer::new(norm, cout, device),
+        })
     }
 
     fn forward(this: &Option<Self>, x: Tensor<4>) -> Tensor<4> {
@@ -146,11 +175,21 @@ impl ResNetBlock {
         // (in, out, kernel, stride) of each conv
         let shapes: Vec<(usize, usize, usize, usize)> = match kind {
             BlockKind::Basic => vec![(cin, width, 3, stride), (width, width, 3, 1)],
-            BlockKind::Bottleneck => vec![(cin, width, 1, 1), (width, width, 3, stride), (width, cout, 1, 1)],
+            BlockKind::Bottleneck => vec![
+                (cin, width, 1, 1),
+                (width, width, 3, stride),
+                (width, cout, 1, 1),
+            ],
         };
         Self {
-            convs: shapes.iter().map(|&(i, o, k, s)| conv(i, o, k, s, false, device)).collect(),
-            norms: shapes.iter().map(|&(_, o, _, _)| NormLayer::new(Norm::Batch, o, device)).collect(),
+            convs: shapes
+                .iter()
+                .map(|&(i, o, k, s)| conv(i, o, k, s, false, device))
+                .collect(),
+            norms: shapes
+                .iter()
+                .map(|&(_, o, _, _)| NormLayer::new(Norm::Batch, o, device))
+                .collect(),
             downsample: Shortcut::needed(cin, cout, stride, Norm::Batch, false, device),
         }
     }
@@ -179,6 +218,12 @@ pub fn resnet_stage(
 ) -> Vec<ResNetBlock> {
     let cout = ResNetBlock::out_channels(kind, width);
     (0..blocks.max(1))
-        .map(|i| if i == 0 { ResNetBlock::new(kind, cin, width, stride, device) } else { ResNetBlock::new(kind, cout, width, 1, device) })
+        .map(|i| {
+            if i == 0 {
+                ResNetBlock::new(kind, cin, width, stride, device)
+            } else {
+                ResNetBlock::new(kind, cout, width, 1, device)
+            }
+        })
         .collect()
 }

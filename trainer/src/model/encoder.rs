@@ -77,9 +77,11 @@ pub struct JointEncoder {
     /// Left-only deeper layers, built when a GRU level or an FFA tap needs them.
     pub layer4: Option<Vec<ResidualBlock>>,
     pub layer5: Option<Vec<ResidualBlock>>,
-    pub matching_block: ResidualBlock,
-    pub matching_conv: Conv2d,
-    /// One context encoder per GRU level, finest first (on layer3, layer4, layer5).
+    /// The matching-feature head; absent in the segmentation-only variant.
+    pub matching_block: Option<ResidualBlock>,
+    pub matching_conv: Option<Conv2d>,
+    /// One context encoder per GRU level, finest first (on layer3, layer4, layer5); none in
+    /// the segmentation-only variant.
     pub context: Vec<ContextLevel>,
 }
 
@@ -105,7 +107,8 @@ impl JointEncoder {
     pub fn new(cfg: &ModelConfig, device: &Device) -> Self {
         let e = &cfg.encoder;
         let (w, norm, ds) = (e.widths, e.norm, e.n_downsample);
-        let levels = cfg.update.gru_levels;
+        let stereo = cfg.task != Task::SegmentationOnly;
+        let levels = if stereo { cfg.update.gru_levels } else { 0 };
         let tapped = |k| cfg.task != Task::StereoOnly && cfg.ffa.taps.contains(&k);
         // validate() keeps the taps within 2 + gru_levels, so layer5 is needed only with 3 levels.
         let has_layer4 = levels >= 2 || tapped(4);
@@ -127,28 +130,20 @@ impl JointEncoder {
             layer3: layer(w[1], w[2], 2, norm, device),
             layer4: has_layer4.then(|| layer(w[2], w[3], 2, norm, device)),
             layer5: (levels >= 3).then(|| layer(w[3], w[3], 2, norm, device)),
-            matching_block: ResidualBlock::new(w[2], w[2], e.matching_norm, 1, device),
-            matching_conv: conv(w[2], e.matching_channels, 3, 1, true, device),
+            matching_block: stereo
+                .then(|| ResidualBlock::new(w[2], w[2], e.matching_norm, 1, device)),
+            matching_conv: stereo.then(|| conv(w[2], e.matching_channels, 3, 1, true, device)),
             context,
         }
     }
 
-    /// Encodes a rectified pair [B, 3, H, W] each, in [-1, 1], with H and W multiples of
-    /// 2^(n_downsample + gru_levels − 1) (the model pads to 32, decision 6). Both images go
-    /// through stem…layer3 as one 2B batch; everything after is per image, so batch entries
-    /// never mix.
-    pub fn forward(&self, left: Tensor<4>, right: Tensor<4>) -> EncoderOutput {
-        let b = left.dims()[0];
-        let f1 = run(
-            &self.layer1,
-            self.stem.forward(Tensor::cat(vec![left, right], 0)),
-        );
+    /// Runs stem…layer3 on `x` (one or two images per batch entry) and the left-only deeper
+    /// layers on the first `b` entries; returns F1… of those entries and layer3 of all.
+    fn backbone(&self, x: Tensor<4>, b: usize) -> (Vec<Tensor<4>>, Tensor<4>) {
+        let f1 = run(&self.layer1, self.stem.forward(x));
         let f2 = run(&self.layer2, f1.clone());
         let f3 = run(&self.layer3, f2.clone());
-        let matching = self
-            .matching_conv
-            .forward(self.matching_block.forward(f3.clone()));
-        let mut features: Vec<Tensor<4>> = [f1, f2, f3]
+        let mut features: Vec<Tensor<4>> = [f1, f2, f3.clone()]
             .into_iter()
             .map(|f| f.narrow(0, 0, b))
             .collect();
@@ -156,6 +151,26 @@ impl JointEncoder {
             let x = run(deeper, features[features.len() - 1].clone());
             features.push(x);
         }
+        (features, f3)
+    }
+
+    /// The left image's shared maps F1, F2, … alone (the segmentation-only variant).
+    pub fn left_features(&self, left: Tensor<4>) -> Vec<Tensor<4>> {
+        let b = left.dims()[0];
+        self.backbone(left, b).0
+    }
+
+    /// Encodes a rectified pair [B, 3, H, W] each, in [-1, 1], with H and W multiples of
+    /// 2^(n_downsample + gru_levels − 1) (the model pads to 32, decision 6). Both images go
+    /// through stem…layer3 as one 2B batch; everything after is per image, so batch entries
+    /// never mix. Only built for tasks with stereo (the matching head exists).
+    pub fn forward(&self, left: Tensor<4>, right: Tensor<4>) -> EncoderOutput {
+        let b = left.dims()[0];
+        let (features, f3) = self.backbone(Tensor::cat(vec![left, right], 0), b);
+        let (Some(block), Some(conv)) = (&self.matching_block, &self.matching_conv) else {
+            unreachable!("StereoBranch builds its encoder with the matching head")
+        };
+        let matching = conv.forward(block.forward(f3));
         // Level k's heads read F(3 + k).
         let (hidden, context) = self
             .context

@@ -5,6 +5,7 @@ pub mod corr;
 pub mod decoder;
 pub mod encoder;
 pub mod ffa;
+pub mod network;
 pub mod stereo;
 pub mod update;
 pub mod upsample;

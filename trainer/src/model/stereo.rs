@@ -169,7 +169,14 @@ mod tests {
         let out = branch.forward(image(), image(), 2, true);
         let grads = out.disparities[1].clone().mean().backward();
         let stem = branch.encoder.stem.conv.weight.val().grad(&grads);
-        let matching = branch.encoder.matching_conv.weight.val().grad(&grads);
+        let matching = branch
+            .encoder
+            .matching_conv
+            .as_ref()
+            .unwrap()
+            .weight
+            .val()
+            .grad(&grads);
         let norm = |g: Option<Tensor<4>>| g.map(|g| g.abs().sum().into_scalar::<f32>());
         assert!(
             norm(stem).is_some_and(|n| n > 0.0),

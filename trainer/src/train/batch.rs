@@ -39,7 +39,8 @@ impl Batch {
             Tensor::<4>::from_data(TensorData::new(data, [b, 3, h, w]), device)
         };
         let disparity = samples.iter().any(|s| s.gt.disparity.is_some()).then(|| {
-            let (mut values, mut valid) = (Vec::with_capacity(b * h * w), Vec::with_capacity(b * h * w));
+            let (mut values, mut valid) =
+                (Vec::with_capacity(b * h * w), Vec::with_capacity(b * h * w));
             for s in samples {
                 match &s.gt.disparity {
                     Some(d) => {
@@ -65,6 +66,11 @@ impl Batch {
                 .collect();
             Tensor::<3, Int>::from_data(TensorData::new(ids, [b, h, w]), device)
         });
-        Self { left: images(&|s| &s.left), right: images(&|s| &s.right), disparity, labels }
+        Self {
+            left: images(&|s| &s.left),
+            right: images(&|s| &s.right),
+            disparity,
+            labels,
+        }
     }
 }

@@ -22,24 +22,35 @@ pub struct State {
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{path}: {message}")]
     Format { path: PathBuf, message: String },
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {
-    move |source| CheckpointError::Io { path: path.to_path_buf(), source }
+    move |source| CheckpointError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 fn format_err(path: &Path, message: impl ToString) -> CheckpointError {
-    CheckpointError::Format { path: path.to_path_buf(), message: message.to_string() }
+    CheckpointError::Format {
+        path: path.to_path_buf(),
+        message: message.to_string(),
+    }
 }
 
 /// Writes `bytes` to `path` through a temporary sibling and a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
     let tmp = path.with_extension("tmp");
     let mut f = fs::File::create(&tmp).map_err(io(&tmp))?;
-    f.write_all(bytes).and_then(|_| f.sync_all()).map_err(io(&tmp))?;
+    f.write_all(bytes)
+        .and_then(|_| f.sync_all())
+        .map_err(io(&tmp))?;
     fs::rename(&tmp, path).map_err(io(path))
 }
 
@@ -48,16 +59,26 @@ fn dir_name(step: usize) -> String {
 }
 
 /// Saves model, optimiser and state as checkpoint `state.step` of the run in `run`.
-pub fn save<M: Module>(run: &Path, model: &M, optim: &ModuleOptimizer, state: &State) -> Result<PathBuf, CheckpointError> {
+pub fn save<M: Module>(
+    run: &Path,
+    model: &M,
+    optim: &ModuleOptimizer,
+    state: &State,
+) -> Result<PathBuf, CheckpointError> {
     let root = run.join("checkpoints");
     let name = dir_name(state.step);
     let tmp = root.join(format!(".{name}.partial"));
     let _ = fs::remove_dir_all(&tmp);
     fs::create_dir_all(&tmp).map_err(io(&tmp))?;
     let model_path = tmp.join("model.bpk");
-    model.clone().save_file(&model_path).map_err(|e| format_err(&model_path, e))?;
+    model
+        .clone()
+        .save_file(&model_path)
+        .map_err(|e| format_err(&model_path, e))?;
     let optim_path = tmp.join("optim.bpk");
-    optim.save(&optim_path).map_err(|e| format_err(&optim_path, e))?;
+    optim
+        .save(&optim_path)
+        .map_err(|e| format_err(&optim_path, e))?;
     let state_path = tmp.join("state.json");
     let json = serde_json::to_vec_pretty(state).map_err(|e| format_err(&state_path, e))?;
     write_atomic(&state_path, &json)?;
@@ -91,7 +112,10 @@ pub fn latest(run: &Path) -> Result<Option<PathBuf>, CheckpointError> {
             if dir.join("state.json").is_file() {
                 Ok(Some(dir))
             } else {
-                Err(format_err(&pointer, format!("names {} which is incomplete or missing", dir.display())))
+                Err(format_err(
+                    &pointer,
+                    format!("names {} which is incomplete or missing", dir.display()),
+                ))
             }
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
@@ -100,13 +124,21 @@ pub fn latest(run: &Path) -> Result<Option<PathBuf>, CheckpointError> {
 }
 
 /// Loads a checkpoint folder into `model` and `optim`.
-pub fn load<M: Module>(dir: &Path, model: M, optim: ModuleOptimizer) -> Result<(M, ModuleOptimizer, State), CheckpointError> {
+pub fn load<M: Module>(
+    dir: &Path,
+    model: M,
+    optim: ModuleOptimizer,
+) -> Result<(M, ModuleOptimizer, State), CheckpointError> {
     let state_path = dir.join("state.json");
     let text = fs::read_to_string(&state_path).map_err(io(&state_path))?;
     let state: State = serde_json::from_str(&text).map_err(|e| format_err(&state_path, e))?;
     let model_path = dir.join("model.bpk");
-    let model = model.try_load_file(&model_path).map_err(|e| format_err(&model_path, e))?;
+    let model = model
+        .try_load_file(&model_path)
+        .map_err(|e| format_err(&model_path, e))?;
     let optim_path = dir.join("optim.bpk");
-    let optim = optim.load(&optim_path).map_err(|e| format_err(&optim_path, e))?;
+    let optim = optim
+        .load(&optim_path)
+        .map_err(|e| format_err(&optim_path, e))?;
     Ok((model, optim, state))
 }

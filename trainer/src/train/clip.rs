@@ -14,7 +14,9 @@ struct Grads<'a> {
 
 impl ModuleVisitor for Grads<'_> {
     fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-        let Some(g) = self.grads.remove::<D>(param.id) else { return };
+        let Some(g) = self.grads.remove::<D>(param.id) else {
+            return;
+        };
         let g = match self.scale {
             Some(k) => g.mul_scalar(k),
             None => {
@@ -29,7 +31,11 @@ impl ModuleVisitor for Grads<'_> {
 /// Scales all gradients so that their joint L2 norm is at most `max_norm`; returns the norm
 /// before clipping (logged: a diverging run shows here first).
 pub fn clip_global_norm<M: Module>(model: &M, grads: &mut GradientsParams, max_norm: f64) -> f64 {
-    let mut v = Grads { grads, scale: None, squared: 0.0 };
+    let mut v = Grads {
+        grads,
+        scale: None,
+        squared: 0.0,
+    };
     model.visit(&mut v);
     let norm = v.squared.sqrt();
     if norm > max_norm {

@@ -16,7 +16,11 @@ impl OneCycle {
     pub const FINAL_DIV: f64 = 1e4;
 
     pub fn for_run(max_lr: f64, steps: usize, pct: f64) -> Self {
-        Self { max_lr, total: steps + 100, pct }
+        Self {
+            max_lr,
+            total: steps + 100,
+            pct,
+        }
     }
 
     /// Learning rate of step `step` (0-based).
