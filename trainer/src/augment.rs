@@ -294,10 +294,10 @@ mod tests {
     fn sample(w: u32, h: u32) -> Sample {
         let left = RgbImage::from_fn(w, h, |x, y| Rgb([(x * 3) as u8, (y * 5) as u8, 90]));
         // Sparse GT: every fourth column valid with disparity 10 + x/10.
-        let valid: Vec<bool> = (0..w * h).map(|i| i % w % 4 == 0).collect();
+        let valid: Vec<bool> = (0..w * h).map(|i| (i % w).is_multiple_of(4)).collect();
         let values = (0..w * h)
             .map(|i| {
-                if i % w % 4 == 0 {
+                if (i % w).is_multiple_of(4) {
                     10.0 + (i % w) as f32 / 10.0
                 } else {
                     0.0

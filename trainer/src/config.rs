@@ -53,6 +53,20 @@ pub enum Task {
     SegmentationOnly,
 }
 
+impl FromStr for Task {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "joint" => Ok(Task::Joint),
+            "stereo-only" => Ok(Task::StereoOnly),
+            "segmentation-only" => Ok(Task::SegmentationOnly),
+            _ => Err(format!(
+                "unknown task `{s}` (joint, stereo-only or segmentation-only)"
+            )),
+        }
+    }
+}
+
 /// Residual block kind of the disparity encoder E^D (ResNet basic or bottleneck).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -387,7 +401,7 @@ impl ModelConfig {
                 s3m_core::metrics::MAX_CLASSES
             ));
         }
-        if !(self.max_disparity > 0.0) {
+        if self.max_disparity.is_nan() || self.max_disparity <= 0.0 {
             return err(format!(
                 "max_disparity is {}; it must be positive",
                 self.max_disparity

@@ -4,6 +4,18 @@
 pub mod augment;
 pub mod config;
 pub mod data;
+pub mod inspect;
 pub mod loss;
 pub mod model;
 pub mod train;
+
+/// The CPU device training and evaluation run on: burn-flex, or burn-ndarray (deprecated in
+/// Burn 0.22) when the crate is built with the `ndarray` feature.
+pub fn cpu_device() -> burn::tensor::Device {
+    #[cfg(feature = "ndarray")]
+    #[allow(deprecated)]
+    let device = burn::tensor::Device::ndarray();
+    #[cfg(not(feature = "ndarray"))]
+    let device = burn::tensor::Device::flex();
+    device
+}

@@ -1,7 +1,10 @@
 //! `s3m-train`: the training side's command line.
 
 use clap::{Args, Parser, Subcommand};
+use s3m_trainer::config::{Preset, Task};
 use s3m_trainer::data::{self, Format, Summary};
+use s3m_trainer::loss::LossConfig;
+use s3m_trainer::train::run::{OptimConfig, RunOptions, Start, TrainConfig, load_model, train};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -21,6 +24,94 @@ struct Cli {
 enum Command {
     /// Read every sample of a dataset and summarise it (sizes, disparity coverage, labels).
     Data(DataArgs),
+    /// Train a preset on a dataset, or continue a run with --resume.
+    Train(TrainArgs),
+    /// Evaluate a checkpoint on a dataset and print the paper's tables.
+    Eval(EvalArgs),
+    /// Parameters per component of a preset.
+    Inspect(InspectArgs),
+}
+
+/// `HxW`, both multiples of nothing in particular (checked where it matters).
+fn parse_size(s: &str) -> Result<[usize; 2], String> {
+    let (h, w) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("`{s}` is not HxW"))?;
+    let n = |v: &str| {
+        v.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("`{s}` is not HxW"))
+    };
+    Ok([n(h)?, n(w)?])
+}
+
+#[derive(Args)]
+struct TrainArgs {
+    /// Network preset: paper, edge or tiny.
+    #[arg(long, required_unless_present = "resume")]
+    preset: Option<Preset>,
+    /// Dataset root.
+    #[arg(long, required_unless_present = "resume")]
+    data: Option<PathBuf>,
+    /// Dataset layout (vkitti2, kitti2015, …); it fixes the number of classes.
+    #[arg(long, required_unless_present = "resume")]
+    format: Option<Format>,
+    #[arg(long, default_value_t = 1000)]
+    steps: usize,
+    /// Training crop HxW, multiples of 32 (decision 13).
+    #[arg(long, value_parser = parse_size, default_value = "320x640")]
+    crop: [usize; 2],
+    #[arg(long, default_value_t = 1)]
+    batch: usize,
+    /// Run folder: config.json, log.jsonl, checkpoints/.
+    #[arg(long, required_unless_present = "resume")]
+    out: Option<PathBuf>,
+    /// Continue the run in this folder from its latest checkpoint (its stored config is used).
+    #[arg(long, conflicts_with_all = ["preset", "data", "format", "out"])]
+    resume: Option<PathBuf>,
+    /// joint, stereo-only or segmentation-only (the paper's comparisons).
+    #[arg(long, default_value = "joint")]
+    task: Task,
+    /// SCG weight α (0: plain cross-entropy and L1, the "w/o SCG" ablation).
+    #[arg(long, default_value_t = 0.1)]
+    alpha: f32,
+    /// Maximum learning rate of the one-cycle schedule.
+    #[arg(long, default_value_t = 2e-4)]
+    lr: f64,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[arg(long, default_value_t = 100)]
+    val_every: usize,
+    #[arg(long, default_value_t = 20)]
+    val_frames: usize,
+    #[arg(long, default_value_t = 0.1)]
+    val_fraction: f64,
+    #[arg(long, default_value_t = 100)]
+    checkpoint_every: usize,
+}
+
+#[derive(Args)]
+struct EvalArgs {
+    /// A run folder (its latest checkpoint) or one checkpoint folder.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    #[arg(long)]
+    data: PathBuf,
+    #[arg(long)]
+    format: Format,
+    /// Evaluate only the first N samples.
+    #[arg(long)]
+    limit: Option<usize>,
+}
+
+#[derive(Args)]
+struct InspectArgs {
+    #[arg(long)]
+    preset: Preset,
+    #[arg(long, default_value_t = 19)]
+    classes: usize,
+    #[arg(long, default_value = "joint")]
+    task: Task,
 }
 
 #[derive(Args)]
@@ -39,7 +130,102 @@ struct DataArgs {
 fn main() -> ExitCode {
     match Cli::parse().command {
         Command::Data(args) => run_data(&args),
+        Command::Train(args) => report(run_train(&args)),
+        Command::Eval(args) => report(run_eval(&args)),
+        Command::Inspect(args) => report(run_inspect(&args)),
     }
+}
+
+type Failure = Box<dyn std::error::Error>;
+
+fn report(result: Result<(), Failure>) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run_train(a: &TrainArgs) -> Result<(), Failure> {
+    let opts = RunOptions {
+        stop_after: None,
+        progress: true,
+    };
+    if let Some(run) = &a.resume {
+        train(Start::Resume, run, &opts, &s3m_trainer::cpu_device())?;
+        return Ok(());
+    }
+    // clap makes these present without --resume.
+    let (Some(out), Some(preset), Some(data), Some(format)) =
+        (a.out.clone(), a.preset, a.data.clone(), a.format)
+    else {
+        return Err("--preset, --data, --format and --out are required for a new run".into());
+    };
+    let classes = format.classes().map_or(19, <[_]>::len);
+    let mut model = preset.config(classes);
+    model.task = a.task;
+    let cfg = TrainConfig {
+        model,
+        loss: LossConfig {
+            alpha: a.alpha,
+            ..LossConfig::default()
+        },
+        augment: Some(s3m_trainer::augment::AugmentConfig {
+            crop: a.crop,
+            ..Default::default()
+        }),
+        optim: OptimConfig {
+            lr: a.lr,
+            ..OptimConfig::default()
+        },
+        steps: a.steps,
+        batch: a.batch,
+        seed: a.seed,
+        data,
+        format,
+        val_fraction: a.val_fraction,
+        val_every: a.val_every,
+        val_frames: a.val_frames,
+        checkpoint_every: a.checkpoint_every,
+    };
+    train(Start::New(&cfg), &out, &opts, &s3m_trainer::cpu_device())?;
+    Ok(())
+}
+
+fn run_eval(a: &EvalArgs) -> Result<(), Failure> {
+    let device = s3m_trainer::cpu_device();
+    let (model, _) = load_model(&a.checkpoint, &device)?;
+    let set = data::open(a.format, &a.data)?;
+    let n = a.limit.map_or(set.len(), |l| l.min(set.len()));
+    let frames: Vec<usize> = (0..n).collect();
+    let ev = s3m_trainer::train::evaluate::evaluate(&model, set.as_ref(), &frames, &device)?;
+    println!("{} frames of {}", ev.frames, a.data.display());
+    if let Some(m) = ev.stereo {
+        println!("{m}");
+    }
+    if let Some((m, matrix)) = &ev.segmentation {
+        let classes = a.format.classes().unwrap_or(&[]);
+        println!("{m}\n{}", s3m_core::metrics::ClassIou { matrix, classes });
+    }
+    Ok(())
+}
+
+fn run_inspect(a: &InspectArgs) -> Result<(), Failure> {
+    let mut cfg = a.preset.config(a.classes);
+    cfg.task = a.task;
+    let model = s3m_trainer::model::network::S3mNet::new(&cfg, &s3m_trainer::cpu_device())?;
+    let (rows, total) = s3m_trainer::inspect::parameters(&model);
+    println!(
+        "{} ({:?}, {} classes): trainable parameters",
+        a.preset, a.task, a.classes
+    );
+    for (name, n) in rows {
+        println!("  {name:<24} {n:>12}");
+    }
+    println!("  {:<24} {total:>12}", "total");
+    Ok(())
 }
 
 /// Reads the samples, reporting each unreadable one and going on, so that one run lists every

@@ -5,11 +5,13 @@ use std::fmt;
 use std::str::FromStr;
 
 /// A dataset layout that [`open`](super::open) reads.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Format {
     Vkitti2,
     Kitti2015,
     Kitti2012,
+    #[serde(rename = "flyingthings3d")]
     FlyingThings3d,
     Middlebury,
     /// A text file listing `left right [disparity] [labels]` per line.

@@ -2,18 +2,17 @@
 //! disparity with its validity, labels with 255 = ignore.
 
 use crate::data::Sample;
-use burn::tensor::{Device, Int, Tensor, TensorData};
+use crate::loss::{StereoTarget, Targets};
+use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
 use s3m_core::classes::IGNORE;
 
 /// A batch of equally sized samples on a device.
 pub struct Batch {
     pub left: Tensor<4>,
     pub right: Tensor<4>,
-    /// Positive disparity [B, 1, H, W] and its validity (1.0 / 0.0); `None` when no sample has
-    /// disparity ground truth.
-    pub disparity: Option<(Tensor<4>, Tensor<4>)>,
-    /// Class ids [B, H, W], [`IGNORE`] where unlabelled; `None` when no sample has labels.
-    pub labels: Option<Tensor<3, Int>>,
+    /// Positive disparity [B, 1, H, W] with its validity, and class ids [B, H, W]
+    /// ([`IGNORE`] where unlabelled); each absent when no sample of the batch has it.
+    pub targets: Targets,
 }
 
 /// An RGB image as a [3, H, W] row-major vector in [−1, 1].
@@ -45,16 +44,18 @@ impl Batch {
                 match &s.gt.disparity {
                     Some(d) => {
                         values.extend_from_slice(&d.values);
-                        valid.extend(d.valid.iter().map(|&v| f32::from(u8::from(v))));
+                        valid.extend_from_slice(&d.valid);
                     }
                     None => {
                         values.extend(std::iter::repeat_n(0.0, h * w));
-                        valid.extend(std::iter::repeat_n(0.0, h * w));
+                        valid.extend(std::iter::repeat_n(false, h * w));
                     }
                 }
             }
-            let t = |v: Vec<f32>| Tensor::<4>::from_data(TensorData::new(v, [b, 1, h, w]), device);
-            (t(values), t(valid))
+            StereoTarget {
+                disparity: Tensor::<4>::from_data(TensorData::new(values, [b, 1, h, w]), device),
+                valid: Tensor::<4, Bool>::from_data(TensorData::new(valid, [b, 1, h, w]), device),
+            }
         });
         let labels = samples.iter().any(|s| s.gt.labels.is_some()).then(|| {
             let ids: Vec<i64> = samples
@@ -69,8 +70,10 @@ impl Batch {
         Self {
             left: images(&|s| &s.left),
             right: images(&|s| &s.right),
-            disparity,
-            labels,
+            targets: Targets {
+                labels,
+                stereo: disparity,
+            },
         }
     }
 }

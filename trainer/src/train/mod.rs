@@ -5,4 +5,6 @@
 pub mod batch;
 pub mod checkpoint;
 pub mod clip;
+pub mod evaluate;
+pub mod run;
 pub mod schedule;

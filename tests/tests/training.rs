@@ -1,0 +1,177 @@
+//! Training end to end on synthetic scenes: the tiny preset overfits one pair, and a killed
+//! run resumed from its checkpoint continues exactly as the uninterrupted run.
+
+use burn::tensor::Device;
+use s3m_tools::synth::{Layout, Rig, Variation, render_frame, write_frame};
+use s3m_trainer::config::Preset;
+use s3m_trainer::data::{self, Format};
+use s3m_trainer::loss::LossConfig;
+use s3m_trainer::train::evaluate::evaluate;
+use s3m_trainer::train::run::{OptimConfig, RunOptions, Start, TrainConfig, load_model, train};
+use std::path::Path;
+
+fn synth_set(dir: &Path, frames: u32, size: (u32, u32)) {
+    let rig = Rig::default().resized(size.0, size.1);
+    for i in 0..frames {
+        let f = render_frame(&rig, 42, i, Variation::Clone);
+        write_frame(Layout::Kitti2015, dir, 1, i, Variation::Clone, &rig, &f).unwrap();
+    }
+}
+
+fn config(data: &Path, steps: usize, lr: f64) -> TrainConfig {
+    TrainConfig {
+        model: Preset::Tiny.config(19),
+        loss: LossConfig::default(),
+        augment: None,
+        optim: OptimConfig {
+            lr,
+            ..OptimConfig::default()
+        },
+        steps,
+        batch: 1,
+        seed: 7,
+        data: data.to_path_buf(),
+        format: Format::Kitti2015,
+        val_fraction: 0.0,
+        val_every: 0,
+        val_frames: 1,
+        checkpoint_every: 0,
+    }
+}
+
+#[test]
+fn tiny_overfits_one_synthetic_pair() {
+    let dir = tempfile::tempdir().unwrap();
+    synth_set(dir.path(), 1, (64, 32));
+    let data = dir.path().join("training");
+    // Measured: 550 steps at lr 3e-3 reach EPE 0.09 px and Acc 99.2 % in ~120 s (dev profile,
+    // 2 cores); 500 keeps a wide margin on both bounds inside the CI budget.
+    let steps = 500;
+    let cfg = config(&data, steps, 3e-3);
+    let run = dir.path().join("run");
+    let device = Device::flex();
+    let t = std::time::Instant::now();
+    let log = train(Start::New(&cfg), &run, &RunOptions::default(), &device).unwrap();
+    for l in log.iter().step_by(50) {
+        eprintln!(
+            "step {} loss {:.4} seg {:.4} stereo {:.4} |g| {:.3}",
+            l.step, l.loss, l.loss_segmentation, l.loss_stereo, l.grad_norm
+        );
+    }
+    let (model, _) = load_model(&run, &device).unwrap();
+    let set = data::open(Format::Kitti2015, &data).unwrap();
+    let ev = evaluate(&model, set.as_ref(), &[0], &device).unwrap();
+    let stereo = ev.stereo.unwrap();
+    let (seg, _) = ev.segmentation.unwrap();
+    eprintln!(
+        "{steps} steps in {:.1} s: EPE {:.3}, Acc {:.2}",
+        t.elapsed().as_secs_f64(),
+        stereo.epe,
+        seg.acc
+    );
+    assert!(stereo.epe < 0.5, "EPE {}", stereo.epe);
+    assert!(seg.acc > 95.0, "pixel accuracy {}", seg.acc);
+}
+
+/// A run stopped after 3 of 6 steps (checkpoint every 2, so step 3 is lost and redone) and
+/// resumed logs exactly the losses of the uninterrupted run, and ends with the same weights.
+#[test]
+fn resumed_run_continues_the_uninterrupted_loss_sequence() {
+    let dir = tempfile::tempdir().unwrap();
+    synth_set(dir.path(), 3, (64, 32));
+    let data = dir.path().join("training");
+    let mut cfg = config(&data, 6, 1e-3);
+    cfg.checkpoint_every = 2;
+    cfg.batch = 2;
+    cfg.augment = Some(s3m_trainer::augment::AugmentConfig {
+        crop: [32, 64],
+        eraser_size: [4, 12],
+        ..Default::default()
+    });
+    let device = Device::flex();
+    let whole = train(
+        Start::New(&cfg),
+        &dir.path().join("a"),
+        &RunOptions::default(),
+        &device,
+    )
+    .unwrap();
+    assert_eq!(whole.len(), 6);
+    let b = dir.path().join("b");
+    let first = train(
+        Start::New(&cfg),
+        &b,
+        &RunOptions {
+            stop_after: Some(3),
+            ..Default::default()
+        },
+        &device,
+    )
+    .unwrap();
+    assert_eq!(first.len(), 3);
+    assert!(
+        train(Start::New(&cfg), &b, &RunOptions::default(), &device).is_err(),
+        "a second new run into the same folder is refused"
+    );
+    let rest = train(Start::Resume, &b, &RunOptions::default(), &device).unwrap();
+    assert_eq!(
+        rest.first().map(|l| l.step),
+        Some(3),
+        "resumes after the step-2 checkpoint"
+    );
+    assert_eq!(
+        &whole[2..],
+        &rest[..],
+        "continued losses equal the uninterrupted run's"
+    );
+    let log = |run: &str| std::fs::read_to_string(dir.path().join(run).join("log.jsonl")).unwrap();
+    assert_eq!(log("a"), log("b"), "the log holds each step once");
+    assert!(whole.windows(2).any(|w| w[0].loss != w[1].loss));
+}
+
+#[test]
+fn bad_configurations_fail_before_training() {
+    let dir = tempfile::tempdir().unwrap();
+    synth_set(dir.path(), 1, (64, 32));
+    let data = dir.path().join("training");
+    let device = Device::flex();
+    let mut cfg = config(&data, 1, 1e-3);
+    cfg.augment = Some(s3m_trainer::augment::AugmentConfig {
+        crop: [320, 1000],
+        ..Default::default()
+    });
+    let e = train(
+        Start::New(&cfg),
+        &dir.path().join("r1"),
+        &RunOptions::default(),
+        &device,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("1000") && e.contains("320x1024"), "{e}");
+    let mut cfg = config(&data, 1, 1e-3);
+    cfg.model = Preset::Tiny.config(15);
+    let e = train(
+        Start::New(&cfg),
+        &dir.path().join("r2"),
+        &RunOptions::default(),
+        &device,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("15 classes") && e.contains("19"), "{e}");
+    let cfg = config(&dir.path().join("nowhere"), 1, 1e-3);
+    let e = train(
+        Start::New(&cfg),
+        &dir.path().join("r3"),
+        &RunOptions::default(),
+        &device,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("nowhere"), "{e}");
+    assert!(
+        !dir.path().join("r1").join("log.jsonl").exists(),
+        "nothing was trained"
+    );
+}

@@ -1,0 +1,413 @@
+//! The training loop. Everything a step does is a function of (seed, step), so a run resumed
+//! from a checkpoint replays exactly what the uninterrupted run would have done.
+
+use super::batch::Batch;
+use super::checkpoint::{self, State};
+use super::clip::clip_global_norm;
+use super::evaluate::evaluate;
+use super::schedule::OneCycle;
+use crate::augment::{AugmentConfig, augment};
+use crate::config::{ModelConfig, PAD_MULTIPLE, Task};
+use crate::data::{self, Format, StereoDataset};
+use crate::loss::{LossConfig, scg_loss};
+use crate::model::network::{Mode, S3mNet};
+use burn::module::Module;
+use burn::optim::{AdamWConfig, GradientsParams};
+use burn::tensor::{Device, ElementConversion};
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+use std::fs::{self, OpenOptions};
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// AdamW and its schedule (decision 11).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OptimConfig {
+    pub lr: f64,
+    pub weight_decay: f32,
+    pub epsilon: f32,
+    /// Global gradient-norm limit.
+    pub clip: f64,
+    /// Warm-up share of the one-cycle schedule.
+    pub pct_start: f64,
+}
+
+impl Default for OptimConfig {
+    fn default() -> Self {
+        Self {
+            lr: 2e-4,
+            weight_decay: 1e-5,
+            epsilon: 1e-8,
+            clip: 1.0,
+            pct_start: 0.01,
+        }
+    }
+}
+
+/// A whole training run; stored as `RUN/config.json` so `--resume` needs nothing else.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    pub model: ModelConfig,
+    pub loss: LossConfig,
+    /// `None` trains on the images as they are (they must then be one size, a multiple of 32).
+    pub augment: Option<AugmentConfig>,
+    pub optim: OptimConfig,
+    pub steps: usize,
+    pub batch: usize,
+    pub seed: u64,
+    pub data: PathBuf,
+    pub format: Format,
+    /// Share of the set (its last samples in sorted order) held out for validation.
+    pub val_fraction: f64,
+    /// Validate every this many steps (0: never) on at most `val_frames` held-out frames.
+    pub val_every: usize,
+    pub val_frames: usize,
+    pub checkpoint_every: usize,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error("{0}")]
+    Config(String),
+    #[error(transparent)]
+    Data(#[from] data::DataError),
+    #[error(transparent)]
+    Checkpoint(#[from] checkpoint::CheckpointError),
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
+    move |source| TrainError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// One logged training step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepLog {
+    pub step: usize,
+    pub loss: f64,
+    pub loss_segmentation: f64,
+    pub loss_stereo: f64,
+    pub grad_norm: f64,
+    pub lr: f64,
+}
+
+/// A new run with its configuration, or the continuation of the run in the output folder
+/// from its latest checkpoint with the configuration stored there.
+#[derive(Debug, Clone, Copy)]
+pub enum Start<'a> {
+    New(&'a TrainConfig),
+    Resume,
+}
+
+/// How one call of [`train`] runs.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Stop after this many steps of this call (tests simulate a killed run with it).
+    pub stop_after: Option<usize>,
+    pub progress: bool,
+}
+
+impl TrainConfig {
+    /// Everything that can be checked before the first step, with what to change.
+    pub fn check(&self, set: &dyn StereoDataset) -> Result<(), TrainError> {
+        let bad = |m: String| Err(TrainError::Config(m));
+        self.model
+            .validate()
+            .map_err(|e| TrainError::Config(e.to_string()))?;
+        self.loss
+            .validate()
+            .map_err(|e| TrainError::Config(e.to_string()))?;
+        if let Some(a) = &self.augment
+            && a.crop.iter().any(|&c| c == 0 || c % PAD_MULTIPLE != 0)
+        {
+            let fix = a
+                .crop
+                .map(|c| c.div_ceil(PAD_MULTIPLE).max(1) * PAD_MULTIPLE);
+            return bad(format!(
+                "crop {}x{} is not a multiple of {PAD_MULTIPLE}: the decoder's levels would not meet; use e.g. --crop {}x{}",
+                a.crop[0], a.crop[1], fix[0], fix[1]
+            ));
+        }
+        if self.steps == 0 || self.batch == 0 {
+            return bad("--steps and --batch must be at least 1".into());
+        }
+        if set.is_empty() {
+            return bad(format!("{}: the set is empty", set.root().display()));
+        }
+        if self.model.task != Task::StereoOnly
+            && let Some(classes) = self.format.classes()
+            && classes.len() != self.model.classes
+        {
+            return bad(format!(
+                "the model has {} classes but {} data has {}; set classes to {}",
+                self.model.classes,
+                self.format.name(),
+                classes.len(),
+                classes.len()
+            ));
+        }
+        if self.model.task == Task::StereoOnly && set.ground_truth(0)?.disparity.is_none() {
+            return bad(format!(
+                "{}: no disparity ground truth for a stereo-only model",
+                set.root().display()
+            ));
+        }
+        Ok(())
+    }
+
+    /// Indices of the training and validation samples.
+    pub fn split(&self, n: usize) -> (Vec<usize>, Vec<usize>) {
+        let held = if n < 2 {
+            0
+        } else {
+            ((n as f64 * self.val_fraction).ceil() as usize).clamp(1, n - 1)
+        };
+        let train: Vec<usize> = (0..n - held).collect();
+        let val: Vec<usize> = if held == 0 {
+            train.clone()
+        } else {
+            (n - held..n).collect()
+        };
+        (train, val)
+    }
+}
+
+/// The sample indices of step `step`: epoch-wise shuffles drawn from the seed.
+fn batch_indices(train: &[usize], batch: usize, seed: u64, step: usize) -> Vec<usize> {
+    (0..batch)
+        .map(|b| {
+            let k = step * batch + b;
+            let (epoch, pos) = (k / train.len(), k % train.len());
+            let mut order = train.to_vec();
+            order.shuffle(&mut ChaCha8Rng::seed_from_u64(
+                seed ^ (epoch as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+            ));
+            order[pos]
+        })
+        .collect()
+}
+
+fn scalar(t: burn::tensor::Tensor<1>) -> f64 {
+    t.into_scalar::<f32>().elem::<f64>()
+}
+
+/// Trains (or continues) the run in `out`; returns the steps done by this call.
+pub fn train(
+    start: Start,
+    out: &Path,
+    opts: &RunOptions,
+    device: &Device,
+) -> Result<Vec<StepLog>, TrainError> {
+    let resume = matches!(start, Start::Resume);
+    let cfg = match start {
+        Start::New(cfg) => cfg.clone(),
+        Start::Resume => read_config(out)?,
+    };
+    let set = data::open(cfg.format, &cfg.data)?;
+    cfg.check(set.as_ref())?;
+    if !resume {
+        if checkpoint::latest(out)?.is_some() {
+            return Err(TrainError::Config(format!(
+                "{} already holds a run; continue it with --resume",
+                out.display()
+            )));
+        }
+        fs::create_dir_all(out).map_err(io(out))?;
+        let json =
+            serde_json::to_vec_pretty(&cfg).map_err(|e| TrainError::Config(e.to_string()))?;
+        checkpoint::write_atomic(&out.join("config.json"), &json)?;
+    }
+    device.seed(cfg.seed);
+    let train_device = device.clone().autodiff();
+    let mut model =
+        S3mNet::new(&cfg.model, &train_device).map_err(|e| TrainError::Config(e.to_string()))?;
+    let mut optim = AdamWConfig::new()
+        .with_epsilon(cfg.optim.epsilon)
+        .with_weight_decay(cfg.optim.weight_decay)
+        .init();
+    let mut start = 0;
+    if let Some(dir) = checkpoint::latest(out)?.filter(|_| resume) {
+        let (m, o, state) = checkpoint::load(&dir, model, optim)?;
+        (model, optim, start) = (m, o, state.step);
+    }
+    let log_path = out.join("log.jsonl");
+    truncate_log(&log_path, start)?;
+    let mut log = OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&log_path)
+        .map_err(io(&log_path))?;
+    let (train_idx, val_idx) = cfg.split(set.len());
+    let schedule = OneCycle::for_run(cfg.optim.lr, cfg.steps, cfg.optim.pct_start);
+    let end = opts
+        .stop_after
+        .map_or(cfg.steps, |n| (start + n).min(cfg.steps));
+    let bar = progress_bar(opts.progress, start, cfg.steps);
+    let mut done = Vec::new();
+    let t0 = Instant::now();
+    for step in start..end {
+        let samples = batch_indices(&train_idx, cfg.batch, cfg.seed, step)
+            .into_iter()
+            .enumerate()
+            .map(|(b, i)| {
+                let s = set.sample(i)?;
+                Ok(match &cfg.augment {
+                    Some(a) => {
+                        let mut rng = ChaCha8Rng::seed_from_u64(
+                            cfg.seed.wrapping_add((step * cfg.batch + b) as u64),
+                        );
+                        augment(&s, a, &mut rng)
+                    }
+                    None => s,
+                })
+            })
+            .collect::<Result<Vec<_>, data::DataError>>()?;
+        let batch = Batch::new(&samples, &train_device);
+        let output = model.forward(batch.left, batch.right, Mode::Train);
+        let parts = scg_loss(
+            output.logits,
+            &output.disparities,
+            batch.targets,
+            cfg.model.classes,
+            &cfg.loss,
+            &train_device,
+        );
+        let lr = schedule.lr(step);
+        let entry = StepLog {
+            step: step + 1,
+            loss: scalar(parts.total.clone()),
+            loss_segmentation: scalar(parts.segmentation),
+            loss_stereo: scalar(parts.stereo),
+            grad_norm: 0.0,
+            lr,
+        };
+        let mut grads = GradientsParams::from_grads(parts.total.backward(), &model);
+        let entry = StepLog {
+            grad_norm: clip_global_norm(&model, &mut grads, cfg.optim.clip),
+            ..entry
+        };
+        model = optim.step(lr, model, grads);
+        writeln!(log, "{}", serde_json::to_string(&entry).unwrap_or_default())
+            .map_err(io(&log_path))?;
+        if let Some(bar) = &bar {
+            bar.set_message(format!(
+                "loss {:.4}  seg {:.4}  stereo {:.4}",
+                entry.loss, entry.loss_segmentation, entry.loss_stereo
+            ));
+            bar.inc(1);
+        }
+        done.push(entry);
+        let finished = step + 1;
+        if cfg.val_every > 0 && finished % cfg.val_every == 0 {
+            let frames: Vec<usize> = val_idx
+                .iter()
+                .copied()
+                .take(cfg.val_frames.max(1))
+                .collect();
+            let ev = evaluate(&model.valid(), set.as_ref(), &frames, device)?;
+            let mut line = json!({ "step": finished, "split": "val", "frames": ev.frames });
+            if let Some(m) = ev.stereo {
+                line["epe"] = m.epe.into();
+                line["pep1"] = m.pep1.into();
+                line["pep3"] = m.pep3.into();
+                line["d1"] = m.d1.into();
+            }
+            if let Some((m, _)) = ev.segmentation {
+                line["acc"] = m.acc.into();
+                line["miou"] = m.miou.into();
+            }
+            writeln!(log, "{line}").map_err(io(&log_path))?;
+            if let Some(bar) = &bar {
+                bar.println(format!("validation at step {finished}: {line}"));
+            }
+        }
+        if finished == cfg.steps
+            || (cfg.checkpoint_every > 0 && finished % cfg.checkpoint_every == 0)
+        {
+            checkpoint::save(out, &model, &optim, &State { step: finished })?;
+        }
+    }
+    if let Some(bar) = bar {
+        bar.finish_with_message(format!(
+            "{} steps in {:.1} s",
+            done.len(),
+            t0.elapsed().as_secs_f64()
+        ));
+    }
+    Ok(done)
+}
+
+/// The configuration a run stored when it started.
+fn read_config(run: &Path) -> Result<TrainConfig, TrainError> {
+    let path = run.join("config.json");
+    let text = fs::read_to_string(&path).map_err(io(&path))?;
+    serde_json::from_str(&text).map_err(|e| TrainError::Config(format!("{}: {e}", path.display())))
+}
+
+/// Drops log lines of steps after `step` (a killed run's steps past its last checkpoint are
+/// redone on resume, and logged again).
+fn truncate_log(path: &Path, step: usize) -> Result<(), TrainError> {
+    let Ok(file) = fs::File::open(path) else {
+        return Ok(());
+    };
+    let kept: Vec<String> = BufReader::new(file)
+        .lines()
+        .map_while(Result::ok)
+        .filter(|l| {
+            serde_json::from_str::<serde_json::Value>(l)
+                .ok()
+                .and_then(|v| v["step"].as_u64())
+                .is_some_and(|s| s as usize <= step)
+        })
+        .collect();
+    let text = kept.iter().map(|l| format!("{l}\n")).collect::<String>();
+    checkpoint::write_atomic(path, text.as_bytes()).map_err(TrainError::from)
+}
+
+fn progress_bar(show: bool, start: usize, steps: usize) -> Option<indicatif::ProgressBar> {
+    show.then(|| {
+        let bar = indicatif::ProgressBar::new(steps as u64).with_position(start as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} steps  {elapsed_precise} (eta {eta})  {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar
+    })
+}
+
+/// Loads the weights of a run's latest checkpoint (or a checkpoint folder) for evaluation.
+pub fn load_model(path: &Path, device: &Device) -> Result<(S3mNet, TrainConfig), TrainError> {
+    let (run, dir) = if path.join("config.json").is_file() {
+        let dir = checkpoint::latest(path)?.ok_or_else(|| {
+            TrainError::Config(format!("{}: the run has no checkpoint yet", path.display()))
+        })?;
+        (path.to_path_buf(), dir)
+    } else {
+        let run = path
+            .parent()
+            .and_then(Path::parent)
+            .map(Path::to_path_buf)
+            .unwrap_or_default();
+        (run, path.to_path_buf())
+    };
+    let cfg = read_config(&run)?;
+    let model = S3mNet::new(&cfg.model, device).map_err(|e| TrainError::Config(e.to_string()))?;
+    let model_path = dir.join("model.bpk");
+    let model = model
+        .try_load_file(&model_path)
+        .map_err(|e| TrainError::Config(format!("{}: {e}", model_path.display())))?;
+    Ok((model, cfg))
+}
