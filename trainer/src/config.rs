@@ -115,6 +115,14 @@ pub struct UpdateConfig {
     pub test_iters: usize,
 }
 
+impl UpdateConfig {
+    /// Channels of the motion features the finest GRU reads: the width of the concatenated
+    /// correlation and flow branches (RAFT-Stereo: 64 + 64 = 126 fused + the raw flow).
+    pub fn motion_channels(&self) -> usize {
+        self.motion[1] + self.motion[3]
+    }
+}
+
 /// The disparity encoder E^D of the FFA module (decision 3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DisparityEncoderConfig {
@@ -388,9 +396,13 @@ impl ModelConfig {
         if u.train_iters == 0 || u.test_iters == 0 {
             return err("update.train_iters and update.test_iters must be at least 1".into());
         }
-        if u.motion[3] <= 2 || e.widths.contains(&0) || e.matching_channels == 0 || u.hidden == 0 {
+        if u.motion.contains(&0)
+            || e.widths.contains(&0)
+            || e.matching_channels == 0
+            || u.hidden == 0
+        {
             return err(
-                "every width must be positive (update.motion[3] > 2: it makes room for the flow)"
+                "every width (encoder.widths, update.motion, matching_channels, hidden) must be positive"
                     .into(),
             );
         }

@@ -112,6 +112,9 @@ struct InspectArgs {
     classes: usize,
     #[arg(long, default_value = "joint")]
     task: Task,
+    /// Input size HxW for the MAC count (padded to a multiple of 32, as the network does).
+    #[arg(long, value_parser = parse_size, default_value = "375x1242")]
+    size: [usize; 2],
 }
 
 #[derive(Args)]
@@ -225,6 +228,18 @@ fn run_inspect(a: &InspectArgs) -> Result<(), Failure> {
         println!("  {name:<24} {n:>12}");
     }
     println!("  {:<24} {total:>12}", "total");
+    let [h, w] = a.size;
+    let m = s3m_trainer::inspect::macs(&cfg, h, w, &s3m_trainer::cpu_device())?;
+    let g = |n: u64| n as f64 / 1e9;
+    println!(
+        "MACs at {h}x{w} (padded {}x{}), {} test iterations: {:.2} G  ({:.2} G per iteration, correlation volume {:.2} G)",
+        m.padded[0],
+        m.padded[1],
+        cfg.update.test_iters,
+        g(m.total),
+        g(m.per_iteration),
+        g(m.correlation)
+    );
     Ok(())
 }
 

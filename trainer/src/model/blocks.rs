@@ -3,27 +3,72 @@
 //! basic and bottleneck blocks.
 
 use crate::config::{BlockKind, Norm};
-use burn::module::Module;
-use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::module::{Module, Param};
+use burn::nn::conv::Conv2dConfig;
 use burn::nn::{BatchNorm, BatchNormConfig, InstanceNorm, InstanceNormConfig, PaddingConfig2d};
 use burn::tensor::activation::relu;
+use burn::tensor::module::conv2d;
+use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Tensor};
+use std::cell::Cell;
+
+thread_local! {
+    /// Multiply-accumulates run on this thread while counting is on.
+    static MACS: Cell<Option<u64>> = const { Cell::new(None) };
+}
+
+/// Runs `f` and returns its result with the MACs it performed (architecture §9's unit: conv
+/// weights × output pixels and the correlation's dot products; norms, activations, pooling
+/// and sampling excluded).
+pub fn count_macs<R>(f: impl FnOnce() -> R) -> (R, u64) {
+    let outer = MACS.replace(Some(0));
+    let r = f();
+    let n = MACS.replace(outer).unwrap_or(0);
+    (r, n)
+}
+
+/// Adds MACs while counting is on (a no-op otherwise).
+pub fn add_macs(n: u64) {
+    MACS.with(|m| m.set(m.get().map(|c| c + n)));
+}
+
+/// A 2-D convolution with PyTorch's padding rule (k/2) whose forward counts its MACs.
+/// Parameter names are those of Burn's `Conv2d` (`weight` [out, in, k, k], `bias`).
+#[derive(Module, Debug)]
+pub struct Conv {
+    pub weight: Param<Tensor<4>>,
+    pub bias: Option<Param<Tensor<1>>>,
+    pub stride: usize,
+}
+
+impl Conv {
+    pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        let [cout, cin, kh, kw] = self.weight.dims();
+        let y = conv2d(
+            x,
+            self.weight.val(),
+            self.bias.as_ref().map(|b| b.val()),
+            ConvOptions::new([self.stride; 2], [kh / 2, kw / 2], [1, 1], 1),
+        );
+        let [b, _, h, w] = y.dims();
+        add_macs((b * cout * cin * kh * kw * h * w) as u64);
+        y
+    }
+}
 
 /// A k×k convolution with padding k/2 and the given stride (PyTorch's default initialisation).
-pub fn conv(
-    cin: usize,
-    cout: usize,
-    k: usize,
-    stride: usize,
-    bias: bool,
-    device: &Device,
-) -> Conv2d {
+pub fn conv(cin: usize, cout: usize, k: usize, stride: usize, bias: bool, device: &Device) -> Conv {
     let p = k / 2;
-    Conv2dConfig::new([cin, cout], [k, k])
+    let c = Conv2dConfig::new([cin, cout], [k, k])
         .with_stride([stride, stride])
         .with_padding(PaddingConfig2d::Explicit(p, p, p, p))
         .with_bias(bias)
-        .init(device)
+        .init(device);
+    Conv {
+        weight: c.weight,
+        bias: c.bias,
+        stride,
+    }
 }
 
 /// A normalisation layer. Batch norm uses its stored statistics whenever `fixed_statistics`
@@ -69,7 +114,7 @@ impl NormLayer {
 /// conv → norm → ReLU.
 #[derive(Module, Debug)]
 pub struct ConvNormRelu {
-    pub conv: Conv2d,
+    pub conv: Conv,
     pub norm: NormLayer,
 }
 
@@ -96,7 +141,7 @@ impl ConvNormRelu {
 /// 1×1 projection shortcut with its norm, for blocks that change stride or width.
 #[derive(Module, Debug)]
 pub struct Shortcut {
-    pub conv: Conv2d,
+    pub conv: Conv,
     pub norm: NormLayer,
 }
 
@@ -127,9 +172,9 @@ impl Shortcut {
 /// after each, ReLU after the sum.
 #[derive(Module, Debug)]
 pub struct ResidualBlock {
-    pub conv1: Conv2d,
+    pub conv1: Conv,
     pub norm1: NormLayer,
-    pub conv2: Conv2d,
+    pub conv2: Conv,
     pub norm2: NormLayer,
     pub downsample: Option<Shortcut>,
 }
@@ -156,7 +201,7 @@ impl ResidualBlock {
 /// BN after each conv, ReLU after the sum. Basic: 3×3, 3×3. Bottleneck: 1×1, 3×3, 1×1 ×4.
 #[derive(Module, Debug)]
 pub struct ResNetBlock {
-    pub convs: Vec<Conv2d>,
+    pub convs: Vec<Conv>,
     pub norms: Vec<NormLayer>,
     pub downsample: Option<Shortcut>,
 }

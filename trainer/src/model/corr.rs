@@ -7,6 +7,12 @@ use burn::tensor::module::avg_pool2d;
 use burn::tensor::ops::AvgPoolOptions;
 use burn::tensor::{Int, Tensor};
 
+/// MACs of the all-pairs volume of B pairs of [D, h, w] feature maps (one dot product per
+/// pixel pair of a row).
+pub fn volume_macs(b: usize, h: usize, w: usize, d: usize) -> u64 {
+    (b * h * w * w * d) as u64
+}
+
 /// The correlation of a stereo pair, ready to be looked up at every GRU iteration.
 #[derive(Debug, Clone)]
 pub struct CorrBlock {
@@ -43,6 +49,7 @@ impl CorrBlock {
         };
         let store = match cfg.implementation {
             CorrImpl::Reg => {
+                crate::model::blocks::add_macs(volume_macs(b, h, w, d));
                 let volume = rows(fmap1)
                     .matmul(rows(fmap2).swap_dims(1, 2))
                     .mul_scalar(scale);

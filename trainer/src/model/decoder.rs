@@ -2,10 +2,10 @@
 //! architecture §5, decision 4), generated from the level list rather than node by node.
 
 use crate::config::{ModelConfig, Norm};
+use crate::model::blocks::Conv;
 use crate::model::blocks::{ConvNormRelu, conv};
 use crate::model::ffa::LEVELS;
 use burn::module::Module;
-use burn::nn::conv::Conv2d;
 use burn::tensor::module::interpolate;
 use burn::tensor::ops::{InterpolateMode, InterpolateOptions};
 use burn::tensor::{Device, Tensor};
@@ -61,7 +61,7 @@ impl Node {
 #[derive(Module, Debug)]
 pub struct Decoder {
     pub nodes: Vec<Node>,
-    pub classifier: Conv2d,
+    pub classifier: Conv,
 }
 
 impl Decoder {

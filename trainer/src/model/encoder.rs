@@ -4,9 +4,9 @@
 //! context) and the shared maps F1…F5 that the FFA module remaps for the semantic branch.
 
 use crate::config::{ModelConfig, Norm, Task};
+use crate::model::blocks::Conv;
 use crate::model::blocks::{ConvNormRelu, ResidualBlock, conv};
 use burn::module::Module;
-use burn::nn::conv::Conv2d;
 use burn::tensor::activation::{relu, tanh};
 use burn::tensor::{Device, Tensor};
 
@@ -29,7 +29,7 @@ pub struct EncoderOutput {
 #[derive(Module, Debug)]
 pub struct ContextHead {
     pub block: Option<ResidualBlock>,
-    pub conv: Conv2d,
+    pub conv: Conv,
 }
 
 impl ContextHead {
@@ -55,7 +55,7 @@ impl ContextHead {
 pub struct ContextLevel {
     pub hidden: ContextHead,
     pub context: ContextHead,
-    pub zqr: Conv2d,
+    pub zqr: Conv,
 }
 
 impl ContextLevel {
@@ -79,7 +79,7 @@ pub struct JointEncoder {
     pub layer5: Option<Vec<ResidualBlock>>,
     /// The matching-feature head; absent in the segmentation-only variant.
     pub matching_block: Option<ResidualBlock>,
-    pub matching_conv: Option<Conv2d>,
+    pub matching_conv: Option<Conv>,
     /// One context encoder per GRU level, finest first (on layer3, layer4, layer5); none in
     /// the segmentation-only variant.
     pub context: Vec<ContextLevel>,

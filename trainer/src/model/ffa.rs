@@ -3,9 +3,9 @@
 //! the fusion ⊕, all persistent trained modules, each level at its own resolution 1/2^i.
 
 use crate::config::{BlockKind, Fusion, ModelConfig, Norm, Task};
+use crate::model::blocks::Conv;
 use crate::model::blocks::{ConvNormRelu, NormLayer, ResNetBlock, conv, resnet_stage};
 use burn::module::Module;
-use burn::nn::conv::Conv2d;
 use burn::tensor::activation::relu;
 use burn::tensor::module::max_pool2d;
 use burn::tensor::ops::MaxPoolOptions;
@@ -19,7 +19,7 @@ pub const LEVELS: usize = 5;
 #[derive(Module, Debug)]
 pub struct DisparityEncoder {
     /// 7×7 stride-2 conv without bias (ResNet's conv1), 1 → stem channels.
-    pub stem: Conv2d,
+    pub stem: Conv,
     pub stem_norm: NormLayer,
     /// ResNet layer1..4; layer1 follows the stem's max-pool at stride 1, the others stride 2.
     pub stages: Vec<Vec<ResNetBlock>>,
@@ -78,7 +78,7 @@ pub struct Ffa {
     /// E of levels 4–5: one stride-2 residual block of E^D's block kind.
     pub encode: Vec<ResNetBlock>,
     /// ⊕ as concatenation: one 1×1 conv per level; empty for additive fusion.
-    pub fuse: Vec<Conv2d>,
+    pub fuse: Vec<Conv>,
     /// Shared-encoder map (1-based) remapped into levels 1–3.
     pub taps: [usize; 3],
     /// E^D's input is D_n / max_disparity.

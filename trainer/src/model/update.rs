@@ -3,14 +3,14 @@
 //!
 //! The disparity field has **one** channel (the x-flow). RAFT-Stereo carries RAFT's 2-channel
 //! optical flow with the y half forced to zero; that channel carries no information, so the
-//! motion encoder takes the x-flow alone, its fusion conv outputs motion[3] − 1 channels and the
-//! raw x-flow is appended (RAFT-Stereo: motion[3] − 2 plus both flow channels), and the flow
-//! head predicts one channel.
+//! motion encoder takes the x-flow alone, its fusion conv outputs motion[1] + motion[3] − 1
+//! channels and the raw x-flow is appended (RAFT-Stereo: 126 plus both flow channels = 128),
+//! and the flow head predicts one channel.
 
 use crate::config::ModelConfig;
+use crate::model::blocks::Conv;
 use crate::model::blocks::conv;
 use burn::module::Module;
-use burn::nn::conv::Conv2d;
 use burn::tensor::activation::{relu, sigmoid, tanh};
 use burn::tensor::module::{avg_pool2d, interpolate};
 use burn::tensor::ops::{AvgPoolOptions, InterpolateMode, InterpolateOptions};
@@ -22,11 +22,11 @@ pub const FLOW_CHANNELS: usize = 1;
 /// Encodes the correlation features and the current flow into the finest GRU's input.
 #[derive(Module, Debug)]
 pub struct MotionEncoder {
-    corr1: Conv2d,
-    corr2: Conv2d,
-    flow1: Conv2d,
-    flow2: Conv2d,
-    fuse: Conv2d,
+    corr1: Conv,
+    corr2: Conv,
+    flow1: Conv,
+    flow2: Conv,
+    fuse: Conv,
 }
 
 impl MotionEncoder {
@@ -38,12 +38,19 @@ impl MotionEncoder {
             corr2: conv(m[0], m[1], 3, 1, true, device),
             flow1: conv(FLOW_CHANNELS, m[2], 7, 1, true, device),
             flow2: conv(m[2], m[3], 3, 1, true, device),
-            // validate() guarantees motion[3] > 2, so there is room for the flow.
-            fuse: conv(m[1] + m[3], m[3] - FLOW_CHANNELS, 3, 1, true, device),
+            // validate() keeps the widths positive, so there is room for the flow.
+            fuse: conv(
+                m[1] + m[3],
+                cfg.update.motion_channels() - FLOW_CHANNELS,
+                3,
+                1,
+                true,
+                device,
+            ),
         }
     }
 
-    /// [B, motion[3], h, w]: fused features followed by the raw flow.
+    /// [B, motion[1] + motion[3], h, w]: fused features followed by the raw flow.
     pub fn forward(&self, corr: Tensor<4>, flow: Tensor<4>) -> Tensor<4> {
         let c = relu(self.corr2.forward(relu(self.corr1.forward(corr))));
         let f = relu(self.flow2.forward(relu(self.flow1.forward(flow.clone()))));
@@ -56,9 +63,9 @@ impl MotionEncoder {
 /// per image pair by the context encoder.
 #[derive(Module, Debug)]
 pub struct ConvGru {
-    pub convz: Conv2d,
-    pub convr: Conv2d,
-    pub convq: Conv2d,
+    pub convz: Conv,
+    pub convr: Conv,
+    pub convq: Conv,
 }
 
 impl ConvGru {
@@ -92,8 +99,8 @@ impl ConvGru {
 /// Two convs with a ReLU between them, the shape of both output heads.
 #[derive(Module, Debug)]
 pub struct Head {
-    conv1: Conv2d,
-    conv2: Conv2d,
+    conv1: Conv,
+    conv2: Conv,
 }
 
 impl Head {
@@ -131,7 +138,11 @@ impl UpdateBlock {
             .map(|k| {
                 // Level 0 reads the motion features, the others the pooled finer state; all
                 // but the coarsest also read the resized coarser state.
-                let below = if k == 0 { cfg.update.motion[3] } else { hidden };
+                let below = if k == 0 {
+                    cfg.update.motion_channels()
+                } else {
+                    hidden
+                };
                 let above = if k + 1 < levels { hidden } else { 0 };
                 ConvGru::new(hidden, below + above, device)
             })
