@@ -30,6 +30,23 @@ enum Command {
     Eval(EvalArgs),
     /// Parameters per component of a preset.
     Inspect(InspectArgs),
+    /// Training throughput of a preset at a crop (steps/s, pixels/s).
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    #[arg(long)]
+    preset: Preset,
+    #[arg(long, value_parser = parse_size, default_value = "320x640")]
+    crop: [usize; 2],
+    #[arg(long, default_value_t = 1)]
+    batch: usize,
+    /// Timed steps (after one warm-up step).
+    #[arg(long, default_value_t = 3)]
+    steps: usize,
+    #[arg(long, default_value_t = 19)]
+    classes: usize,
 }
 
 /// `HxW`, both multiples of nothing in particular (checked where it matters).
@@ -136,6 +153,27 @@ fn main() -> ExitCode {
         Command::Train(args) => report(run_train(&args)),
         Command::Eval(args) => report(run_eval(&args)),
         Command::Inspect(args) => report(run_inspect(&args)),
+        Command::Bench(args) => {
+            let t = s3m_trainer::train::bench::train_throughput(
+                &args.preset.config(args.classes),
+                args.crop,
+                args.batch,
+                args.steps,
+                &s3m_trainer::cpu_device(),
+            );
+            println!(
+                "{} training at {}x{}, batch {}, {} threads: {:.3} s/step, {:.3} steps/s, {:.0} pixels/s",
+                args.preset,
+                args.crop[0],
+                args.crop[1],
+                args.batch,
+                rayon::current_num_threads(),
+                t.seconds_per_step,
+                t.steps_per_second,
+                t.pixels_per_second
+            );
+            ExitCode::SUCCESS
+        }
     }
 }
 

@@ -2,8 +2,8 @@
 //! training validation, `s3m-train eval` and `s3m eval` count the same way).
 
 use super::batch::Batch;
-use crate::data::{DataError, StereoDataset};
-use crate::model::network::{Mode, S3mNet};
+use crate::data::{DataError, Sample, StereoDataset};
+use crate::model::network::{Mode, Output, S3mNet};
 use burn::tensor::Device;
 use s3m_core::classes::IGNORE;
 use s3m_core::metrics::{ConfusionMatrix, SegmentationMetrics, StereoAccumulator, StereoMetrics};
@@ -14,6 +14,47 @@ pub struct Evaluation {
     pub frames: usize,
     pub stereo: Option<StereoMetrics>,
     pub segmentation: Option<(SegmentationMetrics, ConfusionMatrix)>,
+}
+
+/// Adds a batch's predictions to the accumulators, sample by sample against the samples'
+/// ground truth; returns whether disparity and labels were scored.
+pub fn accumulate(
+    out: &Output,
+    samples: &[Sample],
+    stereo: &mut StereoAccumulator,
+    matrix: &mut ConfusionMatrix,
+) -> (bool, bool) {
+    let (mut has_disp, mut has_labels) = (false, false);
+    if let Some(pred) = out.disparity() {
+        let pred: Vec<f32> = pred
+            .clone()
+            .try_into_vec_as()
+            .expect("CPU tensors are readable");
+        let n = pred.len() / samples.len().max(1);
+        for (s, p) in samples.iter().zip(pred.chunks(n.max(1))) {
+            if let Some(gt) = &s.gt.disparity {
+                // Lengths match: the network returns the input's size.
+                let _ = stereo.add_frame(p, &gt.values, &gt.valid);
+                has_disp = true;
+            }
+        }
+    }
+    if let Some(pred) = out.labels() {
+        let pred: Vec<u8> = pred
+            .try_into_vec_as::<i64>()
+            .expect("CPU tensors are readable")
+            .into_iter()
+            .map(|c| u8::try_from(c).unwrap_or(IGNORE))
+            .collect();
+        let n = pred.len() / samples.len().max(1);
+        for (s, p) in samples.iter().zip(pred.chunks(n.max(1))) {
+            if let Some(gt) = &s.gt.labels {
+                let _ = matrix.add_frame(&gt.ids, p);
+                has_labels = true;
+            }
+        }
+    }
+    (has_disp, has_labels)
 }
 
 /// Runs `model` (test mode) on the samples `indices` of `set`, one pair at a time at full size.
@@ -35,25 +76,14 @@ pub fn evaluate(
         let sample = set.sample(i)?;
         let batch = Batch::new(std::slice::from_ref(&sample), device);
         let out = model.forward(batch.left, batch.right, Mode::Test);
-        if let (Some(pred), Some(gt)) = (out.disparity(), &sample.gt.disparity) {
-            let pred: Vec<f32> = pred
-                .clone()
-                .try_into_vec_as()
-                .expect("CPU tensors are readable");
-            // Lengths match: the network returns the input's size.
-            let _ = stereo.add_frame(&pred, &gt.values, &gt.valid);
-            has_disp = true;
-        }
-        if let (Some(pred), Some(gt)) = (out.labels(), &sample.gt.labels) {
-            let pred: Vec<u8> = pred
-                .try_into_vec_as::<i64>()
-                .expect("CPU tensors are readable")
-                .into_iter()
-                .map(|c| u8::try_from(c).unwrap_or(IGNORE))
-                .collect();
-            let _ = matrix.add_frame(&gt.ids, &pred);
-            has_labels = true;
-        }
+        let (d, l) = accumulate(
+            &out,
+            std::slice::from_ref(&sample),
+            &mut stereo,
+            &mut matrix,
+        );
+        has_disp |= d;
+        has_labels |= l;
     }
     Ok(Evaluation {
         frames: indices.len(),

@@ -3,6 +3,7 @@
 //! checkpoints with exact resume.
 
 pub mod batch;
+pub mod bench;
 pub mod checkpoint;
 pub mod clip;
 pub mod evaluate;

@@ -4,19 +4,20 @@
 use super::batch::Batch;
 use super::checkpoint::{self, State};
 use super::clip::clip_global_norm;
-use super::evaluate::evaluate;
+use super::evaluate::{accumulate, evaluate};
 use super::schedule::OneCycle;
 use crate::augment::{AugmentConfig, augment};
 use crate::config::{ModelConfig, PAD_MULTIPLE, Task};
-use crate::data::{self, Format, StereoDataset};
+use crate::data::{self, Format, Sample, StereoDataset};
 use crate::loss::{LossConfig, scg_loss};
-use crate::model::network::{Mode, S3mNet};
+use crate::model::network::{Mode, Output, S3mNet};
 use burn::module::Module;
 use burn::optim::{AdamWConfig, GradientsParams};
 use burn::tensor::{Device, ElementConversion};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use s3m_core::metrics::{ConfusionMatrix, StereoAccumulator};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use std::fs::{self, OpenOptions};
@@ -100,6 +101,9 @@ pub struct StepLog {
     pub loss_stereo: f64,
     pub grad_norm: f64,
     pub lr: f64,
+    /// EPE (px) and mIoU (%) of this step's batch, where it has that ground truth.
+    pub epe: Option<f64>,
+    pub miou: Option<f64>,
 }
 
 /// A new run with its configuration, or the continuation of the run in the output folder
@@ -198,6 +202,23 @@ fn batch_indices(train: &[usize], batch: usize, seed: u64, step: usize) -> Vec<u
         .collect()
 }
 
+/// EPE and mIoU of one training batch (its last disparity and arg-max labels).
+fn batch_metrics(
+    out: &Output,
+    samples: &[Sample],
+    cfg: &ModelConfig,
+) -> (Option<f64>, Option<f64>) {
+    let mut stereo = StereoAccumulator::new(cfg.max_disparity);
+    let Ok(mut matrix) = ConfusionMatrix::new(cfg.classes) else {
+        return (None, None);
+    };
+    let (d, l) = accumulate(out, samples, &mut stereo, &mut matrix);
+    (
+        d.then(|| stereo.metrics().epe),
+        l.then(|| matrix.metrics().miou),
+    )
+}
+
 fn scalar(t: burn::tensor::Tensor<1>) -> f64 {
     t.into_scalar::<f32>().elem::<f64>()
 }
@@ -275,6 +296,7 @@ pub fn train(
             .collect::<Result<Vec<_>, data::DataError>>()?;
         let batch = Batch::new(&samples, &train_device);
         let output = model.forward(batch.left, batch.right, Mode::Train);
+        let (epe, miou) = batch_metrics(&output, &samples, &cfg.model);
         let parts = scg_loss(
             output.logits,
             &output.disparities,
@@ -291,6 +313,8 @@ pub fn train(
             loss_stereo: scalar(parts.stereo),
             grad_norm: 0.0,
             lr,
+            epe,
+            miou,
         };
         let mut grads = GradientsParams::from_grads(parts.total.backward(), &model);
         let entry = StepLog {
@@ -301,9 +325,12 @@ pub fn train(
         writeln!(log, "{}", serde_json::to_string(&entry).unwrap_or_default())
             .map_err(io(&log_path))?;
         if let Some(bar) = &bar {
+            let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
             bar.set_message(format!(
-                "loss {:.4}  seg {:.4}  stereo {:.4}",
-                entry.loss, entry.loss_segmentation, entry.loss_stereo
+                "loss {:.4}  EPE {}  mIoU {}",
+                entry.loss,
+                show(entry.epe),
+                show(entry.miou)
             ));
             bar.inc(1);
         }
