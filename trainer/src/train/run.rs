@@ -54,7 +54,8 @@ impl Default for OptimConfig {
 pub struct TrainConfig {
     pub model: ModelConfig,
     pub loss: LossConfig,
-    /// `None` trains on the images as they are (they must then be one size, a multiple of 32).
+    /// `None` trains on the images as they are (padded to 32 by the network; with batch > 1
+    /// the set must be one size).
     pub augment: Option<AugmentConfig>,
     pub optim: OptimConfig,
     pub steps: usize,
@@ -316,12 +317,15 @@ pub fn train(
             epe,
             miou,
         };
-        let mut grads = GradientsParams::from_grads(parts.total.backward(), &model);
-        let entry = StepLog {
-            grad_norm: clip_global_norm(&model, &mut grads, cfg.optim.clip),
-            ..entry
+        // A batch without any usable ground truth has an untracked zero loss: nothing to learn.
+        let entry = if parts.total.is_tracked() {
+            let mut grads = GradientsParams::from_grads(parts.total.backward(), &model);
+            let grad_norm = clip_global_norm(&model, &mut grads, cfg.optim.clip);
+            model = optim.step(lr, model, grads);
+            StepLog { grad_norm, ..entry }
+        } else {
+            entry
         };
-        model = optim.step(lr, model, grads);
         writeln!(log, "{}", serde_json::to_string(&entry).unwrap_or_default())
             .map_err(io(&log_path))?;
         if let Some(bar) = &bar {
