@@ -9,6 +9,15 @@ use s3m_trainer::loss::LossConfig;
 use s3m_trainer::train::evaluate::evaluate;
 use s3m_trainer::train::run::{OptimConfig, RunOptions, Start, TrainConfig, load_model, train};
 use std::path::Path;
+use std::sync::Mutex;
+
+/// Burn's CPU random generator is one per process: runs that initialise models at the same
+/// time in parallel tests would draw each other's numbers. Each test here holds this lock.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
 
 fn synth_set(dir: &Path, frames: u32, size: (u32, u32)) {
     let rig = Rig::default().resized(size.0, size.1);
@@ -41,6 +50,7 @@ fn config(data: &Path, steps: usize, lr: f64) -> TrainConfig {
 
 #[test]
 fn tiny_overfits_one_synthetic_pair() {
+    let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
     synth_set(dir.path(), 1, (64, 32));
     let data = dir.path().join("training");
@@ -77,6 +87,7 @@ fn tiny_overfits_one_synthetic_pair() {
 /// resumed logs exactly the losses of the uninterrupted run, and ends with the same weights.
 #[test]
 fn resumed_run_continues_the_uninterrupted_loss_sequence() {
+    let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
     synth_set(dir.path(), 3, (64, 32));
     let data = dir.path().join("training");
@@ -131,6 +142,7 @@ fn resumed_run_continues_the_uninterrupted_loss_sequence() {
 
 #[test]
 fn bad_configurations_fail_before_training() {
+    let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
     synth_set(dir.path(), 1, (64, 32));
     let data = dir.path().join("training");

@@ -1,5 +1,6 @@
 //! The training loop. Everything a step does is a function of (seed, step), so a run resumed
-//! from a checkpoint replays exactly what the uninterrupted run would have done.
+//! from a checkpoint replays exactly what the uninterrupted run would have done. Burn's CPU
+//! random generator is global to the process, so one process trains one run at a time.
 
 use super::batch::Batch;
 use super::checkpoint::{self, State};
