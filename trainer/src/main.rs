@@ -43,8 +43,8 @@ struct BenchArgs {
     #[arg(long, default_value_t = 1)]
     batch: usize,
     /// Timed steps (after one warm-up step).
-    #[arg(long, default_value_t = 3)]
-    steps: usize,
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..))]
+    steps: u64,
     #[arg(long, default_value_t = 19)]
     classes: usize,
 }
@@ -158,11 +158,11 @@ fn main() -> ExitCode {
                 &args.preset.config(args.classes),
                 args.crop,
                 args.batch,
-                args.steps,
+                args.steps as usize,
                 &s3m_trainer::cpu_device(),
             );
             println!(
-                "{} training at {}x{}, batch {}, {} threads: {:.3} s/step, {:.3} steps/s, {:.0} pixels/s",
+                "{} training at {}x{}, batch {}, {} threads: {:.3} s/step, {:.3} steps/s, {:.0} pixels/s\n  forward {:.3} s, loss {:.3} s, backward+clip {:.3} s, AdamW {:.3} s",
                 args.preset,
                 args.crop[0],
                 args.crop[1],
@@ -170,7 +170,11 @@ fn main() -> ExitCode {
                 rayon::current_num_threads(),
                 t.seconds_per_step,
                 t.steps_per_second,
-                t.pixels_per_second
+                t.pixels_per_second,
+                t.phases[0],
+                t.phases[1],
+                t.phases[2],
+                t.phases[3]
             );
             ExitCode::SUCCESS
         }

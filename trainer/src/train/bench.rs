@@ -9,15 +9,28 @@ use burn::optim::{AdamWConfig, GradientsParams};
 use burn::tensor::{Device, Distribution, Int, Tensor};
 use std::time::Instant;
 
-/// Seconds per training step, after one warm-up step.
+/// Seconds per training step, after one warm-up step, and where they go.
 #[derive(Debug, Clone, Copy)]
 pub struct Throughput {
     pub seconds_per_step: f64,
+    /// Mean seconds of the forward pass, the SCG loss, backward + clipping, and the AdamW update.
+    pub phases: [f64; 4],
     pub steps_per_second: f64,
     /// Input pixels (batch × crop) trained on per second.
     pub pixels_per_second: f64,
 }
 
+/// Splits elapsed time into phases.
+struct Lap(Instant, [f64; 4]);
+
+impl Lap {
+    fn mark(&mut self, phase: usize) {
+        self.1[phase] = self.0.elapsed().as_secs_f64();
+        self.0 = Instant::now();
+    }
+}
+
+/// Times `steps` (≥ 1) training steps of `cfg` at `crop` with batch `batch`.
 pub fn train_throughput(
     cfg: &ModelConfig,
     crop: [usize; 2],
@@ -42,28 +55,43 @@ pub fn train_throughput(
         }),
     };
     let loss_cfg = LossConfig::default();
-    let mut timed = 0.0;
+    let mut phases = [0.0; 4];
     for step in 0..=steps {
-        let t = Instant::now();
-        let out = model.forward(image(), image(), Mode::Train);
+        let (left, right, targets) = (image(), image(), targets());
+        let mut lap = Lap(Instant::now(), [0.0; 4]);
+        let out = model.forward(left, right, Mode::Train);
+        // Reading a value forces the lazily scheduled work, so each phase is timed on its own.
+        let _ = out
+            .disparities
+            .last()
+            .map(|d| d.clone().sum().into_scalar::<f32>());
+        lap.mark(0);
         let parts = scg_loss(
             out.logits,
             &out.disparities,
-            targets(),
+            targets,
             cfg.classes,
             &loss_cfg,
             &device,
         );
+        let _ = parts.total.clone().into_scalar::<f32>();
+        lap.mark(1);
         let mut grads = GradientsParams::from_grads(parts.total.backward(), &model);
         clip_global_norm(&model, &mut grads, 1.0);
+        lap.mark(2);
         model = optim.step(1e-4, model, grads);
+        lap.mark(3);
         if step > 0 {
-            timed += t.elapsed().as_secs_f64();
+            phases
+                .iter_mut()
+                .zip(lap.1)
+                .for_each(|(p, t)| *p += t / steps as f64);
         }
     }
-    let seconds_per_step = timed / steps.max(1) as f64;
+    let seconds_per_step: f64 = phases.iter().sum();
     Throughput {
         seconds_per_step,
+        phases,
         steps_per_second: 1.0 / seconds_per_step,
         pixels_per_second: (batch * h * w) as f64 / seconds_per_step,
     }
