@@ -10,7 +10,8 @@ pub mod model;
 pub mod train;
 
 /// The CPU device training and evaluation run on: burn-flex, or burn-ndarray (deprecated in
-/// Burn 0.22) when the crate is built with the `ndarray` feature.
+/// Burn 0.22) when the crate is built with the `ndarray` feature — inference only, since its
+/// bilinear interpolation has no backward pass in 0.22.1 (measured: training panics there).
 pub fn cpu_device() -> burn::tensor::Device {
     #[cfg(feature = "ndarray")]
     #[allow(deprecated)]
