@@ -1,27 +1,56 @@
 #!/usr/bin/env bash
 # The paper's comparison in miniature (issue 3): `edge` joint, stereo-only, segmentation-only and
-# joint without SCG, trained with the same budget on the same synthetic set, then evaluated on
-# held-out synthetic scenes (another seed). Env: STEPS (per variant), FRAMES, CROP, OUT.
+# joint without SCG (α = 0) on the same synthetic set, each with the same CPU budget (BUDGET_S
+# single-thread CPU seconds, 1800 = 30 min): steps per variant = budget / that variant's measured
+# seconds per step (`s3m-train bench --task`), so the cheaper single-task branches get more steps.
+# Two variants run at a time, one thread each. Then every run is evaluated on held-out scenes
+# (another seed) at full frame. Env: BUDGET_S, SIZE (render WxH), CROP (HxW), LR, OUT.
+# A killed run continues from its last checkpoint when the script is started again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-STEPS=${STEPS:-150}
-FRAMES=${FRAMES:-240}
-CROP=${CROP:-320x640}
+BUDGET_S=${BUDGET_S:-1800}
+SIZE=${SIZE:-640x192}
+CROP=${CROP:-160x320}
+LR=${LR:-0.001}
 OUT=${OUT:-out/edge-ablation}
 cargo build -q --release -p s3m-tools -p s3m-trainer
 bin=target/release
-[ -d "$OUT/train/training" ] || $bin/s3m synth --out "$OUT/train" --frames "$FRAMES" --seed 1 --variation all
-[ -d "$OUT/test/training" ] || $bin/s3m synth --out "$OUT/test" --frames 40 --seed 1000 --variation all
-declare -A flags=([joint]="" [stereo-only]="--task stereo-only" [segmentation-only]="--task segmentation-only" [joint-no-scg]="--alpha 0")
-for v in joint stereo-only segmentation-only joint-no-scg; do
-  run="$OUT/runs/$v"
+export RAYON_NUM_THREADS=1
+# 240 frames, the last 40 of which the loop holds out for validation: 200 training frames.
+[ -d "$OUT/train/training" ] || $bin/s3m synth --out "$OUT/train" --frames 240 --seed 1 --size "$SIZE" --variation all
+[ -d "$OUT/test/training" ] || $bin/s3m synth --out "$OUT/test" --frames 40 --seed 1000 --size "$SIZE" --variation all
+declare -A task=([joint]=joint [stereo-only]=stereo-only [segmentation-only]=segmentation-only [joint-no-scg]=joint)
+declare -A alpha=([joint]=0.1 [stereo-only]=0.1 [segmentation-only]=0.1 [joint-no-scg]=0)
+# Seconds per step of each task, measured once before training starts (joint and joint-no-scg
+# share it, so the SCG ablation runs the same steps).
+declare -A step_s
+for t in joint stereo-only segmentation-only; do
+  step_s[$t]=$($bin/s3m-train bench --preset edge --crop "$CROP" --steps 2 --task "$t" | sed -n 's/.*: \([0-9.]*\) s\/step.*/\1/p')
+done
+steps_for() { # variant → steps filling the budget
+  python3 -c "import math; print(math.ceil($BUDGET_S / ${step_s[${task[$1]}]}))"
+}
+train() { # variant
+  local v=$1 run="$OUT/runs/$1"
+  mkdir -p "$OUT/runs"
   if [ -f "$run/latest" ]; then
-    $bin/s3m-train train --resume "$run"
+    /usr/bin/time -f "$v: %U s user, %e s wall" -a -o "$OUT/cpu-time.txt" $bin/s3m-train train --resume "$run"
   else
-    # shellcheck disable=SC2086
-    $bin/s3m-train train --preset edge --data "$OUT/train/training" --format kitti2015 --steps "$STEPS" \
-      --crop "$CROP" --out "$run" --val-every 50 --checkpoint-every 25 ${flags[$v]}
-  fi
-  echo "== $v (held-out synthetic set)" | tee -a "$OUT/results.txt"
-  $bin/s3m-train eval --checkpoint "$run" --data "$OUT/test/training" --format kitti2015 | tee -a "$OUT/results.txt"
+    local steps
+    steps=$(steps_for "$v")
+    echo "$v: $steps steps" >>"$OUT/steps.txt"
+    /usr/bin/time -f "$v: %U s user, %e s wall" -a -o "$OUT/cpu-time.txt" \
+      $bin/s3m-train train --preset edge --data "$OUT/train/training" --format kitti2015 --steps "$steps" \
+      --crop "$CROP" --lr "$LR" --task "${task[$v]}" --alpha "${alpha[$v]}" --out "$run" \
+      --val-fraction 0.1666667 --val-every 100 --val-frames 10 --checkpoint-every 50
+  fi >"$OUT/$v.train.log" 2>&1
+}
+for pair in "joint joint-no-scg" "stereo-only segmentation-only"; do
+  for v in $pair; do train "$v" & done
+  wait
+done
+: >"$OUT/results.txt"
+for v in joint stereo-only segmentation-only joint-no-scg; do
+  echo "== $v (held-out synthetic set, seed 1000, $SIZE)" | tee -a "$OUT/results.txt"
+  $bin/s3m-train eval --checkpoint "$OUT/runs/$v" --data "$OUT/test/training" --format kitti2015 | tee -a "$OUT/results.txt"
 done

@@ -1,9 +1,53 @@
 //! The one error enum of the core.
 
+use crate::config::ConfigError;
+use crate::name::Name;
 use core::fmt;
 
+/// A tensor shape of rank ≤ 4 (unused trailing dimensions are 0).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Shape {
+    pub dims: [usize; 4],
+    pub rank: usize,
+}
+
+impl Shape {
+    pub fn new(dims: &[usize]) -> Self {
+        let mut s = Shape::default();
+        for (d, &v) in s.dims.iter_mut().zip(dims) {
+            *d = v;
+        }
+        s.rank = dims.len().min(4);
+        s
+    }
+
+    pub fn as_slice(&self) -> &[usize] {
+        &self.dims[..self.rank]
+    }
+
+    /// Number of elements; `None` on overflow.
+    pub fn elements(&self) -> Option<usize> {
+        self.as_slice()
+            .iter()
+            .try_fold(1usize, |n, &d| n.checked_mul(d))
+    }
+}
+
+impl fmt::Display for Shape {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("[")?;
+        for (i, d) in self.as_slice().iter().enumerate() {
+            if i > 0 {
+                f.write_str(", ")?;
+            }
+            write!(f, "{d}")?;
+        }
+        f.write_str("]")
+    }
+}
+
 /// Every way a core call can fail. Errors are values; the core never panics.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Error {
     /// Two buffers that must describe the same pixels have different lengths.
     LengthMismatch { expected: usize, got: usize },
@@ -11,25 +55,144 @@ pub enum Error {
     TooManyClasses { classes: usize, max: usize },
     /// A label space with no classes.
     NoClasses,
+
+    // --- weight files (safetensors, decision 16) ---
+    /// The file ends before its 8-byte header length or before the header it declares.
+    Truncated { needed: u64, len: usize },
+    /// The header is not the JSON safetensors defines; `offset` is the byte in the file.
+    HeaderSyntax { offset: usize },
+    /// A `__metadata__` entry the format requires is absent.
+    MissingMetadata { key: &'static str },
+    /// A `__metadata__` entry has a value the core cannot use.
+    BadMetadata { key: &'static str },
+    /// The file is of another format version than the core reads.
+    FormatVersion { found: u32, supported: u32 },
+    /// The stored checksum does not match the file's content (corruption).
+    Checksum { stored: u32, computed: u32 },
+    /// More tensors than the core's fixed table holds.
+    TooManyTensors { max: usize },
+    /// A tensor name longer than the core handles.
+    NameTooLong { offset: usize },
+    /// The same tensor name twice.
+    DuplicateTensor { name: Name },
+    /// A dtype the core does not read at this precision.
+    TensorDtype { name: Name },
+    /// Offsets outside the data section, overlapping, or not matching shape × dtype.
+    TensorOffsets { name: Name },
+    /// A tensor the configured network needs is absent.
+    TensorMissing { name: Name },
+    /// A tensor has another shape than the configured network needs.
+    TensorShape {
+        name: Name,
+        expected: Shape,
+        found: Shape,
+    },
+    /// The stored network geometry is invalid.
+    Config(ConfigError),
+
+    // --- inference ---
+    /// Left and right images differ in size.
+    PairMismatch { left: [usize; 2], right: [usize; 2] },
+    /// An image is too small, too large, or its buffer does not hold width × height × 3 bytes.
+    InputSize {
+        width: usize,
+        height: usize,
+        bytes: usize,
+    },
+    /// The scratch buffer is smaller than `Model::scratch_bytes` says.
+    ScratchTooSmall { needed: usize, got: usize },
+    /// An output buffer has the wrong length.
+    OutputSize {
+        what: &'static str,
+        expected: usize,
+        got: usize,
+    },
 }
 
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
-            Error::LengthMismatch { expected, got } => {
-                write!(
-                    f,
-                    "buffer length mismatch: expected {expected} elements, got {got}"
-                )
-            }
-            Error::TooManyClasses { classes, max } => {
-                write!(
-                    f,
-                    "{classes} classes requested, the core supports at most {max}"
-                )
-            }
+            Error::LengthMismatch { expected, got } => write!(
+                f,
+                "buffer length mismatch: expected {expected} elements, got {got}"
+            ),
+            Error::TooManyClasses { classes, max } => write!(
+                f,
+                "{classes} classes requested, the core supports at most {max}"
+            ),
             Error::NoClasses => write!(f, "a label space needs at least one class"),
+            Error::Truncated { needed, len } => write!(
+                f,
+                "file truncated: {len} bytes, the header says at least {needed}"
+            ),
+            Error::HeaderSyntax { offset } => {
+                write!(f, "safetensors header is malformed at byte {offset}")
+            }
+            Error::MissingMetadata { key } => write!(f, "__metadata__ has no `{key}` entry"),
+            Error::BadMetadata { key } => write!(f, "__metadata__ `{key}` has an unusable value"),
+            Error::FormatVersion { found, supported } => write!(
+                f,
+                "weight format version {found}; this core reads version {supported}"
+            ),
+            Error::Checksum { stored, computed } => write!(
+                f,
+                "checksum mismatch: stored crc32 {stored:08x}, content gives {computed:08x} (the file is corrupt)"
+            ),
+            Error::TooManyTensors { max } => write!(f, "more than {max} tensors"),
+            Error::NameTooLong { offset } => write!(
+                f,
+                "tensor name at byte {offset} is longer than {} bytes",
+                crate::name::MAX_NAME
+            ),
+            Error::DuplicateTensor { name } => write!(f, "tensor `{name}` appears twice"),
+            Error::TensorDtype { name } => write!(f, "tensor `{name}` has an unsupported dtype"),
+            Error::TensorOffsets { name } => write!(
+                f,
+                "tensor `{name}`: data offsets outside the data section, overlapping, or not shape × dtype"
+            ),
+            Error::TensorMissing { name } => write!(f, "tensor `{name}` is missing"),
+            Error::TensorShape {
+                name,
+                expected,
+                found,
+            } => write!(
+                f,
+                "tensor `{name}` has shape {found}, the stored config needs {expected}"
+            ),
+            Error::Config(e) => write!(f, "invalid stored config: {e}"),
+            Error::PairMismatch { left, right } => write!(
+                f,
+                "left image is {}x{}, right image {}x{}",
+                left[0], left[1], right[0], right[1]
+            ),
+            Error::InputSize {
+                width,
+                height,
+                bytes,
+            } => write!(
+                f,
+                "image {width}x{height} with {bytes} bytes: needs width × height × 3 bytes, sides 1..={}",
+                crate::MAX_SIDE
+            ),
+            Error::ScratchTooSmall { needed, got } => write!(
+                f,
+                "scratch buffer holds {got} bytes, this input needs {needed}"
+            ),
+            Error::OutputSize {
+                what,
+                expected,
+                got,
+            } => write!(
+                f,
+                "output `{what}` holds {got} elements, the input needs {expected}"
+            ),
         }
+    }
+}
+
+impl From<ConfigError> for Error {
+    fn from(e: ConfigError) -> Self {
+        Error::Config(e)
     }
 }
 

@@ -8,7 +8,12 @@
 //! of [`Error`].
 
 pub mod classes;
+pub mod config;
 pub mod error;
+pub mod name;
 pub mod metrics;
 
-pub use error::Error;
+pub use error::{Error, Shape};
+
+/// Largest image side the core accepts (both sides), so sizes never overflow.
+pub const MAX_SIDE: usize = 8192;

@@ -47,6 +47,9 @@ struct BenchArgs {
     steps: u64,
     #[arg(long, default_value_t = 19)]
     classes: usize,
+    /// joint, stereo-only or segmentation-only.
+    #[arg(long, default_value = "joint")]
+    task: Task,
 }
 
 /// `HxW`, both multiples of nothing in particular (checked where it matters).
@@ -154,16 +157,19 @@ fn main() -> ExitCode {
         Command::Eval(args) => report(run_eval(&args)),
         Command::Inspect(args) => report(run_inspect(&args)),
         Command::Bench(args) => {
+            let mut cfg = args.preset.config(args.classes);
+            cfg.task = args.task;
             let t = s3m_trainer::train::bench::train_throughput(
-                &args.preset.config(args.classes),
+                &cfg,
                 args.crop,
                 args.batch,
                 args.steps as usize,
                 &s3m_trainer::cpu_device(),
             );
             println!(
-                "{} training at {}x{}, batch {}, {} threads: {:.3} s/step, {:.3} steps/s, {:.0} pixels/s\n  forward {:.3} s, loss {:.3} s, backward+clip {:.3} s, AdamW {:.3} s",
+                "{} {} training at {}x{}, batch {}, {} threads: {:.3} s/step, {:.3} steps/s, {:.0} pixels/s\n  forward {:.3} s, loss {:.3} s, backward+clip {:.3} s, AdamW {:.3} s",
                 args.preset,
+                args.task,
                 args.crop[0],
                 args.crop[1],
                 args.batch,
