@@ -410,7 +410,12 @@ impl Config {
         for m in u.motion {
             range("update.motion", m, 1, MAX_CHANNELS)?;
         }
-        range("encoder.matching_channels", e.matching_channels, 1, MAX_CHANNELS)?;
+        range(
+            "encoder.matching_channels",
+            e.matching_channels,
+            1,
+            MAX_CHANNELS,
+        )?;
         range("update.hidden", u.hidden, 1, MAX_CHANNELS)?;
         range("update.head_hidden", u.head_hidden, 1, MAX_CHANNELS)?;
         range("ffa.disparity_encoder.stem", d.stem, 1, MAX_CHANNELS)?;

@@ -107,6 +107,9 @@ pub enum Error {
         expected: usize,
         got: usize,
     },
+    /// A feature map outside the scratch layout or of an unexpected size: a core defect,
+    /// reported instead of a panic.
+    Layout,
 }
 
 impl fmt::Display for Error {
@@ -186,6 +189,7 @@ impl fmt::Display for Error {
                 f,
                 "output `{what}` holds {got} elements, the input needs {expected}"
             ),
+            Error::Layout => f.write_str("internal scratch layout violated (a defect of s3m-core)"),
         }
     }
 }

@@ -1,19 +1,29 @@
 #![no_std]
 #![deny(unsafe_code)]
+// Errors carry the tensor name inline (there is no allocator to hold it elsewhere); they are
+// returned once per layer, never per element, so their size costs nothing measurable.
+#![allow(clippy::result_large_err)]
 //! S3M-Net inference core: `#![no_std]`, never `alloc`, no panics on any input.
 //!
-//! This crate holds everything that must run inside a vehicle's ECU image: the class tables of
-//! the datasets the network is trained on and the paper's evaluation metrics (Sect. IV-C,
-//! s3m decisions 14–15). The forward pass joins it in later modules. All errors are values
-//! of [`Error`].
+//! This crate holds everything that must run inside a vehicle's ECU image: the weight-file
+//! reader ([`file`]), the network's geometry ([`config`]), the f32 forward pass ([`net`]: one
+//! module per concept of the paper, over the kernels in [`ops`] and one scratch stack,
+//! [`arena`]), the class tables and the paper's evaluation metrics (Sect. IV-C, decisions
+//! 14–15). All errors are values of [`Error`].
 
+pub mod arena;
 pub mod classes;
 pub mod config;
 pub mod error;
-pub mod name;
+pub mod file;
 pub mod metrics;
+pub mod name;
+pub mod net;
+pub mod ops;
 
 pub use error::{Error, Shape};
+pub use net::input::Image;
+pub use net::{Model, Observer, Outputs, Stage, Stats};
 
 /// Largest image side the core accepts (both sides), so sizes never overflow.
 pub const MAX_SIDE: usize = 8192;

@@ -128,7 +128,10 @@ mod tests {
 
     #[test]
     fn builds_module_paths_and_flags_overflow() {
-        let n = Name::from("stereo.encoder").join("layer1").index(0).join("conv1");
+        let n = Name::from("stereo.encoder")
+            .join("layer1")
+            .index(0)
+            .join("conv1");
         assert_eq!(n.as_str(), "stereo.encoder.layer1.0.conv1");
         assert_eq!(Name::new().index(12).as_str(), "12");
         let mut long = Name::new();

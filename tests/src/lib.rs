@@ -1,5 +1,7 @@
 //! Helpers shared by the cross-crate tests in `tests/tests/`.
 
+pub mod parity;
+
 use std::path::PathBuf;
 
 /// The shared real-data folder (`../shared/data` next to the repository), or `None` with a

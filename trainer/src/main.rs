@@ -3,6 +3,7 @@
 use clap::{Args, Parser, Subcommand};
 use s3m_trainer::config::{Preset, Task};
 use s3m_trainer::data::{self, Format, Summary};
+use s3m_trainer::export::{self as weights, Precision};
 use s3m_trainer::loss::LossConfig;
 use s3m_trainer::train::run::{OptimConfig, RunOptions, Start, TrainConfig, load_model, train};
 use std::io::Write;
@@ -32,6 +33,21 @@ enum Command {
     Inspect(InspectArgs),
     /// Training throughput of a preset at a crop (steps/s, pixels/s).
     Bench(BenchArgs),
+    /// Write a checkpoint as an s3m weight file (safetensors, docs/weights-format.md).
+    Export(ExportArgs),
+}
+
+#[derive(Args)]
+struct ExportArgs {
+    /// A run folder (its latest checkpoint) or one checkpoint folder.
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// Float precision of the file: f32 or f16 (rounded to nearest-even).
+    #[arg(long, default_value = "f32")]
+    precision: Precision,
+    /// The weight file to write (replaced atomically if it exists).
+    #[arg(long)]
+    out: PathBuf,
 }
 
 #[derive(Args)]
@@ -156,6 +172,7 @@ fn main() -> ExitCode {
         Command::Train(args) => report(run_train(&args)),
         Command::Eval(args) => report(run_eval(&args)),
         Command::Inspect(args) => report(run_inspect(&args)),
+        Command::Export(args) => report(run_export(&args)),
         Command::Bench(args) => {
             let mut cfg = args.preset.config(args.classes);
             cfg.task = args.task;
@@ -260,6 +277,31 @@ fn run_eval(a: &EvalArgs) -> Result<(), Failure> {
         let classes = a.format.classes().unwrap_or(&[]);
         println!("{m}\n{}", s3m_core::metrics::ClassIou { matrix, classes });
     }
+    Ok(())
+}
+
+fn run_export(a: &ExportArgs) -> Result<(), Failure> {
+    if !a.checkpoint.is_dir() {
+        return Err(format!(
+            "{}: no such run or checkpoint folder",
+            a.checkpoint.display()
+        )
+        .into());
+    }
+    let (model, cfg) = load_model(&a.checkpoint, &s3m_trainer::cpu_device())?;
+    let classes = weights::class_table(cfg.format, model.config())
+        .map_err(|e| format!("{}: {e}", a.checkpoint.display()))?;
+    let w = weights::export_file(&model, classes, a.precision, &a.out)?;
+    println!(
+        "wrote {}: {} tensors, {} bytes, {} ({} {} classes), checksum crc32:{:08x}",
+        w.path.display(),
+        w.tensors,
+        w.bytes,
+        a.precision,
+        classes.len(),
+        cfg.format,
+        w.checksum
+    );
     Ok(())
 }
 

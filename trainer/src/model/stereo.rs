@@ -43,7 +43,7 @@ impl StereoBranch {
         Self {
             encoder: JointEncoder::new(cfg, device),
             update: UpdateBlock::new(cfg, device),
-            corr: cfg.corr.clone(),
+            corr: cfg.corr,
             factor: 1 << cfg.encoder.n_downsample,
             slow_fast: cfg.update.slow_fast,
         }

@@ -1,0 +1,406 @@
+//! Weight files (`docs/weights-format.md`): one safetensors file, read in place.
+//!
+//! [`WeightFile::parse`] validates everything once (layout, header JSON, metadata, version,
+//! checksum, dtypes, offsets, names, config) so that the forward pass can trust what it gets;
+//! afterwards a lookup is a binary search in a fixed table and a tensor is a slice of the
+//! caller's bytes. Nothing is allocated; the table lives inside the [`WeightFile`] (about
+//! 70 KiB), which is why the number of tensors is bounded.
+//!
+//! Checks run in an order that names the real cause: the length prefix and the JSON syntax
+//! first (nothing can be read without them), then the format and its version (a future
+//! version may change everything after it), then the checksum, and only then what the header
+//! says about tensors and the network, so a corrupted file reports corruption.
+
+pub mod crc32;
+mod header;
+mod json;
+mod metadata;
+#[cfg(test)]
+mod tests;
+
+use crate::config::Config;
+use crate::name::Name;
+use crate::{Error, Shape};
+use core::fmt;
+use header::Reader;
+use metadata::KEYS;
+
+/// Most tensors a file may hold (the `paper` network has about 900).
+pub const MAX_TENSORS: usize = 2048;
+/// The format version this core reads.
+pub const FORMAT_VERSION: u32 = 1;
+/// Largest header accepted (safetensors' own limit); it keeps file offsets of names in u32.
+pub const MAX_HEADER: usize = 100_000_000;
+
+/// Bytes of the little-endian u64 header length that starts the file.
+const PREFIX: usize = 8;
+
+/// Element type of a stored tensor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DType {
+    F32,
+    /// IEEE binary16.
+    F16,
+}
+
+impl DType {
+    /// Bytes per element.
+    pub const fn size(self) -> usize {
+        match self {
+            DType::F32 => 4,
+            DType::F16 => 2,
+        }
+    }
+
+    /// The safetensors name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            DType::F32 => "F32",
+            DType::F16 => "F16",
+        }
+    }
+
+    fn from_name(s: &str) -> Option<Self> {
+        [DType::F32, DType::F16].into_iter().find(|d| d.name() == s)
+    }
+}
+
+/// The precision a file was exported at (`precision` metadata); every tensor has its dtype.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Precision {
+    F32,
+    F16,
+}
+
+impl Precision {
+    pub const fn dtype(self) -> DType {
+        match self {
+            Precision::F32 => DType::F32,
+            Precision::F16 => DType::F16,
+        }
+    }
+
+    /// The metadata value.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::F16 => "f16",
+        }
+    }
+}
+
+/// How input bytes become network inputs (`input_normalisation`): `f32(byte) · scale + offset`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Normalisation {
+    pub scale: f32,
+    pub offset: f32,
+}
+
+impl Normalisation {
+    /// One channel value, computed in f32 without fused multiply-add, as the trainer does.
+    pub fn apply(&self, byte: u8) -> f32 {
+        f32::from(byte) * self.scale + self.offset
+    }
+}
+
+/// A tensor's bytes inside the file (little-endian, row-major).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tensor<'a> {
+    pub name: &'a str,
+    pub dtype: DType,
+    pub shape: Shape,
+    pub data: &'a [u8],
+}
+
+impl Tensor<'_> {
+    pub fn elements(&self) -> usize {
+        self.shape.elements().unwrap_or(0)
+    }
+
+    /// Widens elements `[start, start + out.len())` to f32 into `out`;
+    /// `Err(Error::LengthMismatch)` if that range is not inside the tensor.
+    pub fn read(&self, start: usize, out: &mut [f32]) -> Result<(), Error> {
+        let elements = self.elements();
+        let end = start.saturating_add(out.len());
+        let size = self.dtype.size();
+        let bytes = (end <= elements)
+            .then(|| {
+                self.data
+                    .get(start.checked_mul(size)?..end.checked_mul(size)?)
+            })
+            .flatten()
+            .ok_or(Error::LengthMismatch {
+                expected: elements,
+                got: end,
+            })?;
+        match self.dtype {
+            DType::F32 => {
+                for (o, b) in out.iter_mut().zip(bytes.as_chunks::<4>().0) {
+                    *o = f32::from_le_bytes(*b);
+                }
+            }
+            DType::F16 => {
+                for (o, b) in out.iter_mut().zip(bytes.as_chunks::<2>().0) {
+                    *o = half::f16::from_le_bytes(*b).to_f32();
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One tensor of the table: the name as a span of the header, the shape, the data start.
+#[derive(Clone, Copy)]
+struct Entry {
+    /// Start of the data, relative to the data section.
+    begin: usize,
+    dims: [u32; 4],
+    /// Start of the name, relative to the header.
+    name_at: u32,
+    name_len: u8,
+    rank: u8,
+    dtype: DType,
+}
+
+const _: () = assert!(core::mem::size_of::<Entry>() <= 32);
+
+impl Entry {
+    const EMPTY: Entry = Entry {
+        begin: 0,
+        dims: [0; 4],
+        name_at: 0,
+        name_len: 0,
+        rank: 0,
+        dtype: DType::F32,
+    };
+
+    fn shape(&self) -> Shape {
+        let mut s = Shape::default();
+        for (d, &v) in s.dims.iter_mut().zip(&self.dims) {
+            *d = v as usize;
+        }
+        s.rank = usize::from(self.rank).min(4);
+        s
+    }
+
+    /// End of the data (checked at parse time, so `None` only for a damaged table).
+    fn end(&self) -> Option<usize> {
+        let bytes = self.shape().elements()?.checked_mul(self.dtype.size())?;
+        self.begin.checked_add(bytes)
+    }
+
+    fn name<'a>(&self, header: &'a str) -> &'a str {
+        let at = self.name_at as usize;
+        header
+            .get(at..at.saturating_add(usize::from(self.name_len)))
+            .unwrap_or("")
+    }
+}
+
+/// A validated weight file, borrowing its bytes.
+pub struct WeightFile<'a> {
+    bytes: &'a [u8],
+    header: &'a str,
+    config: Config,
+    precision: Precision,
+    normalisation: Normalisation,
+    norm_epsilon: f32,
+    checksum: u32,
+    meta: [Option<&'a str>; KEYS.len()],
+    count: usize,
+    /// Sorted by name.
+    entries: [Entry; MAX_TENSORS],
+    /// Indices into `entries`, in data-offset order.
+    order: [u16; MAX_TENSORS],
+}
+
+impl<'a> WeightFile<'a> {
+    /// Validates the whole file (see the module documentation for the order of the checks).
+    pub fn parse(bytes: &'a [u8]) -> Result<Self, Error> {
+        let len = bytes.len();
+        let prefix = bytes.first_chunk::<PREFIX>().ok_or(Error::Truncated {
+            needed: PREFIX as u64,
+            len,
+        })?;
+        let needed = u64::from_le_bytes(*prefix).saturating_add(PREFIX as u64);
+        let data_start = usize::try_from(needed)
+            .ok()
+            .filter(|&s| s <= len)
+            .ok_or(Error::Truncated { needed, len })?;
+        if data_start.saturating_sub(PREFIX) > MAX_HEADER {
+            return Err(Error::HeaderSyntax { offset: 0 });
+        }
+        let raw = bytes.get(PREFIX..data_start).unwrap_or(&[]);
+        let header = core::str::from_utf8(raw).map_err(|e| Error::HeaderSyntax {
+            offset: PREFIX + e.valid_up_to(),
+        })?;
+        let mut r = Reader {
+            header,
+            data_len: len.saturating_sub(data_start),
+            meta: [None; KEYS.len()],
+            seen_metadata: false,
+            count: 0,
+            entries: [Entry::EMPTY; MAX_TENSORS],
+            deferred: None,
+        };
+        r.read()?;
+
+        let format = r.get("format")?.0;
+        if format != "s3m" {
+            return Err(Error::BadMetadata { key: "format" });
+        }
+        let found = metadata::version(r.get("format_version")?.0)?;
+        if found != FORMAT_VERSION {
+            return Err(Error::FormatVersion {
+                found,
+                supported: FORMAT_VERSION,
+            });
+        }
+        for key in KEYS {
+            r.get(key)?;
+        }
+        let (text, at) = r.get("checksum")?;
+        let stored = metadata::checksum(text)?;
+        let digits = at.saturating_add(metadata::CHECKSUM_PREFIX);
+        let before = bytes.get(..digits).unwrap_or(&[]);
+        let after = bytes.get(digits.saturating_add(8)..).unwrap_or(&[]);
+        let computed = crc32::update(crc32::update(0, before), after);
+        if stored != computed {
+            return Err(Error::Checksum { stored, computed });
+        }
+        if let Some(e) = r.deferred {
+            return Err(e);
+        }
+
+        let precision = metadata::precision(r.get("precision")?.0)?;
+        if r.get("integer_scheme")?.0 != "none" {
+            return Err(Error::BadMetadata {
+                key: "integer_scheme",
+            });
+        }
+        let norm_epsilon = metadata::epsilon(r.get("norm_epsilon")?.0)?;
+        let (text, at) = r.get("input_normalisation")?;
+        let normalisation = metadata::normalisation(text, at)?;
+        let order = r.check_tensors(precision.dtype())?;
+        let (text, at) = r.get("config")?;
+        let config = metadata::config(text, at)?;
+        config.validate()?;
+
+        Ok(Self {
+            bytes,
+            header,
+            config,
+            precision,
+            normalisation,
+            norm_epsilon,
+            checksum: stored,
+            meta: r.meta.map(|m| m.map(|(text, _)| text)),
+            count: r.count,
+            entries: r.entries,
+            order,
+        })
+    }
+
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+
+    pub fn normalisation(&self) -> Normalisation {
+        self.normalisation
+    }
+
+    pub fn norm_epsilon(&self) -> f32 {
+        self.norm_epsilon
+    }
+
+    /// The stored (and verified) CRC-32.
+    pub fn checksum(&self) -> u32 {
+        self.checksum
+    }
+
+    pub fn tensor_count(&self) -> usize {
+        self.count
+    }
+
+    fn entries(&self) -> &[Entry] {
+        self.entries.get(..self.count).unwrap_or(&[])
+    }
+
+    /// The tensor `name` with whatever shape it has.
+    pub fn get(&self, name: &str) -> Option<Tensor<'a>> {
+        let entries = self.entries();
+        let i = entries
+            .binary_search_by(|e| e.name(self.header).cmp(name))
+            .ok()?;
+        entries.get(i).map(|e| self.make(e))
+    }
+
+    /// The tensor `name`, which must have exactly `shape`.
+    pub fn tensor(&self, name: &str, shape: &[usize]) -> Result<Tensor<'a>, Error> {
+        let t = self.get(name).ok_or_else(|| Error::TensorMissing {
+            name: Name::from(name),
+        })?;
+        if t.shape.as_slice() != shape {
+            return Err(Error::TensorShape {
+                name: Name::from(name),
+                expected: Shape::new(shape),
+                found: t.shape,
+            });
+        }
+        Ok(t)
+    }
+
+    /// Every tensor, in data-offset order.
+    pub fn tensors(&self) -> impl Iterator<Item = Tensor<'a>> + '_ {
+        let order = self.order.get(..self.count).unwrap_or(&[]);
+        order
+            .iter()
+            .filter_map(|&i| self.entries.get(usize::from(i)))
+            .map(|e| self.make(e))
+    }
+
+    fn make(&self, e: &Entry) -> Tensor<'a> {
+        let start = PREFIX + self.header.len();
+        let data = e.end().and_then(|end| {
+            self.bytes
+                .get(start.checked_add(e.begin)?..start.checked_add(end)?)
+        });
+        Tensor {
+            name: e.name(self.header),
+            dtype: e.dtype,
+            shape: e.shape(),
+            data: data.unwrap_or(&[]),
+        }
+    }
+
+    /// The raw text of metadata value `key` between its quotes (still JSON-escaped), for
+    /// tools that parse it with a std JSON library.
+    pub fn metadata(&self, key: &str) -> Option<&'a str> {
+        let i = KEYS.iter().position(|k| *k == key)?;
+        self.meta.get(i).copied().flatten()
+    }
+
+    pub fn bytes(&self) -> &'a [u8] {
+        self.bytes
+    }
+
+    /// N, the header's length in bytes (the data section starts at 8 + N).
+    pub fn header_len(&self) -> usize {
+        self.header.len()
+    }
+}
+
+impl fmt::Debug for WeightFile<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("WeightFile")
+            .field("bytes", &self.bytes.len())
+            .field("tensors", &self.count)
+            .field("precision", &self.precision)
+            .field("checksum", &format_args!("{:08x}", self.checksum))
+            .finish_non_exhaustive()
+    }
+}

@@ -1,0 +1,177 @@
+//! The building blocks the trainer's `model/blocks.rs` defines, reading their weights by the
+//! trainer's module paths: conv (+ bias), norm layers, conv → norm → ReLU, RAFT-Stereo's
+//! residual block and ResNet's basic and bottleneck blocks.
+
+use crate::Error;
+use crate::arena::{Arena, Map};
+use crate::config::{BlockKind, Norm};
+use crate::file::WeightFile;
+use crate::name::Name;
+use crate::ops::act::{self, relu};
+use crate::ops::conv::conv2d;
+use crate::ops::norm::{BatchNorm, batch_norm, instance_norm};
+
+/// What every stage of the forward pass works with: the weights and the scratch stack.
+pub struct Ctx<'f, 's> {
+    pub file: &'f WeightFile<'f>,
+    pub arena: Arena<'s>,
+}
+
+impl Ctx<'_, '_> {
+    /// A k×k convolution `name` (`.weight` [cout, Σc, k, k], `.bias` [cout] if `bias`) over
+    /// the channel concatenation of `inputs`.
+    pub fn conv(
+        &mut self,
+        name: &Name,
+        inputs: &[Map],
+        cout: usize,
+        k: usize,
+        stride: usize,
+        bias: bool,
+    ) -> Result<Map, Error> {
+        let cin = inputs.iter().map(|m| m.c).sum();
+        let weight = self
+            .file
+            .tensor(name.join("weight").as_str(), &[cout, cin, k, k])?;
+        let b = match bias {
+            true => Some(self.file.tensor(name.join("bias").as_str(), &[cout])?),
+            false => None,
+        };
+        conv2d(&mut self.arena, inputs, &weight, b.as_ref(), stride)
+    }
+
+    /// The trainer's `NormLayer` `name` in place on `x`.
+    pub fn norm(&mut self, name: &Name, norm: Norm, x: Map) -> Result<(), Error> {
+        match norm {
+            Norm::Batch => {
+                let bn = name.join("batch");
+                let t = |p: &str| self.file.tensor(bn.join(p).as_str(), &[x.c]);
+                let (gamma, beta, mean, var) = (
+                    t("gamma")?,
+                    t("beta")?,
+                    t("running_mean")?,
+                    t("running_var")?,
+                );
+                let bn = BatchNorm {
+                    gamma: &gamma,
+                    beta: &beta,
+                    mean: &mean,
+                    var: &var,
+                    epsilon: self.file.norm_epsilon(),
+                };
+                batch_norm(&mut self.arena, x, &bn)
+            }
+            Norm::Instance => instance_norm(&mut self.arena, x, self.file.norm_epsilon()),
+            Norm::None => Ok(()),
+        }
+    }
+
+    pub fn relu(&mut self, x: Map) -> Result<(), Error> {
+        act::map(&mut self.arena, x, relu)
+    }
+
+    /// `ConvNormRelu` `name`: `.conv` (with bias) → `.norm` → ReLU.
+    pub fn conv_norm_relu(
+        &mut self,
+        name: &Name,
+        inputs: &[Map],
+        cout: usize,
+        k: usize,
+        stride: usize,
+        norm: Norm,
+    ) -> Result<Map, Error> {
+        let y = self.conv(&name.join("conv"), inputs, cout, k, stride, true)?;
+        self.norm(&name.join("norm"), norm, y)?;
+        self.relu(y)?;
+        Ok(y)
+    }
+
+    /// The 1×1 projection `name.downsample` of a block that changes stride or width, else `x`.
+    fn shortcut(
+        &mut self,
+        name: &Name,
+        x: Map,
+        cout: usize,
+        stride: usize,
+        bias: bool,
+        norm: Norm,
+    ) -> Result<Map, Error> {
+        if stride == 1 && x.c == cout {
+            return Ok(x);
+        }
+        let d = name.join("downsample");
+        let s = self.conv(&d.join("conv"), &[x], cout, 1, stride, bias)?;
+        self.norm(&d.join("norm"), norm, s)?;
+        Ok(s)
+    }
+
+    /// relu(shortcut + y) into `y`, then only `y` kept above `mark`.
+    fn join_residual(&mut self, mark: usize, shortcut: Map, y: Map) -> Result<Map, Error> {
+        act::zip(&mut self.arena, y, shortcut, |y, s| relu(s + y))?;
+        self.arena.keep(mark, y)
+    }
+
+    /// RAFT-Stereo's `ResidualBlock` `name`: conv1 → norm1 → ReLU → conv2 → norm2 → ReLU,
+    /// ReLU(shortcut + y). The shortcut norm is of the block's kind.
+    pub fn residual_block(
+        &mut self,
+        name: &Name,
+        x: Map,
+        cout: usize,
+        norm: Norm,
+        stride: usize,
+    ) -> Result<Map, Error> {
+        let mark = self.arena.mark();
+        let y = self.conv(&name.join("conv1"), &[x], cout, 3, stride, true)?;
+        self.norm(&name.join("norm1"), norm, y)?;
+        self.relu(y)?;
+        let y = self.conv(&name.join("conv2"), &[y], cout, 3, 1, true)?;
+        self.norm(&name.join("norm2"), norm, y)?;
+        self.relu(y)?;
+        let s = self.shortcut(name, x, cout, stride, true, norm)?;
+        self.join_residual(mark, s, y)
+    }
+
+    /// A stack of residual blocks (`name.0`, `name.1`, …), the first with the stride.
+    pub fn residual_layer(
+        &mut self,
+        name: &Name,
+        x: Map,
+        cout: usize,
+        norm: Norm,
+        stride: usize,
+    ) -> Result<Map, Error> {
+        let y = self.residual_block(&name.index(0), x, cout, norm, stride)?;
+        self.residual_block(&name.index(1), y, cout, norm, 1)
+    }
+
+    /// torchvision's `BasicBlock`/`Bottleneck` `name` (v1.5: stride on the 3×3), convs
+    /// without bias (`convs.i`), BN after each (`norms.i`), ReLU after all but the last.
+    pub fn resnet_block(
+        &mut self,
+        name: &Name,
+        x: Map,
+        kind: BlockKind,
+        width: usize,
+        stride: usize,
+    ) -> Result<Map, Error> {
+        let cout = kind.out_channels(width);
+        let (convs, norms) = (name.join("convs"), name.join("norms"));
+        // (out, kernel, stride) of each conv
+        let shapes: &[(usize, usize, usize)] = match kind {
+            BlockKind::Basic => &[(width, 3, stride), (width, 3, 1)],
+            BlockKind::Bottleneck => &[(width, 1, 1), (width, 3, stride), (cout, 1, 1)],
+        };
+        let mark = self.arena.mark();
+        let mut y = x;
+        for (i, &(o, k, s)) in shapes.iter().enumerate() {
+            y = self.conv(&convs.index(i), &[y], o, k, s, false)?;
+            self.norm(&norms.index(i), Norm::Batch, y)?;
+            if i + 1 < shapes.len() {
+                self.relu(y)?;
+            }
+        }
+        let s = self.shortcut(name, x, cout, stride, false, Norm::Batch)?;
+        self.join_residual(mark, s, y)
+    }
+}

@@ -1,0 +1,120 @@
+//! RAFT-Stereo's row-wise all-pairs correlation pyramid and its lookup (architecture §2,
+//! decision 8; trainer `model/corr.rs`). The core always stores the volume (`reg`): decision 8
+//! makes `alt` compute the same values, so a file trained with either runs here.
+
+use crate::Error;
+use crate::arena::{Map, view};
+use crate::config::{CorrConfig, MAX_CORR_LEVELS};
+use crate::net::blocks::Ctx;
+use crate::ops::pool::halve_width;
+
+/// Pyramid level k as a map of h·w rows (one per left pixel) of w_k columns.
+pub struct Pyramid {
+    levels: [Option<Map>; MAX_CORR_LEVELS],
+    cfg: CorrConfig,
+    /// Rows and columns of the 1/f feature grid.
+    h: usize,
+    w: usize,
+}
+
+/// Builds the pyramid from the matching features of the left and right image [D, h, w]:
+/// level 0 = ⟨f1(y, x1), f2(y, x2)⟩ / √D, each further level the pairwise mean along x2,
+/// while the width is at least 2 (narrower levels read as zeros).
+pub fn pyramid(ctx: &mut Ctx, fmap1: Map, fmap2: Map, cfg: &CorrConfig) -> Result<Pyramid, Error> {
+    let (d, h, w) = (fmap1.c, fmap1.h, fmap1.w);
+    if fmap2
+        != (Map {
+            off: fmap2.off,
+            ..fmap1
+        })
+    {
+        return Err(Error::Layout);
+    }
+    let mut levels = [None; MAX_CORR_LEVELS];
+    let volume = ctx.arena.alloc(1, h * w, w)?;
+    if !ctx.arena.planning() {
+        // Burn multiplies the matmul's result by the f64 scale cast to f32.
+        let scale = (1.0 / libm::sqrt(d as f64)) as f32;
+        let (lo, out) = ctx.arena.io(volume)?;
+        let (f1, f2) = (view(lo, fmap1)?, view(lo, fmap2)?);
+        out.fill(0.0);
+        for y in 0..h {
+            for c in 0..d {
+                let row2 = &f2[(c * h + y) * w..(c * h + y + 1) * w];
+                for x1 in 0..w {
+                    let a = f1[(c * h + y) * w + x1];
+                    let dst = &mut out[(y * w + x1) * w..(y * w + x1 + 1) * w];
+                    for (o, &b) in dst.iter_mut().zip(row2) {
+                        *o += a * b;
+                    }
+                }
+            }
+        }
+        out.iter_mut().for_each(|v| *v *= scale);
+    }
+    levels[0] = Some(volume);
+    let mut last = volume;
+    for level in levels.iter_mut().take(cfg.levels).skip(1) {
+        if last.w < 2 {
+            break;
+        }
+        last = halve_width(&mut ctx.arena, last)?;
+        *level = Some(last);
+    }
+    Ok(Pyramid {
+        levels,
+        cfg: *cfg,
+        h,
+        w,
+    })
+}
+
+impl Pyramid {
+    /// After the arena moved the pyramid `by` elements down.
+    pub fn shift_down(&mut self, by: usize) {
+        for m in self.levels.iter_mut().flatten() {
+            m.off -= by;
+        }
+    }
+
+    /// Correlation features at right-image columns x1 + flow(y, x1): [levels·(2r+1), h, w],
+    /// level-major, δ = −r..+r. Level k samples X/2^k + δ linearly from its two neighbouring
+    /// columns, a column outside the level counting as zero (the per-tap zero rule).
+    pub fn lookup(&self, ctx: &mut Ctx, flow: Map) -> Result<Map, Error> {
+        let (h, w, r) = (self.h, self.w, self.cfg.radius);
+        let taps = 2 * r + 1;
+        let out = ctx.arena.alloc(self.cfg.channels(), h, w)?;
+        if ctx.arena.planning() {
+            return Ok(out);
+        }
+        let (lo, dst) = ctx.arena.io(out)?;
+        dst.fill(0.0);
+        let flow = view(lo, flow)?;
+        for (k, level) in self.levels.iter().enumerate().take(self.cfg.levels) {
+            let Some(level) = level else { break };
+            let volume = view(lo, *level)?;
+            let wk = level.w;
+            let last = wk as f32 - 1.0;
+            let divisor = (1u32 << k) as f32;
+            for p in 0..h * w {
+                let row = &volume[p * wk..(p + 1) * wk];
+                let x = ((p % w) as f32 + flow[p]) / divisor;
+                let base = libm::floorf(x);
+                let frac = x - base;
+                let column = |c: f32| {
+                    if c >= 0.0 && c <= last {
+                        row[c as usize]
+                    } else {
+                        0.0
+                    }
+                };
+                for t in 0..taps {
+                    let c = base + t as f32 - r as f32;
+                    let v = column(c) * (1.0 - frac) + column(c + 1.0) * frac;
+                    dst[(k * taps + t) * h * w + p] = v;
+                }
+            }
+        }
+        Ok(out)
+    }
+}

@@ -1,0 +1,242 @@
+//! The whole S3M-Net forward pass in f32 (paper Fig. 1), from a weight file in a byte slice and
+//! one caller-provided scratch buffer: joint encoder, correlation pyramid, GRU iterations,
+//! convex upsampling, FFA and the dense-skip decoder. One module per concept, each mirroring
+//! the trainer's module of the same name and reading its weights by the trainer's paths.
+
+pub mod blocks;
+pub mod corr;
+pub mod decoder;
+pub mod encoder;
+pub mod ffa;
+pub mod input;
+pub mod stereo;
+pub mod update;
+pub mod upsample;
+
+use crate::Error;
+use crate::arena::{Arena, Map};
+use crate::config::Config;
+use crate::file::WeightFile;
+use crate::name::Name;
+use blocks::Ctx;
+use input::{Image, Padding};
+
+/// Where the forward pass is, for callers that time stages (the core has no clock).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// Normalising and padding the pair.
+    Input,
+    /// The joint encoder (both images), the matching and context heads.
+    Encoder,
+    /// The all-pairs correlation volume and its pyramid.
+    Correlation,
+    /// The GRU iterations.
+    Update,
+    /// Convex upsampling of the last disparity field.
+    Upsample,
+    /// The FFA module (E^D, remap, encode, fusion).
+    Ffa,
+    /// The dense-skip decoder.
+    Decoder,
+    /// Cropping and writing the outputs.
+    Output,
+}
+
+/// Told when each stage starts.
+pub trait Observer {
+    fn stage(&mut self, stage: Stage);
+}
+
+impl Observer for () {
+    fn stage(&mut self, _: Stage) {}
+}
+
+/// Caller-owned outputs at the input's size; `None` skips one. A model without a stereo or a
+/// semantic branch leaves the corresponding buffers untouched.
+#[derive(Default)]
+pub struct Outputs<'o> {
+    /// Positive disparity in pixels, row-major H×W.
+    pub disparity: Option<&'o mut [f32]>,
+    /// Arg-max class per pixel, H×W.
+    pub labels: Option<&'o mut [u8]>,
+    /// Class logits, [classes, H, W].
+    pub logits: Option<&'o mut [f32]>,
+}
+
+/// What one inference used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stats {
+    /// Most scratch bytes in use at any time (equals `Model::scratch_bytes`).
+    pub scratch_high_water: usize,
+}
+
+/// A validated weight file, ready to run. Borrows the file's bytes; nothing is copied.
+pub struct Model<'a> {
+    file: WeightFile<'a>,
+}
+
+/// The size every tensor lookup is checked at when a model is loaded.
+const PLAN_PROBE: usize = 64;
+
+impl<'a> Model<'a> {
+    /// Validates the whole file once: header, metadata, checksum, config, and the presence,
+    /// dtype and shape of every tensor the configured network reads (by planning a forward).
+    pub fn new(bytes: &'a [u8]) -> Result<Self, Error> {
+        let model = Self {
+            file: WeightFile::parse(bytes)?,
+        };
+        model.scratch_len(PLAN_PROBE, PLAN_PROBE)?;
+        Ok(model)
+    }
+
+    pub fn config(&self) -> &Config {
+        self.file.config()
+    }
+
+    pub fn file(&self) -> &WeightFile<'a> {
+        &self.file
+    }
+
+    /// Exact scratch length in f32 elements for an input of `height` × `width`.
+    pub fn scratch_len(&self, height: usize, width: usize) -> Result<usize, Error> {
+        let pad = Padding::new(height, width)?;
+        let mut ctx = Ctx {
+            file: &self.file,
+            arena: Arena::planner(),
+        };
+        forward(&mut ctx, &pad, None, None, &mut ())?;
+        Ok(ctx.arena.high_water())
+    }
+
+    /// Exact scratch size in bytes for an input of `height` × `width`.
+    pub fn scratch_bytes(&self, height: usize, width: usize) -> Result<usize, Error> {
+        Ok(self.scratch_len(height, width)? * 4)
+    }
+
+    /// Runs the network on a rectified pair (RGB8, same size). Single-threaded, no
+    /// allocation, deterministic.
+    pub fn infer(
+        &self,
+        left: &Image,
+        right: &Image,
+        scratch: &mut [f32],
+        outputs: &mut Outputs,
+        observer: &mut dyn Observer,
+    ) -> Result<Stats, Error> {
+        let pad = input::check_pair(left, right)?;
+        input::check_outputs(&pad, self.config(), outputs)?;
+        let needed = self.scratch_len(pad.height, pad.width)?;
+        if scratch.len() < needed {
+            return Err(Error::ScratchTooSmall {
+                needed: needed * 4,
+                got: scratch.len() * 4,
+            });
+        }
+        let mut ctx = Ctx {
+            file: &self.file,
+            arena: Arena::new(scratch),
+        };
+        forward(&mut ctx, &pad, Some((left, right)), Some(outputs), observer)?;
+        Ok(Stats {
+            scratch_high_water: ctx.arena.high_water() * 4,
+        })
+    }
+}
+
+/// The forward pass; with `pair` and `outputs` absent it only plans (same allocations).
+fn forward(
+    ctx: &mut Ctx,
+    pad: &Padding,
+    pair: Option<(&Image, &Image)>,
+    outputs: Option<&mut Outputs>,
+    observer: &mut dyn Observer,
+) -> Result<(), Error> {
+    let cfg = *ctx.file.config();
+    observer.stage(Stage::Input);
+    let left = input::load(ctx, pad, pair.map(|p| p.0), ctx.file.normalisation())?;
+    let right = match cfg.task.has_stereo() {
+        true => Some(input::load(
+            ctx,
+            pad,
+            pair.map(|p| p.1),
+            ctx.file.normalisation(),
+        )?),
+        false => None,
+    };
+    observer.stage(Stage::Encoder);
+    let prefix = Name::from(if cfg.task.has_stereo() {
+        "stereo.encoder"
+    } else {
+        "encoder"
+    });
+    let features = encoder::backbone(ctx, &cfg, &prefix, left, encoder::deepest_layer(&cfg))?;
+    let disparity = match right {
+        Some(right) => Some(stereo_branch(
+            ctx, &cfg, &prefix, &features, right, observer,
+        )?),
+        None => None,
+    };
+    let logits = match cfg.task.has_semantics() {
+        true => {
+            observer.stage(Stage::Ffa);
+            let d = if cfg.task.has_stereo() {
+                disparity
+            } else {
+                None
+            };
+            let fused = ffa::fuse(ctx, &cfg, &features, d)?;
+            observer.stage(Stage::Decoder);
+            Some(decoder::logits(ctx, &cfg, fused)?)
+        }
+        false => None,
+    };
+    observer.stage(Stage::Output);
+    match outputs {
+        Some(out) if !ctx.arena.planning() => {
+            input::write_outputs(ctx, pad, disparity, logits, out)
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Matching features, correlation, context and iterations: the padded input's disparity,
+/// allocated right after the left features (everything else of the branch released).
+fn stereo_branch(
+    ctx: &mut Ctx,
+    cfg: &Config,
+    prefix: &Name,
+    features: &encoder::Features,
+    right: Map,
+    observer: &mut dyn Observer,
+) -> Result<Map, Error> {
+    let mark = ctx.arena.mark();
+    let f3r = encoder::right_layer3(ctx, cfg, prefix, right)?;
+    let fmap2 = encoder::matching(ctx, cfg, prefix, f3r)?;
+    let fmap2 = ctx.arena.keep(mark, fmap2)?;
+    let f3 = features[2].ok_or(Error::Layout)?;
+    let fmap1 = encoder::matching(ctx, cfg, prefix, f3)?;
+    observer.stage(Stage::Correlation);
+    let start = ctx.arena.mark();
+    let mut pyramid = corr::pyramid(ctx, fmap1, fmap2, &cfg.corr)?;
+    // The features are dead once the volume exists: the pyramid moves down over them.
+    let shift = ctx.arena.keep_span(mark, start)?;
+    pyramid.shift_down(shift);
+    let mut state = update::State {
+        hidden: [None; update::MAX_LEVELS],
+        context: [None; update::MAX_LEVELS],
+        levels: cfg.update.gru_levels,
+    };
+    for k in 0..cfg.update.gru_levels {
+        let f = features
+            .get(2 + k)
+            .copied()
+            .flatten()
+            .ok_or(Error::Layout)?;
+        let (h, c) = encoder::context_level(ctx, cfg, prefix, k, f)?;
+        state.hidden[k] = Some(h);
+        state.context[k] = Some(c);
+    }
+    observer.stage(Stage::Update);
+    let d = stereo::iterate(ctx, cfg, &pyramid, &state, observer)?;
+    ctx.arena.keep(mark, d)
+}

@@ -1,0 +1,56 @@
+//! Normalisation as the trainer computes it: batch norm with stored statistics (decision 11:
+//! fixed statistics, also in training) and instance norm without affine parameters.
+
+use crate::Error;
+use crate::arena::{Arena, Map};
+use crate::file::Tensor;
+
+/// The four tensors of one batch-norm layer, `[channels]` each.
+pub struct BatchNorm<'t, 'a> {
+    pub gamma: &'t Tensor<'a>,
+    pub beta: &'t Tensor<'a>,
+    pub mean: &'t Tensor<'a>,
+    pub var: &'t Tensor<'a>,
+    pub epsilon: f32,
+}
+
+/// In place: (x − mean) / √(var + ε) · γ + β per channel (Burn's order of operations).
+pub fn batch_norm(arena: &mut Arena, x: Map, bn: &BatchNorm) -> Result<(), Error> {
+    if arena.planning() {
+        return Ok(());
+    }
+    let plane = x.plane();
+    let data = arena.get_mut(x)?;
+    for (c, values) in data.chunks_exact_mut(plane).enumerate() {
+        let mut p = [0.0f32; 4];
+        for (v, t) in p.iter_mut().zip([bn.gamma, bn.beta, bn.mean, bn.var]) {
+            let mut one = [0.0f32];
+            t.read(c, &mut one)?;
+            *v = one[0];
+        }
+        let [gamma, beta, mean, var] = p;
+        let std = libm::sqrtf(var + bn.epsilon);
+        for v in values {
+            *v = (*v - mean) / std * gamma + beta;
+        }
+    }
+    Ok(())
+}
+
+/// In place: each channel normalised by its own mean and biased variance over the plane.
+pub fn instance_norm(arena: &mut Arena, x: Map, epsilon: f32) -> Result<(), Error> {
+    if arena.planning() {
+        return Ok(());
+    }
+    let plane = x.plane();
+    let n = plane as f32;
+    for values in arena.get_mut(x)?.chunks_exact_mut(plane) {
+        let mean = values.iter().sum::<f32>() / n;
+        let var = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / n;
+        let std = libm::sqrtf(var + epsilon);
+        for v in values {
+            *v = (*v - mean) / std;
+        }
+    }
+    Ok(())
+}

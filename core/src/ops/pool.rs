@@ -1,0 +1,62 @@
+//! Pooling as the trainer uses it: ResNet's 3×3/2 max pool, RAFT-Stereo's 3×3/2 average pool
+//! that counts its zero padding, and the correlation pyramid's pairwise mean along x.
+
+use crate::Error;
+use crate::arena::{Arena, Map, view};
+use crate::ops::conv::out_side;
+
+/// 3×3 windows, stride 2, padding 1: max over the inside cells (padding is −∞), or the sum of
+/// the inside cells / 9 (padding counts as zero cells, PyTorch's count_include_pad).
+fn pool3x3s2(arena: &mut Arena, x: Map, max: bool) -> Result<Map, Error> {
+    let (ho, wo) = (out_side(x.h, 3, 2), out_side(x.w, 3, 2));
+    let out = arena.alloc(x.c, ho, wo)?;
+    if arena.planning() {
+        return Ok(out);
+    }
+    let (lo, dst) = arena.io(out)?;
+    let src = view(lo, x)?;
+    for (i, o) in src
+        .chunks_exact(x.plane())
+        .zip(dst.chunks_exact_mut(ho * wo))
+    {
+        for oy in 0..ho {
+            for ox in 0..wo {
+                let mut acc = if max { f32::NEG_INFINITY } else { 0.0 };
+                for iy in (2 * oy).saturating_sub(1)..(2 * oy + 2).min(x.h) {
+                    for ix in (2 * ox).saturating_sub(1)..(2 * ox + 2).min(x.w) {
+                        let v = i[iy * x.w + ix];
+                        acc = if max { acc.max(v) } else { acc + v };
+                    }
+                }
+                o[oy * wo + ox] = if max { acc } else { acc / 9.0 };
+            }
+        }
+    }
+    Ok(out)
+}
+
+pub fn max_pool_3x3s2(arena: &mut Arena, x: Map) -> Result<Map, Error> {
+    pool3x3s2(arena, x, true)
+}
+
+pub fn avg_pool_3x3s2(arena: &mut Arena, x: Map) -> Result<Map, Error> {
+    pool3x3s2(arena, x, false)
+}
+
+/// Rows of `x` ([rows, w] viewed as c·h rows) halved along x: the mean of each column pair, an
+/// odd last column dropped.
+pub fn halve_width(arena: &mut Arena, x: Map) -> Result<Map, Error> {
+    let wo = x.w / 2;
+    let out = arena.alloc(x.c, x.h, wo)?;
+    if arena.planning() || wo == 0 {
+        return Ok(out);
+    }
+    let (lo, dst) = arena.io(out)?;
+    let src = view(lo, x)?;
+    for (i, o) in src.chunks_exact(x.w).zip(dst.chunks_exact_mut(wo)) {
+        for (o, pair) in o.iter_mut().zip(i.chunks_exact(2)) {
+            *o = (pair[0] + pair[1]) / 2.0;
+        }
+    }
+    Ok(out)
+}

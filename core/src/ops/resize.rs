@@ -1,0 +1,43 @@
+//! Bilinear resizing with aligned corners (the trainer's `interpolate`, align_corners = true),
+//! which hands GRU states between levels and upsamples the decoder.
+
+use crate::Error;
+use crate::arena::{Arena, Map, view};
+
+/// Source indices and weight of output index `o` over `n_in` samples, computed in f64 as
+/// burn-flex does (ratio (n_in − 1)/(n_out − 1), weight rounded to f32 once).
+fn source(o: usize, n_in: usize, n_out: usize) -> (usize, usize, f32) {
+    let ratio = (n_in as f64 - 1.0) / (n_out.max(1) - 1).max(1) as f64;
+    let pos = o as f64 * ratio;
+    let i0 = (libm::floor(pos).max(0.0) as usize).min(n_in - 1);
+    let i1 = (i0 + 1).min(n_in - 1);
+    (i0, i1, (pos - i0 as f64).max(0.0) as f32)
+}
+
+/// `x` resized to h × w.
+pub fn bilinear(arena: &mut Arena, x: Map, h: usize, w: usize) -> Result<Map, Error> {
+    if x.h == 0 || x.w == 0 {
+        return Err(Error::Layout);
+    }
+    let out = arena.alloc(x.c, h, w)?;
+    if arena.planning() {
+        return Ok(out);
+    }
+    let (lo, dst) = arena.io(out)?;
+    let src = view(lo, x)?;
+    for (i, o) in src.chunks_exact(x.plane()).zip(dst.chunks_exact_mut(h * w)) {
+        for oy in 0..h {
+            let (y0, y1, wy) = source(oy, x.h, h);
+            for ox in 0..w {
+                let (x0, x1, wx) = source(ox, x.w, w);
+                let (a, b) = (i[y0 * x.w + x0], i[y0 * x.w + x1]);
+                let (c, d) = (i[y1 * x.w + x0], i[y1 * x.w + x1]);
+                o[oy * w + ox] = a * (1.0 - wx) * (1.0 - wy)
+                    + b * wx * (1.0 - wy)
+                    + c * (1.0 - wx) * wy
+                    + d * wx * wy;
+            }
+        }
+    }
+    Ok(out)
+}
