@@ -18,3 +18,19 @@ pub fn shared_data() -> Option<PathBuf> {
         None
     }
 }
+
+/// Recomputes the checksum of an edited weight file (CRC-32 over the file without its 8
+/// digits, docs/weights-format.md), so a test can make one specific defect at a time.
+pub fn reseal(file: &mut [u8]) {
+    let key = b"\"checksum\":\"crc32:";
+    let at = file
+        .windows(key.len())
+        .position(|w| w == key)
+        .expect("weight files have a checksum")
+        + key.len();
+    let crc = s3m_core::file::crc32::update(
+        s3m_core::file::crc32::update(0, &file[..at]),
+        &file[at + 8..],
+    );
+    file[at..at + 8].copy_from_slice(format!("{crc:08x}").as_bytes());
+}

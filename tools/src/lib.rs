@@ -1,5 +1,9 @@
 //! The `s3m` command line as a library, so that the cross-crate tests drive the same code.
 
+pub mod bench;
+pub mod infer;
+pub mod inspect;
+pub mod load;
 pub mod pictures;
 pub mod score;
 pub mod synth;

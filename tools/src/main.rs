@@ -20,12 +20,21 @@ enum Command {
     Synth(s3m_tools::synth::SynthArgs),
     /// Score predictions in KITTI's result layout against a ground-truth set.
     Score(s3m_tools::score::ScoreArgs),
+    /// Show a weight file: format, checksum, config, classes, tensors, scratch size.
+    Inspect(s3m_tools::inspect::InspectArgs),
+    /// Run the core on a stereo pair (pictures) or a dataset (KITTI's result layout).
+    Infer(s3m_tools::infer::InferArgs),
+    /// Time the core's inference against the trainer's Burn forward on one thread.
+    Bench(s3m_tools::bench::BenchArgs),
 }
 
 fn main() -> ExitCode {
     let result = match Cli::parse().command {
         Command::Synth(args) => s3m_tools::synth::run(&args),
         Command::Score(args) => s3m_tools::score::run(&args),
+        Command::Inspect(args) => s3m_tools::inspect::run(&args),
+        Command::Infer(args) => s3m_tools::infer::run(&args),
+        Command::Bench(args) => s3m_tools::bench::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -266,6 +266,15 @@ impl<'a> WeightFile<'a> {
         let after = bytes.get(digits.saturating_add(8)..).unwrap_or(&[]);
         let computed = crc32::update(crc32::update(0, before), after);
         if stored != computed {
+            // A file cut inside its data section says so rather than only failing its
+            // checksum (with a matching checksum, such offsets are a bad table instead).
+            let data_end = r.entries.iter().take(r.count).filter_map(Entry::end).max();
+            if let Some(end) = data_end.filter(|&end| end > r.data_len) {
+                return Err(Error::Truncated {
+                    needed: data_start.saturating_add(end) as u64,
+                    len,
+                });
+            }
             return Err(Error::Checksum { stored, computed });
         }
         if let Some(e) = r.deferred {

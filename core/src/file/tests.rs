@@ -180,10 +180,10 @@ fn rejects_truncated_files() {
     let mut huge = bytes.clone();
     huge[..8].copy_from_slice(&u64::MAX.to_le_bytes());
     assert!(matches!(error(&huge), Error::Truncated { .. }));
-    // Cutting the data keeps the header readable: the checksum catches it.
+    // Cutting the data keeps the header readable: the offsets say how long it should be.
     assert!(matches!(
         error(&bytes[..bytes.len() - 4]),
-        Error::Checksum { .. }
+        Error::Truncated { len, .. } if len == bytes.len() - 4
     ));
 }
 

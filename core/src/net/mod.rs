@@ -71,6 +71,7 @@ pub struct Stats {
 }
 
 /// A validated weight file, ready to run. Borrows the file's bytes; nothing is copied.
+#[derive(Debug)]
 pub struct Model<'a> {
     file: WeightFile<'a>,
 }

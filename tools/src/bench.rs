@@ -1,0 +1,257 @@
+//! `s3m bench`: inference time of a weight file on one thread, the core's f32 forward against
+//! the trainer's Burn forward with the same weights, on a synthetic textured pair.
+//!
+//! Every implementation is an [`Engine`]; one row of the table per engine and size. The first
+//! engine is the reference: the others' ratio and max |disparity difference| are relative to
+//! it. A new precision (int8) or implementation is one more `Engine` in [`engines`].
+
+use crate::CliError;
+use crate::infer::predict;
+use crate::inspect::{self, bytes_and_mib, parse_size};
+use crate::load::load_weights;
+use burn::tensor::{Device, Tensor, TensorData};
+use clap::Args;
+use image::RgbImage;
+use s3m_core::Model;
+use s3m_trainer::model::network::{Mode, S3mNet};
+use s3m_trainer::train::batch::normalise;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// The weight file (`.safetensors`).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Input size WxH; repeat for several sizes.
+    #[arg(long = "size", value_parser = parse_size, default_value = "1248x384")]
+    pub sizes: Vec<(usize, usize)>,
+    /// Timed runs per engine and size, after one warm-up run.
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+    /// Time the core only (Burn is far slower on large inputs).
+    #[arg(long)]
+    pub skip_burn: bool,
+}
+
+/// One implementation of the network's inference on a pair.
+pub trait Engine {
+    /// The row's label, e.g. `core f32`.
+    fn name(&self) -> String;
+    /// Runs one inference; the disparity (px, row-major) where the model predicts one.
+    fn run(&mut self, left: &RgbImage, right: &RgbImage) -> Result<Option<Vec<f32>>, CliError>;
+}
+
+/// The core's f32 forward pass (single-threaded by construction).
+pub struct CoreF32<'m, 'a> {
+    pub model: &'m Model<'a>,
+    pub scratch: Vec<f32>,
+}
+
+impl Engine for CoreF32<'_, '_> {
+    fn name(&self) -> String {
+        "core f32".into()
+    }
+
+    fn run(&mut self, left: &RgbImage, right: &RgbImage) -> Result<Option<Vec<f32>>, CliError> {
+        let pred = predict(self.model, left, right, &mut self.scratch, &mut ())?;
+        Ok(pred.disparity)
+    }
+}
+
+/// The trainer's Burn forward (test mode), inside a one-thread rayon pool: burn-flex sizes
+/// its parallel work by `rayon::current_num_threads()`, which is 1 there.
+pub struct BurnF32 {
+    pub net: S3mNet,
+    pub device: Device,
+    pub pool: rayon::ThreadPool,
+}
+
+impl BurnF32 {
+    /// The network of the file's config with the file's weights.
+    pub fn new(bytes: &[u8], header: &inspect::Header) -> Result<Self, CliError> {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+        let device = s3m_trainer::cpu_device();
+        let cfg = header.model_config()?;
+        let net = pool.install(|| -> Result<S3mNet, CliError> {
+            let net = S3mNet::new(&cfg, &device).map_err(|e| e.to_string())?;
+            Ok(load_weights(net, bytes)?)
+        })?;
+        Ok(Self { net, device, pool })
+    }
+}
+
+impl Engine for BurnF32 {
+    fn name(&self) -> String {
+        "burn f32".into()
+    }
+
+    fn run(&mut self, left: &RgbImage, right: &RgbImage) -> Result<Option<Vec<f32>>, CliError> {
+        let (w, h) = (left.width() as usize, left.height() as usize);
+        let (net, device) = (&self.net, &self.device);
+        self.pool.install(|| {
+            let tensor = |img: &RgbImage| {
+                Tensor::<4>::from_data(TensorData::new(normalise(img), [1, 3, h, w]), device)
+            };
+            let out = net.forward(tensor(left), tensor(right), Mode::Test);
+            out.disparity()
+                .map(|d| {
+                    d.clone()
+                        .into_data()
+                        .try_to_vec::<f32>()
+                        .map_err(|e| format!("burn: {e:?}").into())
+                })
+                .transpose()
+        })
+    }
+}
+
+/// The engines of a file, the reference first.
+fn engines<'m, 'a>(
+    model: &'m Model<'a>,
+    bytes: &[u8],
+    header: &inspect::Header,
+    args: &BenchArgs,
+) -> Result<Vec<Box<dyn Engine + 'm>>, CliError> {
+    let mut list: Vec<Box<dyn Engine + 'm>> = vec![Box::new(CoreF32 {
+        model,
+        scratch: Vec::new(),
+    })];
+    if !args.skip_burn {
+        list.push(Box::new(BurnF32::new(bytes, header)?));
+    }
+    Ok(list)
+}
+
+/// One engine at one size.
+pub struct Row {
+    pub engine: String,
+    /// The timed runs (the warm-up excluded).
+    pub times: Vec<Duration>,
+    pub disparity: Option<Vec<f32>>,
+}
+
+impl Row {
+    pub fn min(&self) -> Duration {
+        self.times.iter().copied().min().unwrap_or_default()
+    }
+
+    pub fn median(&self) -> Duration {
+        let mut t = self.times.clone();
+        t.sort();
+        match t.len() {
+            0 => Duration::ZERO,
+            n if n % 2 == 1 => t[n / 2],
+            n => (t[n / 2 - 1] + t[n / 2]) / 2,
+        }
+    }
+}
+
+/// Warm-up, then `runs` timed runs.
+pub fn measure(
+    engine: &mut dyn Engine,
+    pair: &(RgbImage, RgbImage),
+    runs: usize,
+) -> Result<Row, CliError> {
+    let disparity = engine.run(&pair.0, &pair.1)?;
+    let mut times = Vec::with_capacity(runs);
+    for _ in 0..runs {
+        let start = Instant::now();
+        let _ = engine.run(&pair.0, &pair.1)?;
+        times.push(start.elapsed());
+    }
+    Ok(Row {
+        engine: engine.name(),
+        times,
+        disparity,
+    })
+}
+
+/// A textured `w` × `h` pair whose right view is the left shifted by `shift` px (so matching
+/// has a true answer): stripes plus fixed-seed noise, as the parity tests use.
+pub fn synthetic_pair(w: u32, h: u32, shift: u32) -> (RgbImage, RgbImage) {
+    let mut state: u64 = 0x853c_49e6_748f_ea9b;
+    let wide = w + shift;
+    let mut base = RgbImage::new(wide, h);
+    for y in 0..h {
+        for x in 0..wide {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let noise = (state >> 56) as u8;
+            let stripe = ((x / 5 + y / 7) % 2) as u8 * 120;
+            base.put_pixel(x, y, image::Rgb([noise / 2 + stripe, noise, 255 - stripe]));
+        }
+    }
+    let view = |x0: u32| RgbImage::from_fn(w, h, |x, y| *base.get_pixel(x + x0, y));
+    (view(shift), view(0))
+}
+
+/// max |a − b| over the pixels.
+pub fn max_abs_difference(a: &[f32], b: &[f32]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max)
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+pub fn run(args: &BenchArgs) -> Result<(), CliError> {
+    let path = &args.model;
+    let bytes = inspect::read_file(path)?;
+    let model = inspect::load_model(path, &bytes)?;
+    let header = inspect::header(path, &bytes)?;
+    let named = |e: CliError| -> CliError { format!("{}: {e}", path.display()).into() };
+    let mut engines = engines(&model, &bytes, &header, args).map_err(named)?;
+    println!(
+        "{}: {} {}, model {}, 1 thread, {} runs after 1 warm-up",
+        path.display(),
+        model.config().task,
+        model.file().precision().name(),
+        bytes_and_mib(bytes.len()),
+        args.runs
+    );
+    for &(w, h) in &args.sizes {
+        let scratch = model
+            .scratch_bytes(h, w)
+            .map_err(|e| format!("{}: at {w}x{h}: {e}", path.display()))?;
+        println!("size {w}x{h}: scratch {}", bytes_and_mib(scratch));
+        let pair = synthetic_pair(w as u32, h as u32, 6);
+        let mut rows = Vec::new();
+        for engine in engines.iter_mut() {
+            rows.push(measure(engine.as_mut(), &pair, args.runs).map_err(named)?);
+        }
+        print_rows(&rows);
+    }
+    Ok(())
+}
+
+/// The table of one size: the first row is the reference.
+pub fn print_rows(rows: &[Row]) {
+    println!(
+        "  {:<10} {:>10} {:>10} {:>9} {:>14}",
+        "engine", "min ms", "median ms", "× ref", "max |Δd| px"
+    );
+    let Some(reference) = rows.first() else {
+        return;
+    };
+    for (i, row) in rows.iter().enumerate() {
+        let ratio = row.median().as_secs_f64() / reference.median().as_secs_f64().max(1e-12);
+        let diff = match (&row.disparity, &reference.disparity) {
+            _ if i == 0 => "(reference)".into(),
+            (Some(a), Some(b)) => format!("{:.2e}", max_abs_difference(a, b)),
+            _ => "-".into(),
+        };
+        println!(
+            "  {:<10} {:>10.2} {:>10.2} {:>9.2} {:>14}",
+            row.engine,
+            ms(row.min()),
+            ms(row.median()),
+            ratio,
+            diff
+        );
+    }
+}

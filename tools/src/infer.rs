@@ -1,0 +1,422 @@
+//! `s3m infer`: runs the core on one rectified pair and writes the results as pictures, or on
+//! a whole dataset and writes KITTI's result layout for `s3m score`.
+//!
+//! One pair (`--left L --right R`): `disparity.png` (KITTI PNG16, disparity·256),
+//! `disparity_color.png`, `labels.png` (8-bit class ids of the model's label space),
+//! `labels_color.png` (the file's class colours) and `overlay.png` (colour labels over the left
+//! image), each only where the model's task produces it; prints the time of every stage.
+//!
+//! A set (`--data DIR --format kitti2015|vkitti2`): `OUT/disp_0/<name>.png` and
+//! `OUT/semantic/<name>.png`, named by [`score::result_name`]. KITTI semantic predictions hold
+//! Cityscapes label ids (what `s3m score` reads for KITTI 2015), so a model with the 19
+//! Cityscapes train classes has its arg-max mapped through `cityscapes_label_id`; vKITTI2
+//! predictions are vKITTI2 class ids. A model whose class table is not the set's label space
+//! gets no `semantic/` (a warning says so), as its ids would mean other classes.
+
+use crate::CliError;
+use crate::inspect::{self, Header, bytes_and_mib};
+use crate::pictures::{disparity_picture, label_picture, overlay};
+use crate::score::result_name;
+use clap::Args;
+use image::{GrayImage, ImageBuffer, Luma, RgbImage};
+use rayon::prelude::*;
+use s3m_core::classes::{Class, cityscapes_label_id};
+use s3m_core::net::Outputs;
+use s3m_core::{Image, Model, Observer, Stage};
+use s3m_trainer::data::{self, Format};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+#[derive(Args, Debug)]
+pub struct InferArgs {
+    /// The weight file (`.safetensors`).
+    #[arg(long)]
+    pub model: PathBuf,
+    /// Left image of one rectified pair.
+    #[arg(long, required_unless_present = "data", requires = "right")]
+    pub left: Option<PathBuf>,
+    /// Right image of the pair.
+    #[arg(long, required_unless_present = "data", requires = "left")]
+    pub right: Option<PathBuf>,
+    /// A whole dataset instead of one pair: writes OUT/disp_0/ and OUT/semantic/.
+    #[arg(long, conflicts_with_all = ["left", "right"])]
+    pub data: Option<PathBuf>,
+    /// Format of --data: kitti2015 (the default) or vkitti2.
+    #[arg(long, requires = "data")]
+    pub format: Option<Format>,
+    /// Output folder (created if absent).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Frames of --data run at once, each on one thread with its own scratch (default 1).
+    #[arg(long, requires = "data")]
+    pub jobs: Option<usize>,
+    /// Disparity (px) drawn at the warm end of disparity_color.png; default: the pair's maximum.
+    #[arg(long)]
+    pub disparity_max: Option<f32>,
+}
+
+/// The KITTI PNG16 value of disparity `d` px: round(d·256) within 1..=65535 where d > 0 (so a
+/// positive prediction never reads back as "no value"), 0 otherwise (NaN included). The
+/// inverse of `s3m_trainer::data::read_kitti_disparity`.
+pub fn kitti_disparity_u16(d: f32) -> u16 {
+    if d > 0.0 {
+        (d * 256.0).round().clamp(1.0, 65535.0) as u16
+    } else {
+        0
+    }
+}
+
+/// A disparity map as a KITTI PNG16 image.
+pub fn kitti_disparity_image(
+    width: u32,
+    height: u32,
+    disparity: &[f32],
+) -> ImageBuffer<Luma<u16>, Vec<u16>> {
+    let raw = disparity.iter().map(|&d| kitti_disparity_u16(d)).collect();
+    ImageBuffer::from_raw(width, height, raw).expect("one value per pixel")
+}
+
+/// Times the core's stages: the instant each starts.
+#[derive(Debug, Default)]
+pub struct StageTimer {
+    marks: Vec<(Stage, Instant)>,
+}
+
+impl Observer for StageTimer {
+    fn stage(&mut self, stage: Stage) {
+        self.marks.push((stage, Instant::now()));
+    }
+}
+
+impl StageTimer {
+    /// Each stage's duration, in the order they ran; the last one ends at `end`.
+    pub fn durations(&self, end: Instant) -> Vec<(Stage, Duration)> {
+        self.marks
+            .iter()
+            .enumerate()
+            .map(|(i, &(stage, start))| {
+                let stop = self.marks.get(i + 1).map_or(end, |m| m.1);
+                (stage, stop.saturating_duration_since(start))
+            })
+            .collect()
+    }
+}
+
+/// The core's view of an image.
+pub fn core_image(img: &RgbImage) -> Image<'_> {
+    Image {
+        width: img.width() as usize,
+        height: img.height() as usize,
+        rgb: img.as_raw(),
+    }
+}
+
+/// What one inference produced, at the input's size.
+pub struct Prediction {
+    pub width: u32,
+    pub height: u32,
+    pub disparity: Option<Vec<f32>>,
+    pub labels: Option<Vec<u8>>,
+}
+
+/// Runs `model` on a pair with `scratch` (grown as needed) and `observer`.
+pub fn predict(
+    model: &Model,
+    left: &RgbImage,
+    right: &RgbImage,
+    scratch: &mut Vec<f32>,
+    observer: &mut dyn Observer,
+) -> Result<Prediction, s3m_core::Error> {
+    let (w, h) = left.dimensions();
+    let n = (w as usize) * (h as usize);
+    let task = model.config().task;
+    let needed = model.scratch_len(h as usize, w as usize)?;
+    if scratch.len() < needed {
+        scratch.resize(needed, 0.0);
+    }
+    let mut disparity = task.has_stereo().then(|| vec![0.0f32; n]);
+    let mut labels = task.has_semantics().then(|| vec![0u8; n]);
+    let mut outputs = Outputs {
+        disparity: disparity.as_deref_mut(),
+        labels: labels.as_deref_mut(),
+        logits: None,
+    };
+    model.infer(
+        &core_image(left),
+        &core_image(right),
+        scratch,
+        &mut outputs,
+        observer,
+    )?;
+    Ok(Prediction {
+        width: w,
+        height: h,
+        disparity,
+        labels,
+    })
+}
+
+fn save<P>(img: &ImageBuffer<P, Vec<P::Subpixel>>, path: &Path) -> Result<(), CliError>
+where
+    P: image::Pixel + image::PixelWithColorType,
+    [P::Subpixel]: image::EncodableLayout,
+{
+    img.save_with_format(path, image::ImageFormat::Png)
+        .map_err(|e| format!("{}: {e}", path.display()).into())
+}
+
+fn create_dir(dir: &Path) -> Result<(), CliError> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()).into())
+}
+
+fn read_image(path: &Path) -> Result<RgbImage, CliError> {
+    Ok(data::read_rgb(path)?)
+}
+
+pub fn run(args: &InferArgs) -> Result<(), CliError> {
+    let bytes = inspect::read_file(&args.model)?;
+    let model = inspect::load_model(&args.model, &bytes)?;
+    let header = inspect::header(&args.model, &bytes)?;
+    match (&args.data, &args.left, &args.right) {
+        (Some(data), _, _) => run_set(args, &model, &header, data),
+        (None, Some(left), Some(right)) => run_pair(args, &model, &header, left, right),
+        _ => Err("infer: give --left and --right, or --data".into()),
+    }
+}
+
+fn run_pair(
+    args: &InferArgs,
+    model: &Model,
+    header: &Header,
+    left_path: &Path,
+    right_path: &Path,
+) -> Result<(), CliError> {
+    let left = read_image(left_path)?;
+    let right = read_image(right_path)?;
+    if left.dimensions() != right.dimensions() {
+        return Err(format!(
+            "{}: {}x{}, but {} is {}x{}",
+            right_path.display(),
+            right.width(),
+            right.height(),
+            left_path.display(),
+            left.width(),
+            left.height()
+        )
+        .into());
+    }
+    let colors = header
+        .color_table()
+        .map_err(|e| format!("{}: {e}", args.model.display()))?;
+    let (w, h) = left.dimensions();
+    let scratch_bytes = model
+        .scratch_bytes(h as usize, w as usize)
+        .map_err(|e| format!("{}: {e}", left_path.display()))?;
+    let mut scratch = Vec::new();
+    let mut timer = StageTimer::default();
+    let start = Instant::now();
+    let pred = predict(model, &left, &right, &mut scratch, &mut timer)
+        .map_err(|e| format!("{}: {e}", left_path.display()))?;
+    let end = Instant::now();
+
+    create_dir(&args.out)?;
+    let mut written = Vec::new();
+    if let Some(d) = &pred.disparity {
+        let path = args.out.join("disparity.png");
+        save(&kitti_disparity_image(w, h, d), &path)?;
+        written.push(path);
+        let max = args.disparity_max.unwrap_or_else(|| {
+            d.iter()
+                .copied()
+                .filter(|v| v.is_finite())
+                .fold(1.0f32, f32::max)
+        });
+        let path = args.out.join("disparity_color.png");
+        save(&disparity_picture(w, h, d, None, max), &path)?;
+        written.push(path);
+    }
+    if let Some(labels) = &pred.labels {
+        let path = args.out.join("labels.png");
+        let gray = GrayImage::from_raw(w, h, labels.clone()).expect("one id per pixel");
+        save(&gray, &path)?;
+        written.push(path);
+        let color = label_picture(w, h, labels, &colors);
+        let path = args.out.join("labels_color.png");
+        save(&color, &path)?;
+        written.push(path);
+        let path = args.out.join("overlay.png");
+        save(&overlay(&left, &color, 0.5), &path)?;
+        written.push(path);
+    }
+
+    println!(
+        "{}: {}x{}, {}",
+        args.model.display(),
+        w,
+        h,
+        model.config().task
+    );
+    println!("  stage          ms");
+    for (stage, d) in timer.durations(end) {
+        println!("  {:<12} {:>8.2}", format!("{stage:?}"), ms(d));
+    }
+    println!("  {:<12} {:>8.2}", "total", ms(end - start));
+    println!("scratch: {}", bytes_and_mib(scratch_bytes));
+    for path in written {
+        println!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+/// How a model's class ids become the ids of a set's semantic predictions, or why they cannot.
+fn semantic_mapping(format: Format, classes: &[(String, [u8; 3])]) -> Result<fn(u8) -> u8, String> {
+    let table: &[Class] = format.classes().unwrap_or(&[]);
+    let same = table.len() == classes.len()
+        && table
+            .iter()
+            .zip(classes)
+            .all(|(t, (name, _))| t.name == name);
+    if !same {
+        let names: Vec<&str> = classes.iter().map(|c| c.0.as_str()).take(3).collect();
+        return Err(format!(
+            "the model's {} classes ({}, …) are not the {} classes of {format} ({}, …)",
+            classes.len(),
+            names.join(", "),
+            table.len(),
+            table
+                .iter()
+                .take(3)
+                .map(|c| c.name)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    Ok(match format {
+        // Cityscapes train id → label id (an arg-max of 19 classes always has one).
+        Format::Kitti2015 => |id| cityscapes_label_id(id).unwrap_or(0),
+        _ => |id| id,
+    })
+}
+
+fn run_set(args: &InferArgs, model: &Model, header: &Header, root: &Path) -> Result<(), CliError> {
+    let format = args.format.unwrap_or(Format::Kitti2015);
+    if !matches!(format, Format::Kitti2015 | Format::Vkitti2) {
+        return Err(
+            format!("infer: --format {format} is not supported (kitti2015 or vkitti2)").into(),
+        );
+    }
+    let jobs = args.jobs.unwrap_or(1).max(1);
+    let set = data::open(format, root)?;
+    let task = model.config().task;
+    let classes = header
+        .classes()
+        .map_err(|e| format!("{}: {e}", args.model.display()))?;
+    let mapping = match task.has_semantics() {
+        true => match semantic_mapping(format, &classes) {
+            Ok(m) => Some(m),
+            Err(why) => {
+                eprintln!(
+                    "warning: {}: semantic/ not written: {why}",
+                    args.model.display()
+                );
+                None
+            }
+        },
+        false => None,
+    };
+    let disp_dir = args.out.join("disp_0");
+    let sem_dir = args.out.join("semantic");
+    if task.has_stereo() {
+        create_dir(&disp_dir)?;
+    }
+    if mapping.is_some() {
+        create_dir(&sem_dir)?;
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| format!("infer: {e}"))?;
+    let progress = indicatif::ProgressBar::new(set.len() as u64);
+    let start = Instant::now();
+    let result = pool.install(|| {
+        (0..set.len()).into_par_iter().try_for_each_init(
+            Vec::new,
+            |scratch, i| -> Result<(), CliError> {
+                let name = result_name(format, set.as_ref(), i);
+                let sample = set.sample(i)?;
+                let pred = predict(model, &sample.left, &sample.right, scratch, &mut ())
+                    .map_err(|e| format!("{}: frame {}: {e}", set.root().display(), set.id(i)))?;
+                let (w, h) = (pred.width, pred.height);
+                if let Some(d) = &pred.disparity {
+                    save(
+                        &kitti_disparity_image(w, h, d),
+                        &disp_dir.join(format!("{name}.png")),
+                    )?;
+                }
+                if let (Some(labels), Some(map)) = (&pred.labels, mapping) {
+                    let ids = labels.iter().map(|&l| map(l)).collect();
+                    let gray = GrayImage::from_raw(w, h, ids).expect("one id per pixel");
+                    save(&gray, &sem_dir.join(format!("{name}.png")))?;
+                }
+                progress.inc(1);
+                Ok(())
+            },
+        )
+    });
+    progress.finish_and_clear();
+    result?;
+    let seconds = start.elapsed().as_secs_f64();
+    println!(
+        "{} frames in {seconds:.1} s ({:.2} s per frame, {jobs} jobs)",
+        set.len(),
+        seconds / set.len() as f64,
+    );
+    for (dir, wrote) in [
+        (&disp_dir, task.has_stereo()),
+        (&sem_dir, mapping.is_some()),
+    ] {
+        if wrote {
+            println!("wrote {}", dir.display());
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kitti_values_invert_the_reader() {
+        assert_eq!(kitti_disparity_u16(0.0), 0);
+        assert_eq!(kitti_disparity_u16(-3.0), 0);
+        assert_eq!(kitti_disparity_u16(f32::NAN), 0);
+        assert_eq!(kitti_disparity_u16(1e-6), 1);
+        assert_eq!(kitti_disparity_u16(1.0), 256);
+        assert_eq!(kitti_disparity_u16(10.5 / 256.0), 11);
+        assert_eq!(kitti_disparity_u16(300.0), 65535);
+        assert_eq!(kitti_disparity_u16(f32::INFINITY), 65535);
+    }
+
+    #[test]
+    fn semantic_ids_follow_the_label_space() {
+        let table = |t: &[Class]| {
+            t.iter()
+                .map(|c| (c.name.to_string(), c.color))
+                .collect::<Vec<_>>()
+        };
+        let city = table(&s3m_core::classes::CITYSCAPES_TRAIN);
+        let vk = table(&s3m_core::classes::VKITTI2);
+        let m = semantic_mapping(Format::Kitti2015, &city).unwrap();
+        assert_eq!(m(0), 7, "road: train id 0, label id 7");
+        assert_eq!(m(18), 33, "bicycle");
+        assert_eq!(semantic_mapping(Format::Vkitti2, &vk).unwrap()(5), 5);
+        let e = semantic_mapping(Format::Kitti2015, &vk).unwrap_err();
+        assert!(e.contains("15 classes") && e.contains("19 classes"), "{e}");
+        assert!(semantic_mapping(Format::Vkitti2, &city).is_err());
+    }
+}

@@ -1,0 +1,321 @@
+//! `s3m inspect`: what a weight file holds (docs/weights-format.md): its size, format version,
+//! precision and verified checksum, the stored config, classes and input normalisation, the
+//! tensors (per component or one by one) and the core's scratch size at an input size.
+//!
+//! The core validates the file ([`Model::new`]); the metadata values it hands out are still
+//! JSON-escaped, so this module also reads the header with serde_json ([`Header`]), which
+//! `s3m infer` and `s3m bench` reuse for the class colours and the config.
+
+use crate::CliError;
+use clap::Args;
+use s3m_core::Model;
+use s3m_core::classes::Class;
+use s3m_trainer::config::ModelConfig;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+#[derive(Args, Debug)]
+pub struct InspectArgs {
+    /// The weight file (`.safetensors`, as `s3m-train export` writes it).
+    pub model: PathBuf,
+    /// Input size WxH the scratch size is computed for.
+    #[arg(long, value_parser = parse_size, default_value = "1248x384")]
+    pub size: (usize, usize),
+    /// List every tensor instead of one row per component.
+    #[arg(long)]
+    pub tensors: bool,
+}
+
+/// Parses `WxH` (e.g. `1248x384`) into (width, height).
+pub fn parse_size(s: &str) -> Result<(usize, usize), String> {
+    let bad = || format!("size {s:?} is not WxH with positive whole numbers (e.g. 1248x384)");
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    match (w.trim().parse::<usize>(), h.trim().parse::<usize>()) {
+        (Ok(w), Ok(h)) if w > 0 && h > 0 => Ok((w, h)),
+        _ => Err(bad()),
+    }
+}
+
+/// Reads a whole file; the error names it.
+pub fn read_file(path: &Path) -> Result<Vec<u8>, CliError> {
+    std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()).into())
+}
+
+/// Validates weight-file bytes with the core; the error names the file.
+pub fn load_model<'a>(path: &Path, bytes: &'a [u8]) -> Result<Model<'a>, CliError> {
+    Model::new(bytes).map_err(|e| format!("{}: {e}", path.display()).into())
+}
+
+/// One tensor entry of a safetensors header.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TensorEntry {
+    pub name: String,
+    pub dtype: String,
+    pub shape: Vec<usize>,
+    /// `[begin, end)` relative to the data section.
+    pub offsets: [usize; 2],
+}
+
+impl TensorEntry {
+    pub fn bytes(&self) -> usize {
+        self.offsets[1].saturating_sub(self.offsets[0])
+    }
+}
+
+/// A safetensors header read with serde_json: the metadata unescaped and the tensors in
+/// data-offset order.
+#[derive(Debug, Clone)]
+pub struct Header {
+    /// N: the header's length; the data section starts at 8 + N.
+    pub len: usize,
+    pub metadata: BTreeMap<String, String>,
+    pub tensors: Vec<TensorEntry>,
+}
+
+impl Header {
+    /// Reads the 8-byte length and the header JSON of `bytes`.
+    pub fn parse(bytes: &[u8]) -> Result<Header, String> {
+        let prefix = bytes
+            .first_chunk::<8>()
+            .ok_or("shorter than the 8-byte header length")?;
+        let len = usize::try_from(u64::from_le_bytes(*prefix))
+            .map_err(|_| "header length does not fit in memory")?;
+        let json = bytes
+            .get(8..8usize.saturating_add(len))
+            .ok_or("the file ends inside its header")?;
+        let object: serde_json::Map<String, serde_json::Value> =
+            serde_json::from_slice(json).map_err(|e| format!("header JSON: {e}"))?;
+        let mut metadata = BTreeMap::new();
+        let mut tensors = Vec::new();
+        for (key, value) in object {
+            if key == "__metadata__" {
+                let map = value.as_object().ok_or("__metadata__ is not an object")?;
+                for (k, v) in map {
+                    let v = v
+                        .as_str()
+                        .ok_or_else(|| format!("metadata `{k}` is not a string"))?;
+                    metadata.insert(k.clone(), v.to_string());
+                }
+                continue;
+            }
+            let bad = || format!("tensor `{key}`: malformed header entry");
+            let dtype = value["dtype"].as_str().ok_or_else(bad)?.to_string();
+            let shape = value["shape"]
+                .as_array()
+                .ok_or_else(bad)?
+                .iter()
+                .map(|d| d.as_u64().map(|d| d as usize))
+                .collect::<Option<Vec<_>>>()
+                .ok_or_else(bad)?;
+            let offsets: Vec<usize> = value["data_offsets"]
+                .as_array()
+                .ok_or_else(bad)?
+                .iter()
+                .map(|d| d.as_u64().map(|d| d as usize))
+                .collect::<Option<Vec<_>>>()
+                .ok_or_else(bad)?;
+            let [begin, end] = offsets[..] else {
+                return Err(bad());
+            };
+            tensors.push(TensorEntry {
+                name: key,
+                dtype,
+                shape,
+                offsets: [begin, end],
+            });
+        }
+        tensors.sort_by(|a, b| a.offsets.cmp(&b.offsets).then(a.name.cmp(&b.name)));
+        Ok(Header {
+            len,
+            metadata,
+            tensors,
+        })
+    }
+
+    /// Metadata value `key` (unescaped).
+    pub fn meta(&self, key: &str) -> Result<&str, String> {
+        self.metadata
+            .get(key)
+            .map(String::as_str)
+            .ok_or_else(|| format!("__metadata__ has no `{key}` entry"))
+    }
+
+    /// Metadata value `key` parsed as JSON.
+    pub fn meta_json<T: serde::de::DeserializeOwned>(&self, key: &str) -> Result<T, String> {
+        serde_json::from_str(self.meta(key)?).map_err(|e| format!("__metadata__ `{key}`: {e}"))
+    }
+
+    /// The trainer's `ModelConfig` (preset + the core's config).
+    pub fn model_config(&self) -> Result<ModelConfig, String> {
+        self.meta_json("config")
+    }
+
+    /// The class names and colours, in logit order.
+    pub fn classes(&self) -> Result<Vec<(String, [u8; 3])>, String> {
+        let names: Vec<String> = self.meta_json("classes")?;
+        let colors: Vec<[u8; 3]> = self.meta_json("class_colors")?;
+        if names.len() != colors.len() {
+            return Err(format!(
+                "{} class names but {} class colours",
+                names.len(),
+                colors.len()
+            ));
+        }
+        Ok(names.into_iter().zip(colors).collect())
+    }
+
+    /// The class colours as a table for [`crate::pictures::label_picture`] (names empty).
+    pub fn color_table(&self) -> Result<Vec<Class>, String> {
+        Ok(self
+            .classes()?
+            .into_iter()
+            .map(|(_, color)| Class { name: "", color })
+            .collect())
+    }
+
+    /// The bytes of tensor `t` inside `file`.
+    pub fn data<'f>(&self, file: &'f [u8], t: &TensorEntry) -> Option<&'f [u8]> {
+        let start = 8usize.checked_add(self.len)?;
+        file.get(start.checked_add(t.offsets[0])?..start.checked_add(t.offsets[1])?)
+    }
+}
+
+/// Parses the header of a file the core has accepted; the error names the file.
+pub fn header(path: &Path, bytes: &[u8]) -> Result<Header, CliError> {
+    Header::parse(bytes).map_err(|e| format!("{}: {e}", path.display()).into())
+}
+
+const MIB: f64 = 1024.0 * 1024.0;
+
+/// `1234567 bytes (1.18 MiB)`.
+pub fn bytes_and_mib(n: usize) -> String {
+    format!("{n} bytes ({:.2} MiB)", n as f64 / MIB)
+}
+
+/// The component of a tensor: its first two path segments.
+fn component(name: &str) -> &str {
+    match name.match_indices('.').nth(1) {
+        Some((i, _)) => &name[..i],
+        None => name,
+    }
+}
+
+pub fn run(args: &InspectArgs) -> Result<(), CliError> {
+    let path = &args.model;
+    let bytes = read_file(path)?;
+    let model = load_model(path, &bytes)?;
+    let header = header(path, &bytes)?;
+    let name = |e: String| -> CliError { format!("{}: {e}", path.display()).into() };
+    let file = model.file();
+    let norm = file.normalisation();
+
+    println!("{}", path.display());
+    println!("  file           {}", bytes_and_mib(bytes.len()));
+    println!("  header         {} bytes", file.header_len());
+    println!(
+        "  format         {} version {}",
+        header.meta("format").map_err(name)?,
+        header.meta("format_version").map_err(name)?
+    );
+    println!("  precision      {}", file.precision().name());
+    println!("  checksum       crc32:{:08x} ok", file.checksum());
+    println!("  norm epsilon   {:e}", file.norm_epsilon());
+    let layout = header
+        .meta_json::<serde_json::Value>("input_normalisation")
+        .map_err(name)?["layout"]
+        .as_str()
+        .unwrap_or("?")
+        .to_string();
+    let sign = if norm.offset < 0.0 { '−' } else { '+' };
+    println!(
+        "  input          {layout}: f32(byte) · {} {sign} {} per channel",
+        norm.scale,
+        norm.offset.abs()
+    );
+
+    // The config with the trainer's field order; a config the trainer does not know (the
+    // core accepted it, so this is unlikely) is still shown, with sorted keys.
+    let config = match header.model_config() {
+        Ok(c) => serde_json::to_string_pretty(&c),
+        Err(_) => serde_json::to_string_pretty(
+            &header
+                .meta_json::<serde_json::Value>("config")
+                .map_err(name)?,
+        ),
+    }
+    .map_err(|e| name(e.to_string()))?;
+    println!("config:");
+    for line in config.lines() {
+        println!("  {line}");
+    }
+
+    let classes = header.classes().map_err(name)?;
+    println!("classes ({}):", classes.len());
+    for (i, (class, [r, g, b])) in classes.iter().enumerate() {
+        println!("  {i:>3}  {class:<20} #{r:02x}{g:02x}{b:02x}  ({r}, {g}, {b})");
+    }
+
+    let tensors: Vec<_> = file.tensors().collect();
+    let total: usize = tensors.iter().map(|t| t.data.len()).sum();
+    println!("tensors: {}, {}", tensors.len(), bytes_and_mib(total));
+    if args.tensors {
+        let width = tensors.iter().map(|t| t.name.len()).max().unwrap_or(4);
+        println!(
+            "  {:<width$}  dtype  {:<18} {:>12}",
+            "name", "shape", "bytes"
+        );
+        for t in &tensors {
+            println!(
+                "  {:<width$}  {:<5}  {:<18} {:>12}",
+                t.name,
+                t.dtype.name(),
+                t.shape.to_string(),
+                t.data.len()
+            );
+        }
+    } else {
+        let mut rows: Vec<(&str, usize, usize)> = Vec::new();
+        for t in &tensors {
+            let c = component(t.name);
+            match rows.iter_mut().find(|r| r.0 == c) {
+                Some(r) => {
+                    r.1 += 1;
+                    r.2 += t.data.len();
+                }
+                None => rows.push((c, 1, t.data.len())),
+            }
+        }
+        let width = rows.iter().map(|r| r.0.len()).max().unwrap_or(9).max(9);
+        println!(
+            "  {:<width$}  {:>7}  {:>12}",
+            "component", "tensors", "bytes"
+        );
+        for (c, n, b) in rows {
+            println!("  {c:<width$}  {n:>7}  {b:>12}");
+        }
+    }
+    let (w, h) = args.size;
+    let scratch = model
+        .scratch_bytes(h, w)
+        .map_err(|e| name(format!("at {w}x{h}: {e}")))?;
+    println!("scratch at {w}x{h}: {}", bytes_and_mib(scratch));
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_and_components() {
+        assert_eq!(parse_size("1248x384"), Ok((1248, 384)));
+        assert_eq!(parse_size("70X37"), Ok((70, 37)));
+        assert!(parse_size("0x5").is_err() && parse_size("12").is_err());
+        assert_eq!(
+            component("stereo.encoder.stem.conv.weight"),
+            "stereo.encoder"
+        );
+        assert_eq!(component("decoder.head"), "decoder.head");
+        assert_eq!(component("bias"), "bias");
+    }
+}

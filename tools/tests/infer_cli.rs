@@ -1,0 +1,413 @@
+//! `s3m inspect`, `s3m infer` and `s3m bench` through the real binary, on `tiny` models
+//! exported by the trainer.
+
+use burn::store::ModuleSnapshot;
+use burn::tensor::{Device, TensorData};
+use image::RgbImage;
+use s3m_core::classes::{CITYSCAPES_TRAIN, Class, IGNORE, VKITTI2, cityscapes_train_id};
+use s3m_core::net::Outputs;
+use s3m_core::{Image, Model};
+use s3m_tools::bench::synthetic_pair;
+use s3m_trainer::config::Preset;
+use s3m_trainer::data;
+use s3m_trainer::export::{Precision, export, round_to_f16, tensor_names};
+use s3m_trainer::model::network::S3mNet;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn s3m(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_s3m"))
+        .args(args)
+        .output()
+        .expect("run s3m");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn tiny(classes: usize, seed: u64) -> S3mNet {
+    let device = Device::flex();
+    device.seed(seed);
+    S3mNet::new(&Preset::Tiny.config(classes), &device).unwrap()
+}
+
+/// Writes `net` at `precision` with `classes` to `dir/name`.
+fn write_model(dir: &Path, name: &str, net: &S3mNet, classes: &[Class], p: Precision) -> PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, export(net, classes, p)).unwrap();
+    path
+}
+
+fn core_image(img: &RgbImage) -> Image<'_> {
+    Image {
+        width: img.width() as usize,
+        height: img.height() as usize,
+        rgb: img.as_raw(),
+    }
+}
+
+/// The core's disparity and labels on a pair, run here.
+fn core_outputs(file: &[u8], left: &RgbImage, right: &RgbImage) -> (Vec<f32>, Vec<u8>) {
+    let model = Model::new(file).unwrap();
+    let (w, h) = (left.width() as usize, left.height() as usize);
+    let mut scratch = vec![0.0; model.scratch_len(h, w).unwrap()];
+    let (mut d, mut l) = (vec![0.0; w * h], vec![0u8; w * h]);
+    let mut out = Outputs {
+        disparity: Some(&mut d),
+        labels: Some(&mut l),
+        logits: None,
+    };
+    model
+        .infer(
+            &core_image(left),
+            &core_image(right),
+            &mut scratch,
+            &mut out,
+            &mut (),
+        )
+        .unwrap();
+    (d, l)
+}
+
+#[test]
+fn infer_on_a_pair_writes_the_pictures_and_the_cores_disparity() {
+    let dir = tempfile::tempdir().unwrap();
+    let net = tiny(VKITTI2.len(), 11);
+    let model = write_model(
+        dir.path(),
+        "tiny.safetensors",
+        &net,
+        &VKITTI2,
+        Precision::F32,
+    );
+    let (w, h) = (70u32, 37u32);
+    let (left, right) = synthetic_pair(w, h, 3);
+    let (lp, rp) = (dir.path().join("left.png"), dir.path().join("right.png"));
+    left.save(&lp).unwrap();
+    right.save(&rp).unwrap();
+    let out = dir.path().join("out");
+    let (ok, stdout, err) = s3m(&[
+        "infer",
+        "--model",
+        s(&model),
+        "--left",
+        s(&lp),
+        "--right",
+        s(&rp),
+        "--out",
+        s(&out),
+    ]);
+    assert!(ok, "infer failed: {err}");
+    println!(
+        "$ s3m infer --model tiny.safetensors --left left.png --right right.png --out out\n{stdout}"
+    );
+    for stage in [
+        "Input",
+        "Encoder",
+        "Correlation",
+        "Update",
+        "Upsample",
+        "Ffa",
+        "Decoder",
+        "Output",
+        "total",
+    ] {
+        assert!(stdout.contains(stage), "{stage} missing: {stdout}");
+    }
+    let file = std::fs::read(&model).unwrap();
+    let scratch = Model::new(&file)
+        .unwrap()
+        .scratch_bytes(h as usize, w as usize)
+        .unwrap();
+    assert!(
+        stdout.contains(&format!("scratch: {scratch} bytes")),
+        "{stdout}"
+    );
+
+    for name in [
+        "disparity.png",
+        "disparity_color.png",
+        "labels.png",
+        "labels_color.png",
+        "overlay.png",
+    ] {
+        let img = image::open(out.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!((img.width(), img.height()), (w, h), "{name}");
+    }
+
+    let (want_d, want_l) = core_outputs(&file, &left, &right);
+    assert!(
+        want_d.iter().any(|&d| d > 0.0),
+        "the test needs positive disparities"
+    );
+    let got = data::read_kitti_disparity(&out.join("disparity.png")).unwrap();
+    for (i, &d) in want_d.iter().enumerate() {
+        if d > 0.0 {
+            assert!(got.valid[i], "pixel {i}: {d} px written as no value");
+            assert!(
+                (got.values[i] - d).abs() <= 1.0 / 256.0,
+                "pixel {i}: {} vs {d}",
+                got.values[i]
+            );
+        } else {
+            assert!(!got.valid[i], "pixel {i}: {d} px must be no value");
+        }
+    }
+    let (_, _, labels) = data::read_png_u8_gray(&out.join("labels.png")).unwrap();
+    assert_eq!(labels, want_l);
+    let color = image::open(out.join("labels_color.png"))
+        .unwrap()
+        .into_rgb8();
+    for (p, &id) in color.pixels().zip(&want_l) {
+        assert_eq!(p.0, VKITTI2[id as usize].color);
+    }
+
+    // A missing image is an error naming it.
+    let (ok, _, err) = s3m(&[
+        "infer",
+        "--model",
+        s(&model),
+        "--left",
+        s(&lp),
+        "--right",
+        "/no/such.png",
+        "--out",
+        s(&out),
+    ]);
+    assert!(!ok);
+    assert!(err.contains("/no/such.png"), "{err}");
+}
+
+#[test]
+fn inspect_prints_the_tensors_and_the_scratch_and_names_a_corrupt_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let net = tiny(VKITTI2.len(), 12);
+    let model = write_model(
+        dir.path(),
+        "tiny.safetensors",
+        &net,
+        &VKITTI2,
+        Precision::F16,
+    );
+    let file = std::fs::read(&model).unwrap();
+    let core = Model::new(&file).unwrap();
+    let (ok, out, err) = s3m(&["inspect", s(&model)]);
+    assert!(ok, "{err}");
+    println!("$ s3m inspect tiny.safetensors\n{out}");
+    let count = tensor_names(&net).len();
+    assert!(out.contains(&format!("tensors: {count}, ")), "{out}");
+    let scratch = core.scratch_bytes(384, 1248).unwrap();
+    assert!(
+        out.contains(&format!("scratch at 1248x384: {scratch} bytes")),
+        "{out}"
+    );
+    assert!(out.contains("precision      f16"), "{out}");
+    assert!(
+        out.contains(&format!("crc32:{:08x} ok", core.file().checksum())),
+        "{out}"
+    );
+    assert!(out.contains("\"preset\": \"tiny\""), "{out}");
+    assert!(
+        out.contains("Terrain") && out.contains("(210, 0, 200)"),
+        "{out}"
+    );
+    assert!(out.contains("stereo.encoder"), "{out}");
+
+    let (ok, out, _) = s3m(&["inspect", s(&model), "--tensors", "--size", "70x37"]);
+    assert!(ok);
+    assert!(
+        out.contains("stereo.encoder.stem.norm.batch.running_var"),
+        "{out}"
+    );
+    let scratch = core.scratch_bytes(37, 70).unwrap();
+    assert!(
+        out.contains(&format!("scratch at 70x37: {scratch} bytes")),
+        "{out}"
+    );
+
+    let truncated = dir.path().join("truncated.safetensors");
+    std::fs::write(&truncated, &file[..file.len() / 2]).unwrap();
+    let (ok, _, err) = s3m(&["inspect", s(&truncated)]);
+    assert!(!ok, "a truncated file must fail");
+    assert!(
+        err.starts_with(&format!("error: {}: ", truncated.display())),
+        "{err}"
+    );
+    let flipped = dir.path().join("flipped.safetensors");
+    let mut bad = file.clone();
+    let last = bad.len() - 1;
+    bad[last] ^= 4;
+    std::fs::write(&flipped, &bad).unwrap();
+    let (ok, _, err) = s3m(&["inspect", s(&flipped)]);
+    assert!(!ok);
+    assert!(
+        err.contains("flipped.safetensors") && err.contains("checksum"),
+        "{err}"
+    );
+}
+
+#[test]
+fn infer_on_a_set_writes_what_score_reads() {
+    let dir = tempfile::tempdir().unwrap();
+    let gt = dir.path().join("gt");
+    let (ok, _, err) = s3m(&[
+        "synth",
+        "--out",
+        s(&gt),
+        "--frames",
+        "2",
+        "--size",
+        "128x64",
+        "--seed",
+        "3",
+    ]);
+    assert!(ok, "synth failed: {err}");
+    let training = gt.join("training");
+
+    // The 19 Cityscapes train classes: semantic/ holds Cityscapes label ids.
+    let city = write_model(
+        dir.path(),
+        "city.safetensors",
+        &tiny(CITYSCAPES_TRAIN.len(), 13),
+        &CITYSCAPES_TRAIN,
+        Precision::F32,
+    );
+    let pred = dir.path().join("pred");
+    let (ok, out, err) = s3m(&[
+        "infer",
+        "--model",
+        s(&city),
+        "--data",
+        s(&training),
+        "--format",
+        "kitti2015",
+        "--out",
+        s(&pred),
+        "--jobs",
+        "2",
+    ]);
+    assert!(ok, "infer --data failed: {err}");
+    assert!(out.contains("2 frames"), "{out}");
+    for i in 0..2 {
+        let name = format!("{i:06}_10.png");
+        let d = data::read_kitti_disparity(&pred.join("disp_0").join(&name)).unwrap();
+        assert_eq!((d.width, d.height), (128, 64));
+        let (w, h, ids) = data::read_png_u8_gray(&pred.join("semantic").join(&name)).unwrap();
+        assert_eq!((w, h), (128, 64));
+        assert!(
+            ids.iter().all(|&id| cityscapes_train_id(id) != IGNORE),
+            "label ids of train classes"
+        );
+    }
+    let (ok, out, err) = s3m(&["score", "--pred", s(&pred), "--gt", s(&training), "--json"]);
+    assert!(ok, "score failed: {err}");
+    let j: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(j["frames"], 2);
+    assert!(j["epe"].is_number() && j["miou"].is_number(), "{j}");
+    assert!(j["seg_pixels"].as_u64().unwrap() > 0, "{j}");
+
+    // A vKITTI2 model on KITTI: its ids would mean other classes, so only disp_0/.
+    let vk = write_model(
+        dir.path(),
+        "vk.safetensors",
+        &tiny(VKITTI2.len(), 14),
+        &VKITTI2,
+        Precision::F32,
+    );
+    let pred2 = dir.path().join("pred2");
+    let (ok, _, err) = s3m(&[
+        "infer",
+        "--model",
+        s(&vk),
+        "--data",
+        s(&training),
+        "--out",
+        s(&pred2),
+    ]);
+    assert!(ok, "{err}");
+    assert!(err.contains("semantic/ not written"), "{err}");
+    assert!(pred2.join("disp_0/000001_10.png").is_file() && !pred2.join("semantic").exists());
+    let (ok, out, err) = s3m(&["score", "--pred", s(&pred2), "--gt", s(&training), "--json"]);
+    assert!(ok, "{err}");
+    assert!(out.contains("\"epe\"") && !out.contains("miou"), "{out}");
+
+    // A broken frame is an error naming its file.
+    std::fs::write(training.join("image_3/000001_10.png"), b"not a png").unwrap();
+    let (ok, _, err) = s3m(&[
+        "infer",
+        "--model",
+        s(&vk),
+        "--data",
+        s(&training),
+        "--out",
+        s(&pred2),
+    ]);
+    assert!(!ok);
+    assert!(err.contains("image_3/000001_10.png"), "{err}");
+}
+
+/// The loader puts exactly the file's weights (f16 ones widened) into a fresh network, and
+/// `s3m bench` finds the core and Burn within the parity contract.
+#[test]
+fn bench_loads_the_weights_into_burn_and_compares() {
+    let dir = tempfile::tempdir().unwrap();
+    let net = round_to_f16(tiny(VKITTI2.len(), 15));
+    let file = export(&net, &VKITTI2, Precision::F16);
+    let loaded = s3m_tools::load::load_weights(tiny(VKITTI2.len(), 99), &file).unwrap();
+    let values = |m: &S3mNet| {
+        let mut v: Vec<(String, Vec<f32>)> = m
+            .collect(None, None, false)
+            .into_iter()
+            .map(|t| {
+                let (name, dtype, shape, _, bytes) = t.into_parts().unwrap();
+                let data = TensorData::from_bytes(bytes, shape, dtype);
+                (name, data.try_into_vec_as::<f32>().unwrap())
+            })
+            .collect();
+        v.sort_by(|a, b| a.0.cmp(&b.0));
+        v
+    };
+    assert!(
+        values(&loaded) == values(&net),
+        "loaded weights differ from the file's"
+    );
+
+    // A file of another network is refused, naming what does not fit.
+    let mut other = Preset::Tiny.config(VKITTI2.len());
+    other.encoder.matching_channels = 8;
+    let e = s3m_tools::load::load_weights(S3mNet::new(&other, &Device::flex()).unwrap(), &file)
+        .err()
+        .expect("a mismatched network");
+    assert!(e.contains("does not fit"), "{e}");
+
+    let model = dir.path().join("tiny.safetensors");
+    std::fs::write(&model, &file).unwrap();
+    let (ok, out, err) = s3m(&[
+        "bench",
+        "--model",
+        s(&model),
+        "--size",
+        "64x40",
+        "--runs",
+        "1",
+    ]);
+    assert!(ok, "bench failed: {err}");
+    println!("$ s3m bench --model tiny.safetensors --size 64x40 --runs 1\n{out}");
+    assert!(out.contains("size 64x40: scratch "), "{out}");
+    let burn = out
+        .lines()
+        .find(|l| l.trim_start().starts_with("burn f32"))
+        .unwrap_or_else(|| panic!("no burn row: {out}"));
+    let diff: f32 = burn.split_whitespace().last().unwrap().parse().unwrap();
+    assert!(diff <= 1e-3, "core vs Burn: {diff} px\n{out}");
+    assert!(
+        out.lines().any(|l| l.trim_start().starts_with("core f32")),
+        "{out}"
+    );
+}
