@@ -1,14 +1,17 @@
 #!/usr/bin/env bash
 # The paper's comparison in miniature (issue 3): `edge` joint, stereo-only, segmentation-only and
 # joint without SCG (α = 0) on the same synthetic set, each with the same CPU budget (BUDGET_S
-# single-thread CPU seconds, 1800 = 30 min): steps per variant = budget / that variant's measured
-# seconds per step (`s3m-train bench --task`), so the cheaper single-task branches get more steps.
-# Two variants run at a time, one thread each. Then every run is evaluated on held-out scenes
-# (another seed) at full frame. Env: BUDGET_S, SIZE (render WxH), CROP (HxW), LR, OUT.
+# CPU seconds, 1890 = 30 min + 5 %): steps per variant = budget / that variant's CPU seconds per
+# training step, so the cheaper single-task branches get more steps. The per-step costs are
+# measured (user CPU time / steps of a one-thread run at CROP, 2026-12-14, this 2-core machine:
+# joint 4.56 s, stereo-only 2.72 s, segmentation-only 2.96 s); `s3m-train bench` times wall
+# clock, which over-counted them. Two variants run at a time, one thread each; cpu-time.txt
+# records what each really used. Then every run is evaluated on held-out scenes (another seed)
+# at full frame. Env: BUDGET_S, SIZE (render WxH), CROP (HxW), LR, OUT.
 # A killed run continues from its last checkpoint when the script is started again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-BUDGET_S=${BUDGET_S:-1800}
+BUDGET_S=${BUDGET_S:-1890}
 SIZE=${SIZE:-640x192}
 CROP=${CROP:-160x320}
 LR=${LR:-0.001}
@@ -21,12 +24,7 @@ export RAYON_NUM_THREADS=1
 [ -d "$OUT/test/training" ] || $bin/s3m synth --out "$OUT/test" --frames 40 --seed 1000 --size "$SIZE" --variation all
 declare -A task=([joint]=joint [stereo-only]=stereo-only [segmentation-only]=segmentation-only [joint-no-scg]=joint)
 declare -A alpha=([joint]=0.1 [stereo-only]=0.1 [segmentation-only]=0.1 [joint-no-scg]=0)
-# Seconds per step of each task, measured once before training starts (joint and joint-no-scg
-# share it, so the SCG ablation runs the same steps).
-declare -A step_s
-for t in joint stereo-only segmentation-only; do
-  step_s[$t]=$($bin/s3m-train bench --preset edge --crop "$CROP" --steps 2 --task "$t" | sed -n 's/.*: \([0-9.]*\) s\/step.*/\1/p')
-done
+declare -A step_s=([joint]=4.56 [stereo-only]=2.72 [segmentation-only]=2.96)
 steps_for() { # variant → steps filling the budget
   python3 -c "import math; print(math.ceil($BUDGET_S / ${step_s[${task[$1]}]}))"
 }

@@ -42,13 +42,13 @@ pub struct InferArgs {
     #[arg(long, conflicts_with_all = ["left", "right"])]
     pub data: Option<PathBuf>,
     /// Format of --data: kitti2015 (the default) or vkitti2.
-    #[arg(long, requires = "data")]
+    #[arg(long)]
     pub format: Option<Format>,
     /// Output folder (created if absent).
     #[arg(long)]
     pub out: PathBuf,
     /// Frames of --data run at once, each on one thread with its own scratch (default 1).
-    #[arg(long, requires = "data")]
+    #[arg(long)]
     pub jobs: Option<usize>,
     /// Disparity (px) drawn at the warm end of disparity_color.png; default: the pair's maximum.
     #[arg(long)]
@@ -120,6 +120,8 @@ pub struct Prediction {
 }
 
 /// Runs `model` on a pair with `scratch` (grown as needed) and `observer`.
+// The core's error carries a tensor name inline; it is returned once per inference.
+#[allow(clippy::result_large_err)]
 pub fn predict(
     model: &Model,
     left: &RgbImage,
@@ -174,6 +176,13 @@ fn read_image(path: &Path) -> Result<RgbImage, CliError> {
 }
 
 pub fn run(args: &InferArgs) -> Result<(), CliError> {
+    // Checked here: clap drops `requires = "data"` when --left (which conflicts with it) is given.
+    if args.data.is_none() && (args.format.is_some() || args.jobs.is_some()) {
+        return Err("infer: --format and --jobs apply to --data only".into());
+    }
+    if args.data.is_some() && args.disparity_max.is_some() {
+        return Err("infer: --disparity-max applies to one pair (--left, --right) only".into());
+    }
     let bytes = inspect::read_file(&args.model)?;
     let model = inspect::load_model(&args.model, &bytes)?;
     let header = inspect::header(&args.model, &bytes)?;

@@ -78,16 +78,21 @@ fn core_outputs(file: &[u8], left: &RgbImage, right: &RgbImage) -> (Vec<f32>, Ve
 #[test]
 fn infer_on_a_pair_writes_the_pictures_and_the_cores_disparity() {
     let dir = tempfile::tempdir().unwrap();
-    let net = tiny(VKITTI2.len(), 11);
-    let model = write_model(
-        dir.path(),
-        "tiny.safetensors",
-        &net,
-        &VKITTI2,
-        Precision::F32,
-    );
     let (w, h) = (70u32, 37u32);
     let (left, right) = synthetic_pair(w, h, 3);
+    // A random network predicts disparities of either sign; the round trip is only tested
+    // with positive ones in the map, so draw until the core gives some. (Burn's seed is
+    // global and other tests draw at the same time, so a fixed seed alone is not enough.)
+    let (file, (want_d, want_l)) = (0..20)
+        .map(|seed| {
+            let file = export(&tiny(VKITTI2.len(), 11 + seed), &VKITTI2, Precision::F32);
+            let outputs = core_outputs(&file, &left, &right);
+            (file, outputs)
+        })
+        .find(|(_, (d, _))| d.iter().any(|&d| d > 0.0))
+        .expect("a network with positive disparities");
+    let model = dir.path().join("tiny.safetensors");
+    std::fs::write(&model, &file).unwrap();
     let (lp, rp) = (dir.path().join("left.png"), dir.path().join("right.png"));
     left.save(&lp).unwrap();
     right.save(&rp).unwrap();
@@ -120,7 +125,6 @@ fn infer_on_a_pair_writes_the_pictures_and_the_cores_disparity() {
     ] {
         assert!(stdout.contains(stage), "{stage} missing: {stdout}");
     }
-    let file = std::fs::read(&model).unwrap();
     let scratch = Model::new(&file)
         .unwrap()
         .scratch_bytes(h as usize, w as usize)
@@ -141,11 +145,6 @@ fn infer_on_a_pair_writes_the_pictures_and_the_cores_disparity() {
         assert_eq!((img.width(), img.height()), (w, h), "{name}");
     }
 
-    let (want_d, want_l) = core_outputs(&file, &left, &right);
-    assert!(
-        want_d.iter().any(|&d| d > 0.0),
-        "the test needs positive disparities"
-    );
     let got = data::read_kitti_disparity(&out.join("disparity.png")).unwrap();
     for (i, &d) in want_d.iter().enumerate() {
         if d > 0.0 {
@@ -382,8 +381,7 @@ fn bench_loads_the_weights_into_burn_and_compares() {
     let mut other = Preset::Tiny.config(VKITTI2.len());
     other.encoder.matching_channels = 8;
     let e = s3m_tools::load::load_weights(S3mNet::new(&other, &Device::flex()).unwrap(), &file)
-        .err()
-        .expect("a mismatched network");
+        .expect_err("a mismatched network");
     assert!(e.contains("does not fit"), "{e}");
 
     let model = dir.path().join("tiny.safetensors");
