@@ -1,4 +1,5 @@
-//! No-std canary: a `#![no_std] #![no_main]` binary that links the core's metrics.
+//! No-std canary: a `#![no_std] #![no_main]` binary that links the core's forward pass (weight
+//! file reader, f32 inference) and metrics.
 //!
 //! If any dependency of the core pulled in `std`, linking fails with "duplicate lang item
 //! `panic_impl`"; if anything allocated, with "no global memory allocator found". Build it with
@@ -7,6 +8,7 @@
 #![no_main]
 
 use s3m_core::metrics::{ConfusionMatrix, StereoAccumulator};
+use s3m_core::{Image, Model, Outputs};
 
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo) -> ! {
@@ -26,7 +28,20 @@ pub extern "C" fn _start() -> ! {
     stereo.add(1.5, 1.0);
     let mut seg = ConfusionMatrix::new(2).unwrap_or_else(|_| loop {});
     seg.add(0, 1);
-    let keep = stereo.metrics().pixels + seg.total();
+    // The whole forward pass is reachable from here (the bytes are opaque to the optimiser).
+    let bytes: &[u8] = core::hint::black_box(&[]);
+    let ran = Model::new(bytes).and_then(|model| {
+        let rgb = [0u8; 3 * 32 * 32];
+        let image = Image {
+            width: 32,
+            height: 32,
+            rgb: &rgb,
+        };
+        let mut scratch = [0.0f32; 1024];
+        let mut out = Outputs::default();
+        model.infer(&image, &image, &mut scratch, &mut out, &mut ())
+    });
+    let keep = stereo.metrics().pixels + seg.total() + u64::from(ran.is_ok());
     loop {
         core::hint::black_box(keep);
     }

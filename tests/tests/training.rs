@@ -2,9 +2,11 @@
 //! run resumed from its checkpoint continues exactly as the uninterrupted run.
 
 use burn::tensor::Device;
+use s3m_tests::parity::{compare, stereo_pair};
 use s3m_tools::synth::{Layout, Rig, Variation, render_frame, write_frame};
 use s3m_trainer::config::Preset;
 use s3m_trainer::data::{self, Format};
+use s3m_trainer::export::Precision;
 use s3m_trainer::loss::LossConfig;
 use s3m_trainer::train::evaluate::evaluate;
 use s3m_trainer::train::run::{OptimConfig, RunOptions, Start, TrainConfig, load_model, train};
@@ -81,6 +83,28 @@ fn tiny_overfits_one_synthetic_pair() {
     );
     assert!(stereo.epe < 0.5, "EPE {}", stereo.epe);
     assert!(seg.acc > 95.0, "pixel accuracy {}", seg.acc);
+
+    // The trained weights on the core (issue 4): the exported file computes what Burn does,
+    // on the training pair and at a size that is not a multiple of 32.
+    let classes = s3m_trainer::export::class_table(Format::Kitti2015, model.config()).unwrap();
+    for precision in [Precision::F32, Precision::F16] {
+        let net = match precision {
+            Precision::F32 => model.clone(),
+            Precision::F16 => s3m_trainer::export::round_to_f16(model.clone()),
+        };
+        let file = s3m_trainer::export::export(&net, classes, precision);
+        let sample = set.sample(0).unwrap();
+        let pairs = [(sample.left, sample.right), stereo_pair(37, 70, 4, 3)];
+        for pair in &pairs {
+            let d = compare(&net, &file, pair, &device);
+            eprintln!("trained tiny {precision} {:?}: {d:?}", pair.0.dimensions());
+            assert!(d.within_contract(), "trained tiny {precision}: {d:?}");
+            assert!(
+                d.disparity_range > 1.0,
+                "a trained model predicts real disparities"
+            );
+        }
+    }
 }
 
 /// A run stopped after 3 of 6 steps (checkpoint every 2, so step 3 is lost and redone) and

@@ -12,7 +12,7 @@ pub const fn out_side(n: usize, k: usize, stride: usize) -> usize {
 }
 
 /// `weight` [cout, cin, k, k] over the concatenation of `inputs` (equal sizes, Σc = cin), plus
-/// `bias` [cout]. The output is allocated after a one-row weight buffer is taken above it.
+/// `bias` [cout]. Weights and accumulators of a block of output channels live above the output.
 pub fn conv2d(
     arena: &mut Arena,
     inputs: &[Map],
@@ -38,90 +38,124 @@ pub fn conv2d(
     }
     let (ho, wo) = (out_side(h, k, stride), out_side(w, k, stride));
     let out = arena.alloc(cout, ho, wo)?;
-    let row = arena.alloc(1, cin, k * k)?;
+    let block = BLOCK.min(cout);
+    let wlen = cin * k * k;
+    // Weights of `block` output channels and one accumulator row per channel.
+    let tmp = arena.alloc(1, block, wlen + wo)?;
     if arena.planning() {
-        arena.release(row.off);
+        arena.release(tmp.off);
         return Ok(out);
     }
-    let (lo, dst, wrow) = arena.io2(out, row)?;
-    let geometry = Geometry {
-        h,
-        w,
-        ho,
-        wo,
-        k,
-        stride,
-    };
-    for (o, plane) in dst.chunks_exact_mut(ho * wo).enumerate() {
-        weight.read(o * cin * k * k, wrow)?;
-        let b = match bias {
-            Some(b) => {
-                let mut v = [0.0f32];
-                b.read(o, &mut v)?;
-                v[0]
+    let (lo, dst, tmp_buf) = arena.io2(out, tmp)?;
+    let (weights, acc) = tmp_buf.split_at_mut(block * wlen);
+    let g = Geometry { w, wo, k, stride };
+    for o0 in (0..cout).step_by(block) {
+        let n = block.min(cout - o0);
+        weight.read(o0 * wlen, weights.get_mut(..n * wlen).ok_or(Error::Layout)?)?;
+        let mut b = [0.0f32; BLOCK];
+        if let Some(bias) = bias {
+            bias.read(o0, b.get_mut(..n).ok_or(Error::Layout)?)?;
+        }
+        for oy in 0..ho {
+            for (a, &b) in acc.chunks_exact_mut(wo).zip(&b).take(n) {
+                a.fill(b);
             }
-            None => 0.0,
-        };
-        plane.fill(b);
-        let mut ci = 0;
-        for m in inputs {
-            let src = view(lo, *m)?;
-            for input in src.chunks_exact(m.plane()) {
-                let taps = wrow
-                    .get(ci * k * k..(ci + 1) * k * k)
-                    .ok_or(Error::Layout)?;
-                accumulate(plane, input, taps, &geometry);
-                ci += 1;
+            let mut ci = 0;
+            for m in inputs {
+                for plane in view(lo, *m)?.chunks_exact(m.plane()) {
+                    for ky in 0..k {
+                        let Some(iy) = (oy * stride + ky).checked_sub(k / 2).filter(|&y| y < h)
+                        else {
+                            continue;
+                        };
+                        let row = plane.get(iy * w..(iy + 1) * w).ok_or(Error::Layout)?;
+                        for (j, a) in acc.chunks_exact_mut(wo).take(n).enumerate() {
+                            let at = j * wlen + (ci * k + ky) * k;
+                            let taps = weights.get(at..at + k).ok_or(Error::Layout)?;
+                            accumulate_row(a, row, taps, &g);
+                        }
+                    }
+                    ci += 1;
+                }
+            }
+            for (j, a) in acc.chunks_exact(wo).take(n).enumerate() {
+                let at = ((o0 + j) * ho + oy) * wo;
+                dst.get_mut(at..at + wo)
+                    .ok_or(Error::Layout)?
+                    .copy_from_slice(a);
             }
         }
     }
-    arena.release(row.off);
+    arena.release(tmp.off);
     Ok(out)
 }
 
-/// Sizes of one input plane → output plane pass.
+/// Output channels computed together: each input row is read once per block while it is in
+/// L1, and the block's accumulator rows stay there too (the planes of a 1248×384 input do not).
+const BLOCK: usize = 8;
+
+/// Sizes of one input row → output row pass.
 struct Geometry {
-    h: usize,
     w: usize,
-    ho: usize,
     wo: usize,
     k: usize,
     stride: usize,
 }
 
-/// out += Σ_{ky,kx} taps[ky·k + kx] · input[oy·s + ky − p, ox·s + kx − p] over the pixels
-/// whose tap falls inside the input (the zero padding contributes nothing).
-fn accumulate(out: &mut [f32], input: &[f32], taps: &[f32], g: &Geometry) {
+/// out[ox] += Σ_kx taps[kx] · row[ox·s + kx − p] over the columns whose tap falls inside the
+/// row (the zero padding contributes nothing). Per output value the sum runs over input
+/// channels, then kernel rows, then kernel columns, in that order.
+fn accumulate_row(out: &mut [f32], row: &[f32], taps: &[f32], g: &Geometry) {
+    if let ([w0, w1, w2], 1, true) = (taps, g.stride, g.w >= 2 && out.len() == g.w) {
+        return accumulate_row_3x1(out, row, [*w0, *w1, *w2]);
+    }
     let p = g.k / 2;
-    for (t, &wv) in taps.iter().enumerate() {
-        let (ky, kx) = (t / g.k, t % g.k);
+    for (kx, &wv) in taps.iter().enumerate() {
         // Output columns whose input column ox·s + kx − p lies in [0, w).
         let x_lo = (p.saturating_sub(kx)).div_ceil(g.stride);
         let x_hi = ((g.w + p).saturating_sub(kx)).div_ceil(g.stride).min(g.wo);
         if x_lo >= x_hi {
             continue;
         }
-        for oy in 0..g.ho {
-            let iy = oy * g.stride + ky;
-            if iy < p || iy - p >= g.h {
-                continue;
+        let start = x_lo * g.stride + kx - p;
+        let (Some(dst), Some(src)) = (out.get_mut(x_lo..x_hi), row.get(start..)) else {
+            continue;
+        };
+        if g.stride == 1 {
+            for (o, &i) in dst.iter_mut().zip(src) {
+                *o += wv * i;
             }
-            let row_in = &input[(iy - p) * g.w..(iy - p + 1) * g.w];
-            let row_out = &mut out[oy * g.wo + x_lo..oy * g.wo + x_hi];
-            let start = x_lo * g.stride + kx - p;
-            if g.stride == 1 {
-                for (o, &i) in row_out.iter_mut().zip(&row_in[start..]) {
-                    *o += wv * i;
-                }
-            } else {
-                for (o, &i) in row_out
-                    .iter_mut()
-                    .zip(row_in[start..].iter().step_by(g.stride))
-                {
-                    *o += wv * i;
-                }
+        } else {
+            for (o, &i) in dst.iter_mut().zip(src.iter().step_by(g.stride)) {
+                *o += wv * i;
             }
         }
+    }
+}
+
+/// The 3-wide, stride-1 case (most of the network's convolutions) with the three taps fused
+/// into one pass: one store per output instead of three. The sum per output runs in the same
+/// order as the generic loop (kx = 0, 1, 2), so the result is bit-identical.
+fn accumulate_row_3x1(out: &mut [f32], row: &[f32], [w0, w1, w2]: [f32; 3]) {
+    let n = out.len();
+    let (Some(first), Some(&r0), Some(&r1)) = (out.first_mut(), row.first(), row.get(1)) else {
+        return;
+    };
+    *first += w1 * r0;
+    *first += w2 * r1;
+    if let (Some(inner), Some(a), Some(b), Some(c)) = (
+        out.get_mut(1..n - 1),
+        row.get(..n - 2),
+        row.get(1..n - 1),
+        row.get(2..n),
+    ) {
+        for (((o, &a), &b), &c) in inner.iter_mut().zip(a).zip(b).zip(c) {
+            *o = *o + w0 * a + w1 * b + w2 * c;
+        }
+    }
+    if let (Some(last), Some(&a), Some(&b)) = (out.last_mut(), row.get(n - 2), row.get(n - 1)) {
+        *last += w0 * a;
+        *last += w1 * b;
     }
 }
 
