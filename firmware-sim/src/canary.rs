@@ -20,6 +20,13 @@ fn panic(_: &core::panic::PanicInfo) -> ! {
 #[unsafe(no_mangle)]
 pub extern "C" fn rust_eh_personality() {}
 
+/// The core's rlib is built with the host's default panic=unwind (canary.sh sets abort for
+/// this crate only), so its cleanup paths name this symbol; the panic handler never unwinds.
+#[unsafe(no_mangle)]
+pub extern "C" fn _Unwind_Resume() -> ! {
+    loop {}
+}
+
 /// Entry point in place of the C runtime's; returns a value derived from the core so the
 /// linker keeps the code.
 #[unsafe(no_mangle)]
