@@ -87,6 +87,8 @@ pub enum Error {
         expected: Shape,
         found: Shape,
     },
+    /// A tensor the configured network never reads (the config and the weights disagree).
+    UnusedTensor { name: Name },
     /// The stored network geometry is invalid.
     Config(ConfigError),
 
@@ -161,6 +163,10 @@ impl fmt::Display for Error {
             } => write!(
                 f,
                 "tensor `{name}` has shape {found}, the stored config needs {expected}"
+            ),
+            Error::UnusedTensor { name } => write!(
+                f,
+                "tensor `{name}` is not read by the network the stored config describes"
             ),
             Error::Config(e) => write!(f, "invalid stored config: {e}"),
             Error::PairMismatch { left, right } => write!(

@@ -1,6 +1,9 @@
 //! Corrupt weight files and wrong inputs give specific errors, never a panic or a silently
 //! different network (issue 4).
 
+// s3m_core::Error carries tensor names inline (the core has no allocator).
+#![allow(clippy::result_large_err)]
+
 use burn::tensor::Device;
 use s3m_core::classes::VKITTI2;
 use s3m_core::net::Outputs;
@@ -46,6 +49,26 @@ fn edited(file: &[u8], from: &str, to: &str) -> Vec<u8> {
     f[at..at + from.len()].copy_from_slice(to.as_bytes());
     reseal(&mut f);
     f
+}
+
+/// `file` with its stored config edited (the header rewritten around the same data, resealed).
+fn with_config(file: &[u8], edit: impl Fn(&mut serde_json::Value)) -> Vec<u8> {
+    let n = u64::from_le_bytes(file[..8].try_into().unwrap()) as usize;
+    let mut header: serde_json::Value = serde_json::from_slice(&file[8..8 + n]).unwrap();
+    let meta = &mut header["__metadata__"];
+    let mut config: serde_json::Value =
+        serde_json::from_str(meta["config"].as_str().unwrap()).unwrap();
+    edit(&mut config);
+    meta["config"] = serde_json::Value::String(config.to_string());
+    let mut text = header.to_string().into_bytes();
+    while !(8 + text.len()).is_multiple_of(8) {
+        text.push(b' ');
+    }
+    let mut out = (text.len() as u64).to_le_bytes().to_vec();
+    out.extend_from_slice(&text);
+    out.extend_from_slice(&file[8 + n..]);
+    reseal(&mut out);
+    out
 }
 
 fn name(e: Error) -> String {
@@ -142,6 +165,18 @@ fn damaged_files_name_what_is_wrong() {
     let e = Model::new(&reshaped).unwrap_err();
     assert!(matches!(e, Error::TensorShape { .. }), "{e}");
     assert!(e.to_string().contains("[1, 2, 3, 3]"), "{e}");
+
+    // The same weights under a config that needs fewer of them: the decoder's are left over.
+    Model::new(&with_config(&f, |_| {})).expect("rewriting the header alone changes nothing");
+    let stereo_only = with_config(&f, |c| c["task"] = "stereoonly".into());
+    let e = Model::new(&stereo_only).unwrap_err();
+    assert!(matches!(e, Error::UnusedTensor { .. }), "{e}");
+    // And one that needs more: a second GRU level's weights are absent.
+    let deeper = with_config(&f, |c| c["update"]["gru_levels"] = 2.into());
+    assert!(matches!(
+        Model::new(&deeper),
+        Err(Error::TensorMissing { .. })
+    ));
 }
 
 #[test]

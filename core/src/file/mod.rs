@@ -339,6 +339,18 @@ impl<'a> WeightFile<'a> {
         self.entries.get(..self.count).unwrap_or(&[])
     }
 
+    /// Position of `name` in the table (0..tensor_count, in name order).
+    pub fn index(&self, name: &str) -> Option<usize> {
+        self.entries()
+            .binary_search_by(|e| e.name(self.header).cmp(name))
+            .ok()
+    }
+
+    /// The name at table position `i`.
+    pub fn name_at(&self, i: usize) -> &'a str {
+        self.entries().get(i).map_or("", |e| e.name(self.header))
+    }
+
     /// The tensor `name` with whatever shape it has.
     pub fn get(&self, name: &str) -> Option<Tensor<'a>> {
         let entries = self.entries();

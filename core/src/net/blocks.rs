@@ -5,19 +5,50 @@
 use crate::Error;
 use crate::arena::{Arena, Map};
 use crate::config::{BlockKind, Norm};
-use crate::file::WeightFile;
+use crate::file::{MAX_TENSORS, Tensor, WeightFile};
 use crate::name::Name;
 use crate::ops::act::{self, relu};
 use crate::ops::conv::conv2d;
 use crate::ops::norm::{BatchNorm, batch_norm, instance_norm};
 
-/// What every stage of the forward pass works with: the weights and the scratch stack.
+/// What every stage of the forward pass works with: the weights, the scratch stack and which
+/// tensors were read (so loading can refuse a file with weights the config does not use).
 pub struct Ctx<'f, 's> {
     pub file: &'f WeightFile<'f>,
     pub arena: Arena<'s>,
+    pub used: [u64; MAX_TENSORS / 64],
 }
 
-impl Ctx<'_, '_> {
+impl<'f, 's> Ctx<'f, 's> {
+    pub fn new(file: &'f WeightFile<'f>, arena: Arena<'s>) -> Self {
+        Self {
+            file,
+            arena,
+            used: [0; MAX_TENSORS / 64],
+        }
+    }
+
+    /// The tensor `name` of exactly `shape`, marked as read.
+    pub fn tensor(&mut self, name: &Name, shape: &[usize]) -> Result<Tensor<'f>, Error> {
+        if let Some(i) = self.file.index(name.as_str())
+            && let Some(word) = self.used.get_mut(i / 64)
+        {
+            *word |= 1 << (i % 64);
+        }
+        self.file.tensor(name.as_str(), shape)
+    }
+
+    /// The first tensor of the file that no lookup read.
+    pub fn unused(&self) -> Option<&'f str> {
+        (0..self.file.tensor_count())
+            .find(|&i| {
+                self.used
+                    .get(i / 64)
+                    .is_some_and(|w| w & (1 << (i % 64)) == 0)
+            })
+            .map(|i| self.file.name_at(i))
+    }
+
     /// A k×k convolution `name` (`.weight` [cout, Σc, k, k], `.bias` [cout] if `bias`) over
     /// the channel concatenation of `inputs`.
     pub fn conv(
@@ -30,11 +61,9 @@ impl Ctx<'_, '_> {
         bias: bool,
     ) -> Result<Map, Error> {
         let cin = inputs.iter().map(|m| m.c).sum();
-        let weight = self
-            .file
-            .tensor(name.join("weight").as_str(), &[cout, cin, k, k])?;
+        let weight = self.tensor(&name.join("weight"), &[cout, cin, k, k])?;
         let b = match bias {
-            true => Some(self.file.tensor(name.join("bias").as_str(), &[cout])?),
+            true => Some(self.tensor(&name.join("bias"), &[cout])?),
             false => None,
         };
         conv2d(&mut self.arena, inputs, &weight, b.as_ref(), stride)
@@ -45,13 +74,11 @@ impl Ctx<'_, '_> {
         match norm {
             Norm::Batch => {
                 let bn = name.join("batch");
-                let t = |p: &str| self.file.tensor(bn.join(p).as_str(), &[x.c]);
-                let (gamma, beta, mean, var) = (
-                    t("gamma")?,
-                    t("beta")?,
-                    t("running_mean")?,
-                    t("running_var")?,
-                );
+                let c = [x.c];
+                let gamma = self.tensor(&bn.join("gamma"), &c)?;
+                let beta = self.tensor(&bn.join("beta"), &c)?;
+                let mean = self.tensor(&bn.join("running_mean"), &c)?;
+                let var = self.tensor(&bn.join("running_var"), &c)?;
                 let bn = BatchNorm {
                     gamma: &gamma,
                     beta: &beta,

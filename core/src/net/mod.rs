@@ -81,12 +81,20 @@ const PLAN_PROBE: usize = 64;
 
 impl<'a> Model<'a> {
     /// Validates the whole file once: header, metadata, checksum, config, and the presence,
-    /// dtype and shape of every tensor the configured network reads (by planning a forward).
+    /// dtype and shape of every tensor the configured network reads (by planning a forward),
+    /// and that it reads every tensor of the file.
     pub fn new(bytes: &'a [u8]) -> Result<Self, Error> {
         let model = Self {
             file: WeightFile::parse(bytes)?,
         };
-        model.scratch_len(PLAN_PROBE, PLAN_PROBE)?;
+        let pad = Padding::new(PLAN_PROBE, PLAN_PROBE)?;
+        let mut ctx = Ctx::new(&model.file, Arena::planner());
+        forward(&mut ctx, &pad, None, None, &mut ())?;
+        if let Some(name) = ctx.unused() {
+            return Err(Error::UnusedTensor {
+                name: Name::from(name),
+            });
+        }
         Ok(model)
     }
 
@@ -101,10 +109,7 @@ impl<'a> Model<'a> {
     /// Exact scratch length in f32 elements for an input of `height` × `width`.
     pub fn scratch_len(&self, height: usize, width: usize) -> Result<usize, Error> {
         let pad = Padding::new(height, width)?;
-        let mut ctx = Ctx {
-            file: &self.file,
-            arena: Arena::planner(),
-        };
+        let mut ctx = Ctx::new(&self.file, Arena::planner());
         forward(&mut ctx, &pad, None, None, &mut ())?;
         Ok(ctx.arena.high_water())
     }
@@ -133,10 +138,7 @@ impl<'a> Model<'a> {
                 got: scratch.len() * 4,
             });
         }
-        let mut ctx = Ctx {
-            file: &self.file,
-            arena: Arena::new(scratch),
-        };
+        let mut ctx = Ctx::new(&self.file, Arena::new(scratch));
         forward(&mut ctx, &pad, Some((left, right)), Some(outputs), observer)?;
         Ok(Stats {
             scratch_high_water: ctx.arena.high_water() * 4,
