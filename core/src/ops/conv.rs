@@ -143,7 +143,9 @@ fn accumulate_row_3x1(out: &mut [f32], row: &[f32], [w0, w1, w2]: [f32; 3]) {
     };
     *first += w1 * r0;
     *first += w2 * r1;
-    if let (Some(inner), Some(a), Some(b), Some(c)) = (
+    if crate::ops::simd::row_3x1_interior(out, row, [w0, w1, w2]) {
+        // the interior done with FMA (one rounding per tap instead of two)
+    } else if let (Some(inner), Some(a), Some(b), Some(c)) = (
         out.get_mut(1..n - 1),
         row.get(..n - 2),
         row.get(1..n - 1),
