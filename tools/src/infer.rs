@@ -16,14 +16,13 @@
 use crate::CliError;
 use crate::inspect::{self, Header, bytes_and_mib};
 use crate::pictures::{disparity_picture, label_picture, overlay};
-use crate::score::result_name;
+use crate::score::{fold_frames, label_space, result_name};
 use clap::Args;
 use image::{GrayImage, ImageBuffer, Luma, RgbImage};
-use rayon::prelude::*;
 use s3m_core::classes::{Class, cityscapes_label_id};
 use s3m_core::net::Outputs;
 use s3m_core::{Image, Model, Observer, Stage};
-use s3m_trainer::data::{self, Format};
+use s3m_trainer::data::{self, Format, Sample, StereoDataset};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -282,7 +281,10 @@ fn ms(d: Duration) -> f64 {
 }
 
 /// How a model's class ids become the ids of a set's semantic predictions, or why they cannot.
-fn semantic_mapping(format: Format, classes: &[(String, [u8; 3])]) -> Result<fn(u8) -> u8, String> {
+pub(crate) fn semantic_mapping(
+    format: Format,
+    classes: &[(String, [u8; 3])],
+) -> Result<fn(u8) -> u8, String> {
     let table: &[Class] = format.classes().unwrap_or(&[]);
     let same = table.len() == classes.len()
         && table
@@ -311,14 +313,73 @@ fn semantic_mapping(format: Format, classes: &[(String, [u8; 3])]) -> Result<fn(
     })
 }
 
+/// How long a run over a set took.
+#[derive(Debug, Clone, Copy)]
+pub struct SetTiming {
+    pub frames: usize,
+    pub jobs: usize,
+    pub seconds: f64,
+}
+
+impl std::fmt::Display for SetTiming {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let n = self.frames as f64;
+        write!(
+            f,
+            "{} frames in {:.1} s ({:.2} s per frame, {:.2} frames/s, {} jobs)",
+            self.frames,
+            self.seconds,
+            self.seconds / n,
+            n / self.seconds,
+            self.jobs
+        )
+    }
+}
+
+/// Runs `model` on samples `0..frames` of `set` with a progress bar, `jobs` (default 1) at
+/// once, each on one thread with its own scratch: `frame(acc, i, sample, prediction)` adds
+/// sample `i` to a fresh `identity()`, and `merge` pools them. Returns the pooled value and
+/// the time it all took (reading the samples included).
+pub fn over_set<A: Send>(
+    model: &Model,
+    set: &dyn StereoDataset,
+    frames: usize,
+    jobs: Option<usize>,
+    identity: impl Fn() -> A + Sync + Send,
+    frame: impl Fn(&mut A, usize, &Sample, &Prediction) -> Result<(), CliError> + Sync + Send,
+    merge: impl Fn(A, A) -> Result<A, CliError> + Sync + Send,
+) -> Result<(A, SetTiming), CliError> {
+    let jobs = jobs.unwrap_or(1).max(1);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| format!("{} jobs: {e}", jobs))?;
+    let start = Instant::now();
+    let total = pool.install(|| {
+        fold_frames(
+            frames,
+            Vec::new,
+            identity,
+            |scratch, acc, i| {
+                let sample = set.sample(i)?;
+                let pred = predict(model, &sample.left, &sample.right, scratch, &mut ())
+                    .map_err(|e| format!("{}: frame {}: {e}", set.root().display(), set.id(i)))?;
+                frame(acc, i, &sample, &pred)
+            },
+            merge,
+        )
+    })?;
+    let timing = SetTiming {
+        frames,
+        jobs,
+        seconds: start.elapsed().as_secs_f64(),
+    };
+    Ok((total, timing))
+}
+
 fn run_set(args: &InferArgs, model: &Model, header: &Header, root: &Path) -> Result<(), CliError> {
     let format = args.format.unwrap_or(Format::Kitti2015);
-    if !matches!(format, Format::Kitti2015 | Format::Vkitti2) {
-        return Err(
-            format!("infer: --format {format} is not supported (kitti2015 or vkitti2)").into(),
-        );
-    }
-    let jobs = args.jobs.unwrap_or(1).max(1);
+    label_space("infer", format)?;
     let set = data::open(format, root)?;
     let task = model.config().task;
     let classes = header
@@ -345,45 +406,31 @@ fn run_set(args: &InferArgs, model: &Model, header: &Header, root: &Path) -> Res
     if mapping.is_some() {
         create_dir(&sem_dir)?;
     }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs)
-        .build()
-        .map_err(|e| format!("infer: {e}"))?;
-    let progress = indicatif::ProgressBar::new(set.len() as u64);
-    let start = Instant::now();
-    let result = pool.install(|| {
-        (0..set.len()).into_par_iter().try_for_each_init(
-            Vec::new,
-            |scratch, i| -> Result<(), CliError> {
-                let name = result_name(format, set.as_ref(), i);
-                let sample = set.sample(i)?;
-                let pred = predict(model, &sample.left, &sample.right, scratch, &mut ())
-                    .map_err(|e| format!("{}: frame {}: {e}", set.root().display(), set.id(i)))?;
-                let (w, h) = (pred.width, pred.height);
-                if let Some(d) = &pred.disparity {
-                    save(
-                        &kitti_disparity_image(w, h, d),
-                        &disp_dir.join(format!("{name}.png")),
-                    )?;
-                }
-                if let (Some(labels), Some(map)) = (&pred.labels, mapping) {
-                    let ids = labels.iter().map(|&l| map(l)).collect();
-                    let gray = GrayImage::from_raw(w, h, ids).expect("one id per pixel");
-                    save(&gray, &sem_dir.join(format!("{name}.png")))?;
-                }
-                progress.inc(1);
-                Ok(())
-            },
-        )
-    });
-    progress.finish_and_clear();
-    result?;
-    let seconds = start.elapsed().as_secs_f64();
-    println!(
-        "{} frames in {seconds:.1} s ({:.2} s per frame, {jobs} jobs)",
+    let ((), timing) = over_set(
+        model,
+        set.as_ref(),
         set.len(),
-        seconds / set.len() as f64,
-    );
+        args.jobs,
+        || (),
+        |(), i, _, pred| {
+            let name = result_name(format, set.as_ref(), i);
+            let (w, h) = (pred.width, pred.height);
+            if let Some(d) = &pred.disparity {
+                save(
+                    &kitti_disparity_image(w, h, d),
+                    &disp_dir.join(format!("{name}.png")),
+                )?;
+            }
+            if let (Some(labels), Some(map)) = (&pred.labels, mapping) {
+                let ids = labels.iter().map(|&l| map(l)).collect();
+                let gray = GrayImage::from_raw(w, h, ids).expect("one id per pixel");
+                save(&gray, &sem_dir.join(format!("{name}.png")))?;
+            }
+            Ok(())
+        },
+        |(), ()| Ok(()),
+    )?;
+    println!("{timing}");
     for (dir, wrote) in [
         (&disp_dir, task.has_stereo()),
         (&sem_dir, mapping.is_some()),

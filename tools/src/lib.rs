@@ -1,6 +1,7 @@
 //! The `s3m` command line as a library, so that the cross-crate tests drive the same code.
 
 pub mod bench;
+pub mod eval;
 pub mod infer;
 pub mod inspect;
 pub mod load;

@@ -20,6 +20,8 @@ enum Command {
     Synth(s3m_tools::synth::SynthArgs),
     /// Score predictions in KITTI's result layout against a ground-truth set.
     Score(s3m_tools::score::ScoreArgs),
+    /// Run the core over a dataset and score it against its ground truth (the tables of score).
+    Eval(s3m_tools::eval::EvalArgs),
     /// Show a weight file: format, checksum, config, classes, tensors, scratch size.
     Inspect(s3m_tools::inspect::InspectArgs),
     /// Run the core on a stereo pair (pictures) or a dataset (KITTI's result layout).
@@ -32,6 +34,7 @@ fn main() -> ExitCode {
     let result = match Cli::parse().command {
         Command::Synth(args) => s3m_tools::synth::run(&args),
         Command::Score(args) => s3m_tools::score::run(&args),
+        Command::Eval(args) => s3m_tools::eval::run(&args),
         Command::Inspect(args) => s3m_tools::inspect::run(&args),
         Command::Infer(args) => s3m_tools::infer::run(&args),
         Command::Bench(args) => s3m_tools::bench::run(&args),

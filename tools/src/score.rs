@@ -15,7 +15,8 @@ use s3m_core::classes::{Class, cityscapes_train_id};
 use s3m_core::metrics::{
     ClassIou, ConfusionMatrix, MAX_DISPARITY, SegmentationMetrics, StereoAccumulator, StereoMetrics,
 };
-use s3m_trainer::data::{self, Format, StereoDataset};
+use s3m_trainer::data::{self, Disparity, Format, Labels, StereoDataset};
+use std::fmt::Display;
 use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
@@ -42,7 +43,8 @@ pub struct Scores {
     pub frames: usize,
     pub stereo: Option<StereoMetrics>,
     pub segmentation: Option<(SegmentationMetrics, ConfusionMatrix)>,
-    pub classes: &'static [Class],
+    /// Names (and colours) of the matrix's label space.
+    pub classes: Vec<Class>,
 }
 
 /// Name of frame `i` in KITTI's result layout.
@@ -53,24 +55,121 @@ pub fn result_name(format: Format, set: &dyn StereoDataset, i: usize) -> String 
     }
 }
 
-/// Accumulators of one part of the set; `None` where the modality is not scored.
+/// The label space of a format's ground truth, or why `command` does not take the format
+/// (`s3m score`, `s3m infer --data` and `s3m eval` read KITTI 2015 and vKITTI2).
+pub fn label_space(command: &str, format: Format) -> Result<&'static [Class], CliError> {
+    match format {
+        Format::Kitti2015 | Format::Vkitti2 => Ok(format.classes().unwrap_or(&[])),
+        other => Err(format!(
+            "{command}: --format {other} is not supported (kitti2015 or vkitti2)"
+        )
+        .into()),
+    }
+}
+
+/// The metric accumulators of (a part of) a set; `None` where the modality is not scored.
 #[derive(Clone)]
-struct Partial {
-    stereo: Option<StereoAccumulator>,
-    seg: Option<ConfusionMatrix>,
+pub struct Accumulators {
+    pub stereo: Option<StereoAccumulator>,
+    pub seg: Option<ConfusionMatrix>,
+}
+
+impl Accumulators {
+    /// Empty accumulators: stereo below `max_disparity` where given, a confusion matrix of
+    /// `classes` classes where given.
+    pub fn new(max_disparity: Option<f32>, classes: Option<usize>) -> Result<Self, CliError> {
+        Ok(Accumulators {
+            stereo: max_disparity.map(StereoAccumulator::new),
+            seg: classes.map(ConfusionMatrix::new).transpose()?,
+        })
+    }
+
+    /// Adds a frame's disparity `pred` against `gt`, where stereo is scored; `what` (the file
+    /// or frame) names an error.
+    pub fn add_disparity(
+        &mut self,
+        what: &dyn Display,
+        pred: &[f32],
+        gt: &Disparity,
+    ) -> Result<(), CliError> {
+        add_to(self.stereo.as_mut(), what, |a| {
+            Ok(a.add_frame(pred, &gt.values, &gt.valid)?)
+        })
+    }
+
+    /// Adds a frame's label ids `pred` (in the ground truth's label space) against `gt`,
+    /// where segmentation is scored.
+    pub fn add_labels(
+        &mut self,
+        what: &dyn Display,
+        pred: &[u8],
+        gt: &Labels,
+    ) -> Result<(), CliError> {
+        add_to(self.seg.as_mut(), what, |m| Ok(m.add_frame(&gt.ids, pred)?))
+    }
+
+    /// Pools `other` (of the same modalities and label space) into these.
+    pub fn merge(mut self, other: Self) -> Result<Self, CliError> {
+        if let (Some(x), Some(y)) = (self.stereo.as_mut(), other.stereo.as_ref()) {
+            x.merge(y);
+        }
+        if let (Some(x), Some(y)) = (self.seg.as_mut(), other.seg.as_ref()) {
+            x.merge(y)?;
+        }
+        Ok(self)
+    }
+
+    /// The scores of `frames` frames, the matrix's classes named by `classes`.
+    pub fn scores(self, frames: usize, classes: Vec<Class>) -> Scores {
+        Scores {
+            frames,
+            stereo: self.stereo.map(|a| a.metrics()),
+            segmentation: self.seg.map(|m| (m.metrics(), m)),
+            classes,
+        }
+    }
+}
+
+/// Runs `add` on an accumulator that is there; its error is named by `what`.
+fn add_to<T>(
+    acc: Option<&mut T>,
+    what: &dyn Display,
+    add: impl FnOnce(&mut T) -> Result<(), CliError>,
+) -> Result<(), CliError> {
+    acc.map_or(Ok(()), add)
+        .map_err(|e| format!("{what}: {e}").into())
+}
+
+/// Folds frames `0..frames` in parallel (on the current rayon pool) with a progress bar:
+/// `frame(state, acc, i)` adds frame `i` to a fresh `identity()` with the `init()` state of
+/// its rayon job (a scratch buffer, say), and `merge` pools the results. The first error
+/// stops the fold and is returned.
+pub fn fold_frames<S, A>(
+    frames: usize,
+    init: impl Fn() -> S + Sync + Send,
+    identity: impl Fn() -> A + Sync + Send,
+    frame: impl Fn(&mut S, &mut A, usize) -> Result<(), CliError> + Sync + Send,
+    merge: impl Fn(A, A) -> Result<A, CliError> + Sync + Send,
+) -> Result<A, CliError>
+where
+    A: Send,
+{
+    let progress = indicatif::ProgressBar::new(frames as u64);
+    let total = (0..frames)
+        .into_par_iter()
+        .map_init(init, |state, i| {
+            let mut acc = identity();
+            frame(state, &mut acc, i)?;
+            progress.inc(1);
+            Ok(acc)
+        })
+        .try_reduce(&identity, merge);
+    progress.finish_and_clear();
+    total
 }
 
 pub fn score(args: &ScoreArgs) -> Result<Scores, CliError> {
-    let classes = match args.format {
-        Format::Kitti2015 | Format::Vkitti2 => args.format.classes().unwrap_or(&[]),
-        other => {
-            return Err(format!(
-                "score: --format {} is not supported (kitti2015 or vkitti2)",
-                other.name()
-            )
-            .into());
-        }
-    };
+    let classes = label_space("score", args.format)?;
     let set = data::open(args.format, &args.gt)?;
     let disp_dir = args.pred.join("disp_0");
     let sem_dir = args.pred.join("semantic");
@@ -82,43 +181,18 @@ pub fn score(args: &ScoreArgs) -> Result<Scores, CliError> {
         )
         .into());
     }
-    let empty = Partial {
-        stereo: score_disp.then(|| StereoAccumulator::new(args.max_disparity)),
-        seg: if score_sem {
-            Some(ConfusionMatrix::new(classes.len())?)
-        } else {
-            None
-        },
-    };
-    let progress = indicatif::ProgressBar::new(set.len() as u64);
-    let total = (0..set.len())
-        .into_par_iter()
-        .map(|i| {
-            let mut part = empty.clone();
-            score_frame(args, set.as_ref(), i, &disp_dir, &sem_dir, &mut part)?;
-            progress.inc(1);
-            Ok(part)
-        })
-        .try_reduce(
-            || empty.clone(),
-            |mut a, b| -> Result<Partial, CliError> {
-                if let (Some(x), Some(y)) = (a.stereo.as_mut(), b.stereo.as_ref()) {
-                    x.merge(y);
-                }
-                if let (Some(x), Some(y)) = (a.seg.as_mut(), b.seg.as_ref()) {
-                    x.merge(y)?;
-                }
-                Ok(a)
-            },
-        );
-    progress.finish_and_clear();
-    let total = total?;
-    Ok(Scores {
-        frames: set.len(),
-        stereo: total.stereo.map(|a| a.metrics()),
-        segmentation: total.seg.map(|m| (m.metrics(), m)),
-        classes,
-    })
+    let empty = Accumulators::new(
+        score_disp.then_some(args.max_disparity),
+        score_sem.then_some(classes.len()),
+    )?;
+    let total = fold_frames(
+        set.len(),
+        || (),
+        || empty.clone(),
+        |(), part, i| score_frame(args, set.as_ref(), i, &disp_dir, &sem_dir, part),
+        Accumulators::merge,
+    )?;
+    Ok(total.scores(set.len(), classes.to_vec()))
 }
 
 fn score_frame(
@@ -127,11 +201,11 @@ fn score_frame(
     i: usize,
     disp_dir: &Path,
     sem_dir: &Path,
-    part: &mut Partial,
+    part: &mut Accumulators,
 ) -> Result<(), CliError> {
     let gt = set.ground_truth(i)?;
     let name = result_name(args.format, set, i);
-    if let (Some(acc), Some(gt_disp)) = (part.stereo.as_mut(), &gt.disparity) {
+    if let (Some(_), Some(gt_disp)) = (&part.stereo, &gt.disparity) {
         let path = disp_dir.join(format!("{name}.png"));
         let pred = data::read_kitti_disparity(&path)?;
         check_size(
@@ -139,16 +213,16 @@ fn score_frame(
             (pred.width, pred.height),
             (gt_disp.width, gt_disp.height),
         )?;
-        acc.add_frame(&pred.values, &gt_disp.values, &gt_disp.valid)?;
+        part.add_disparity(&path.display(), &pred.values, gt_disp)?;
     }
-    if let (Some(matrix), Some(gt_labels)) = (part.seg.as_mut(), &gt.labels) {
+    if let (Some(_), Some(gt_labels)) = (&part.seg, &gt.labels) {
         let path = sem_dir.join(format!("{name}.png"));
         let (w, h, mut ids) = data::read_png_u8_gray(&path)?;
         check_size(&path, (w, h), (gt_labels.width, gt_labels.height))?;
         if args.format == Format::Kitti2015 {
             ids.iter_mut().for_each(|id| *id = cityscapes_train_id(*id));
         }
-        matrix.add_frame(&gt_labels.ids, &ids)?;
+        part.add_labels(&path.display(), &ids, gt_labels)?;
     }
     Ok(())
 }
@@ -225,18 +299,22 @@ pub fn print_tables(s: &Scores) {
             "{}",
             ClassIou {
                 matrix,
-                classes: s.classes
+                classes: &s.classes
             }
         );
     }
 }
 
-pub fn run(args: &ScoreArgs) -> Result<(), CliError> {
-    let scores = score(args)?;
-    if args.json {
-        println!("{}", to_json(&scores));
+/// Prints one JSON object ([`to_json`]) or the tables ([`print_tables`]).
+pub fn print_scores(s: &Scores, json: bool) {
+    if json {
+        println!("{}", to_json(s));
     } else {
-        print_tables(&scores);
+        print_tables(s);
     }
+}
+
+pub fn run(args: &ScoreArgs) -> Result<(), CliError> {
+    print_scores(&score(args)?, args.json);
     Ok(())
 }

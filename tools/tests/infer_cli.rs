@@ -251,10 +251,9 @@ fn inspect_prints_the_tensors_and_the_scratch_and_names_a_corrupt_file() {
     );
 }
 
-#[test]
-fn infer_on_a_set_writes_what_score_reads() {
-    let dir = tempfile::tempdir().unwrap();
-    let gt = dir.path().join("gt");
+/// Renders a 2-frame 128x64 KITTI 2015 set under `dir/gt`; returns its `training/` folder.
+fn synth_kitti(dir: &Path) -> PathBuf {
+    let gt = dir.join("gt");
     let (ok, _, err) = s3m(&[
         "synth",
         "--out",
@@ -267,7 +266,28 @@ fn infer_on_a_set_writes_what_score_reads() {
         "3",
     ]);
     assert!(ok, "synth failed: {err}");
-    let training = gt.join("training");
+    gt.join("training")
+}
+
+/// `s3m infer --model M --data DIR --out OUT` and `extra`.
+fn infer_set(model: &Path, data: &Path, out: &Path, extra: &[&str]) -> (bool, String, String) {
+    let mut args = vec![
+        "infer",
+        "--model",
+        s(model),
+        "--data",
+        s(data),
+        "--out",
+        s(out),
+    ];
+    args.extend_from_slice(extra);
+    s3m(&args)
+}
+
+#[test]
+fn infer_on_a_set_writes_what_score_reads() {
+    let dir = tempfile::tempdir().unwrap();
+    let training = synth_kitti(dir.path());
 
     // The 19 Cityscapes train classes: semantic/ holds Cityscapes label ids.
     let city = write_model(
@@ -278,19 +298,12 @@ fn infer_on_a_set_writes_what_score_reads() {
         Precision::F32,
     );
     let pred = dir.path().join("pred");
-    let (ok, out, err) = s3m(&[
-        "infer",
-        "--model",
-        s(&city),
-        "--data",
-        s(&training),
-        "--format",
-        "kitti2015",
-        "--out",
-        s(&pred),
-        "--jobs",
-        "2",
-    ]);
+    let (ok, out, err) = infer_set(
+        &city,
+        &training,
+        &pred,
+        &["--format", "kitti2015", "--jobs", "2"],
+    );
     assert!(ok, "infer --data failed: {err}");
     assert!(out.contains("2 frames"), "{out}");
     for i in 0..2 {
@@ -320,15 +333,7 @@ fn infer_on_a_set_writes_what_score_reads() {
         Precision::F32,
     );
     let pred2 = dir.path().join("pred2");
-    let (ok, _, err) = s3m(&[
-        "infer",
-        "--model",
-        s(&vk),
-        "--data",
-        s(&training),
-        "--out",
-        s(&pred2),
-    ]);
+    let (ok, _, err) = infer_set(&vk, &training, &pred2, &[]);
     assert!(ok, "{err}");
     assert!(err.contains("semantic/ not written"), "{err}");
     assert!(pred2.join("disp_0/000001_10.png").is_file() && !pred2.join("semantic").exists());
@@ -338,15 +343,7 @@ fn infer_on_a_set_writes_what_score_reads() {
 
     // A broken frame is an error naming its file.
     std::fs::write(training.join("image_3/000001_10.png"), b"not a png").unwrap();
-    let (ok, _, err) = s3m(&[
-        "infer",
-        "--model",
-        s(&vk),
-        "--data",
-        s(&training),
-        "--out",
-        s(&pred2),
-    ]);
+    let (ok, _, err) = infer_set(&vk, &training, &pred2, &[]);
     assert!(!ok);
     assert!(err.contains("image_3/000001_10.png"), "{err}");
 }
@@ -408,4 +405,113 @@ fn bench_loads_the_weights_into_burn_and_compares() {
         out.lines().any(|l| l.trim_start().starts_with("core f32")),
         "{out}"
     );
+}
+
+/// `s3m eval` scores the core's outputs as `s3m infer --data` then `s3m score` do, but for the
+/// 1/256 px of KITTI's PNG16 disparity.
+#[test]
+fn eval_gives_the_numbers_of_infer_then_score() {
+    let dir = tempfile::tempdir().unwrap();
+    let training = synth_kitti(dir.path());
+    // PNG16 holds only disparities in (0, 256) px (others are clamped); eval scores the core's
+    // values as they are, so draw a network whose disparities are all inside.
+    let set = data::open(data::Format::Kitti2015, &training).unwrap();
+    let samples: Vec<_> = (0..set.len()).map(|i| set.sample(i).unwrap()).collect();
+    let file = (0..20)
+        .map(|seed| {
+            export(
+                &tiny(CITYSCAPES_TRAIN.len(), 40 + seed),
+                &CITYSCAPES_TRAIN,
+                Precision::F32,
+            )
+        })
+        .find(|file| {
+            samples.iter().all(|smp| {
+                let (d, _) = core_outputs(file, &smp.left, &smp.right);
+                d.iter().all(|&d| d > 0.0 && d < 255.0)
+            })
+        })
+        .expect("a network with disparities in (0, 255) px");
+    let model = dir.path().join("city.safetensors");
+    std::fs::write(&model, &file).unwrap();
+
+    let eval = |extra: &[&str]| {
+        let mut args = vec!["eval", "--model", s(&model), "--data", s(&training)];
+        args.extend_from_slice(extra);
+        let (ok, out, err) = s3m(&args);
+        assert!(ok, "eval failed: {err}");
+        (out, err)
+    };
+    let (out, err) = eval(&["--format", "kitti2015", "--json", "--jobs", "2"]);
+    assert!(
+        err.contains("2 frames in") && err.contains("frames/s"),
+        "{err}"
+    );
+    let got: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+
+    let pred = dir.path().join("pred");
+    let (ok, _, err) = infer_set(&model, &training, &pred, &[]);
+    assert!(ok, "infer failed: {err}");
+    let score = |extra: &[&str]| {
+        let mut args = vec!["score", "--pred", s(&pred), "--gt", s(&training)];
+        args.extend_from_slice(extra);
+        let (ok, out, err) = s3m(&args);
+        assert!(ok, "score failed: {err}");
+        out
+    };
+    let want: serde_json::Value = serde_json::from_str(score(&["--json"]).trim()).unwrap();
+
+    let keys = |j: &serde_json::Value| j.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
+    assert_eq!(keys(&got), keys(&want));
+    assert_eq!(got["frames"], 2);
+    assert_eq!(got["stereo_pixels"], want["stereo_pixels"]);
+    let num = |j: &serde_json::Value, k: &str| j[k].as_f64().unwrap_or_else(|| panic!("{k}: {j}"));
+    let epe = (num(&got, "epe"), num(&want, "epe"));
+    assert!((epe.0 - epe.1).abs() <= 0.01, "EPE {} vs {}", epe.0, epe.1);
+    // A pixel whose error is within 1/512 px of a threshold may fall on the other side.
+    for k in ["pep1", "pep3", "d1"] {
+        assert!(
+            (num(&got, k) - num(&want, k)).abs() <= 0.1,
+            "{k}: {got} vs {want}"
+        );
+    }
+    assert!(num(&got, "seg_pixels") > 0.0);
+    for (k, v) in got.as_object().unwrap() {
+        if !["epe", "pep1", "pep3", "d1"].contains(&k.as_str()) {
+            assert_eq!(v, &want[k], "{k}");
+        }
+    }
+
+    // The tables are score's (the segmentation ones to the letter), then the speed.
+    let (tables, _) = eval(&["--limit", "1"]);
+    println!("$ s3m eval --model city.safetensors --data training --limit 1\n{tables}");
+    assert!(tables.starts_with("1 frames\nstereo ("), "{tables}");
+    let (tables, _) = eval(&[]);
+    let (tables, speed) = tables.trim_end().rsplit_once('\n').unwrap();
+    assert!(
+        speed.starts_with("2 frames in ") && speed.contains("frames/s"),
+        "{speed}"
+    );
+    let seg = |t: &str| t[t.find("segmentation (").expect("a segmentation table")..].to_string();
+    let scored = score(&[]);
+    assert_eq!(seg(tables), seg(scored.trim_end()));
+    assert!(
+        tables.contains("per-class IoU") && tables.contains("D1-all"),
+        "{tables}"
+    );
+
+    // A model of another label space is an error naming it.
+    let net = tiny(VKITTI2.len(), 16);
+    let vk = write_model(dir.path(), "vk.safetensors", &net, &VKITTI2, Precision::F32);
+    let (ok, _, err) = s3m(&["eval", "--model", s(&vk), "--data", s(&training)]);
+    assert!(!ok);
+    assert!(
+        err.contains("vk.safetensors") && err.contains("15 classes") && err.contains("19 classes"),
+        "{err}"
+    );
+    // A broken frame is an error naming its file.
+    std::fs::write(training.join("image_2/000001_10.png"), b"not a png").unwrap();
+    let (ok, _, err) = s3m(&["eval", "--model", s(&model), "--data", s(&training)]);
+    assert!(!ok);
+    assert!(err.contains("image_2/000001_10.png"), "{err}");
 }
