@@ -173,7 +173,7 @@ fn forward(
         "encoder"
     });
     let features = encoder::backbone(ctx, &cfg, &prefix, left, encoder::deepest_layer(&cfg))?;
-    let disparity = match right {
+    let mut disparity = match right {
         Some(right) => Some(stereo_branch(
             ctx, &cfg, &prefix, &features, right, observer,
         )?),
@@ -182,12 +182,8 @@ fn forward(
     let logits = match cfg.task.has_semantics() {
         true => {
             observer.stage(Stage::Ffa);
-            let d = if cfg.task.has_stereo() {
-                disparity
-            } else {
-                None
-            };
-            let fused = ffa::fuse(ctx, &cfg, &features, d)?;
+            let mut fused = ffa::fuse(ctx, &cfg, &features, disparity)?;
+            disparity = compact(ctx, disparity, &mut fused)?;
             observer.stage(Stage::Decoder);
             Some(decoder::logits(ctx, &cfg, fused)?)
         }
@@ -200,6 +196,30 @@ fn forward(
         }
         _ => Ok(()),
     }
+}
+
+/// Only the disparity (an output) and the fused maps outlive the FFA module: they move to
+/// the bottom of the scratch, over the inputs, encoder maps and E^D maps, before the decoder
+/// (the largest stage) runs.
+fn compact(
+    ctx: &mut Ctx,
+    disparity: Option<Map>,
+    fused: &mut [Map; ffa::LEVELS],
+) -> Result<Option<Map>, Error> {
+    let moved = match disparity {
+        Some(d) => {
+            let to = Map { off: 0, ..d };
+            ctx.arena.copy(d, to)?;
+            Some(to)
+        }
+        None => None,
+    };
+    let base = moved.map_or(0, |d| d.end());
+    let shift = ctx.arena.keep_span(base, fused[0].off)?;
+    for m in fused.iter_mut() {
+        m.off -= shift;
+    }
+    Ok(moved)
 }
 
 /// Matching features, correlation, context and iterations: the padded input's disparity,
