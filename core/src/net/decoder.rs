@@ -8,7 +8,7 @@ use crate::config::{Config, Norm};
 use crate::name::Name;
 use crate::net::blocks::Ctx;
 use crate::net::ffa::LEVELS;
-use crate::ops::resize::bilinear;
+use crate::ops::resize::{bilinear, bilinear_rows};
 
 /// The nodes (i, j), j ≥ 1, i + j ≤ 5, column by column, finest level first: the k-th pair's
 /// weights are `decoder.nodes.<k>`.
@@ -47,8 +47,38 @@ pub fn logits(ctx: &mut Ctx, cfg: &Config, fused: [Map; LEVELS]) -> Result<Map, 
         grid[i - 1][j] = Some(ctx.arena.keep(mark, x)?);
     }
     let top = grid[0][LEVELS - 1].ok_or(Error::Layout)?;
+    classifier(ctx, cfg, &p.join("classifier"), top)
+}
+
+/// Output rows computed per band of the full-resolution classifier: the ×2 upsampled x_{1,4}
+/// (as many channels as level 1, at the input's size) never exists whole.
+const BAND: usize = 32;
+
+/// The plain 3×3 conv to the logits over Up(x_{1,4}), band by band: each band's input rows
+/// carry one halo row on each side (the true image border keeps its zero padding), and the
+/// halo's output rows are dropped, so every logit is the full-map computation's.
+fn classifier(ctx: &mut Ctx, cfg: &Config, name: &Name, top: Map) -> Result<Map, Error> {
+    let (h, w) = (2 * top.h, 2 * top.w);
+    let logits = ctx.arena.alloc(cfg.classes, h, w)?;
     let mark = ctx.arena.mark();
-    let up = bilinear(&mut ctx.arena, top, 2 * top.h, 2 * top.w)?;
-    let logits = ctx.conv(&p.join("classifier"), &[up], cfg.classes, 3, 1, true)?;
-    ctx.arena.keep(mark, logits)
+    for start in (0..h).step_by(BAND) {
+        let end = (start + BAND).min(h);
+        let (a, b) = (start.saturating_sub(1), (end + 1).min(h));
+        let up = bilinear_rows(&mut ctx.arena, top, h, w, a..b)?;
+        let band = ctx.conv(name, &[up], cfg.classes, 3, 1, true)?;
+        if !ctx.arena.planning() {
+            let (dst, src) = ctx.arena.pair(logits, band)?;
+            for (d, s) in dst
+                .chunks_exact_mut(h * w)
+                .zip(src.chunks_exact((b - a) * w))
+            {
+                let rows = s.get((start - a) * w..(end - a) * w).ok_or(Error::Layout)?;
+                d.get_mut(start * w..end * w)
+                    .ok_or(Error::Layout)?
+                    .copy_from_slice(rows);
+            }
+        }
+        ctx.arena.release(mark);
+    }
+    Ok(logits)
 }

@@ -16,23 +16,36 @@ fn source(o: usize, n_in: usize, n_out: usize) -> (usize, usize, f32) {
 
 /// `x` resized to h × w.
 pub fn bilinear(arena: &mut Arena, x: Map, h: usize, w: usize) -> Result<Map, Error> {
-    if x.h == 0 || x.w == 0 {
+    bilinear_rows(arena, x, h, w, 0..h)
+}
+
+/// Rows `rows` of `x` resized to h × w, as a map of `rows.len()` rows (so a consumer can work
+/// through a large output band by band).
+pub fn bilinear_rows(
+    arena: &mut Arena,
+    x: Map,
+    h: usize,
+    w: usize,
+    rows: core::ops::Range<usize>,
+) -> Result<Map, Error> {
+    if x.h == 0 || x.w == 0 || rows.end > h || rows.start > rows.end {
         return Err(Error::Layout);
     }
-    let out = arena.alloc(x.c, h, w)?;
+    let n = rows.end - rows.start;
+    let out = arena.alloc(x.c, n, w)?;
     if arena.planning() {
         return Ok(out);
     }
     let (lo, dst) = arena.io(out)?;
     let src = view(lo, x)?;
-    for (i, o) in src.chunks_exact(x.plane()).zip(dst.chunks_exact_mut(h * w)) {
-        for oy in 0..h {
+    for (i, o) in src.chunks_exact(x.plane()).zip(dst.chunks_exact_mut(n * w)) {
+        for (r, oy) in rows.clone().enumerate() {
             let (y0, y1, wy) = source(oy, x.h, h);
             for ox in 0..w {
                 let (x0, x1, wx) = source(ox, x.w, w);
                 let (a, b) = (i[y0 * x.w + x0], i[y0 * x.w + x1]);
                 let (c, d) = (i[y1 * x.w + x0], i[y1 * x.w + x1]);
-                o[oy * w + ox] = a * (1.0 - wx) * (1.0 - wy)
+                o[r * w + ox] = a * (1.0 - wx) * (1.0 - wy)
                     + b * wx * (1.0 - wy)
                     + c * (1.0 - wx) * wy
                     + d * wx * wy;
