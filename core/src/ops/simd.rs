@@ -81,9 +81,20 @@ mod x86 {
             }
             x += 8;
         }
-        while x + 1 < n {
-            out[x] = out[x] + w0 * row[x - 1] + w1 * row[x] + w2 * row[x + 1];
-            x += 1;
+        // The last 1–7 outputs with masked loads and stores (masked-off lanes are not
+        // touched), so narrow GRU rows do not fall back to scalar code.
+        let rem = (n - 1 - x) as i32;
+        if rem > 0 {
+            let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+            let mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(rem), lanes);
+            // SAFETY: enabled lanes read row[x − 1 .. n] and write out[x .. n − 1].
+            unsafe {
+                let mut acc = _mm256_maskload_ps(o.add(x), mask);
+                acc = _mm256_fmadd_ps(v0, _mm256_maskload_ps(r.add(x - 1), mask), acc);
+                acc = _mm256_fmadd_ps(v1, _mm256_maskload_ps(r.add(x), mask), acc);
+                acc = _mm256_fmadd_ps(v2, _mm256_maskload_ps(r.add(x + 1), mask), acc);
+                _mm256_maskstore_ps(o.add(x), mask, acc);
+            }
         }
     }
 }
