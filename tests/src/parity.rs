@@ -30,25 +30,9 @@ impl Divergence {
 }
 
 /// A textured pair of `h` × `w` whose right image is the left shifted by `shift` pixels, so the
-/// correlation has a true match (values from a fixed-seed LCG).
+/// correlation has a true match (`s3m bench`'s pair).
 pub fn stereo_pair(h: u32, w: u32, shift: u32, seed: u64) -> (RgbImage, RgbImage) {
-    let mut state = seed
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    let wide = w + shift;
-    let mut base = RgbImage::new(wide, h);
-    for y in 0..h {
-        for x in 0..wide {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            let noise = (state >> 56) as u8;
-            let stripe = ((x / 5 + y / 7) % 2) as u8 * 120;
-            base.put_pixel(x, y, image::Rgb([noise / 2 + stripe, noise, 255 - stripe]));
-        }
-    }
-    let view = |x0: u32| RgbImage::from_fn(w, h, |x, y| *base.get_pixel(x + x0, y));
-    (view(shift), view(0))
+    s3m_tools::bench::synthetic_pair(w, h, shift, seed)
 }
 
 /// The core's view of an image.

@@ -168,9 +168,11 @@ pub fn measure(
 }
 
 /// A textured `w` × `h` pair whose right view is the left shifted by `shift` px (so matching
-/// has a true answer): stripes plus fixed-seed noise, as the parity tests use.
-pub fn synthetic_pair(w: u32, h: u32, shift: u32) -> (RgbImage, RgbImage) {
-    let mut state: u64 = 0x853c_49e6_748f_ea9b;
+/// has a true answer): stripes plus noise from a `seed`ed LCG. The parity tests use it too.
+pub fn synthetic_pair(w: u32, h: u32, shift: u32, seed: u64) -> (RgbImage, RgbImage) {
+    let mut state = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
     let wide = w + shift;
     let mut base = RgbImage::new(wide, h);
     for y in 0..h {
@@ -219,7 +221,7 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
             .scratch_bytes(h, w)
             .map_err(|e| format!("{}: at {w}x{h}: {e}", path.display()))?;
         println!("size {w}x{h}: scratch {}", bytes_and_mib(scratch));
-        let pair = synthetic_pair(w as u32, h as u32, 6);
+        let pair = synthetic_pair(w as u32, h as u32, 6, 0);
         let mut rows = Vec::new();
         for engine in engines.iter_mut() {
             rows.push(measure(engine.as_mut(), &pair, args.runs).map_err(named)?);

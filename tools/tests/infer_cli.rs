@@ -79,7 +79,7 @@ fn core_outputs(file: &[u8], left: &RgbImage, right: &RgbImage) -> (Vec<f32>, Ve
 fn infer_on_a_pair_writes_the_pictures_and_the_cores_disparity() {
     let dir = tempfile::tempdir().unwrap();
     let (w, h) = (70u32, 37u32);
-    let (left, right) = synthetic_pair(w, h, 3);
+    let (left, right) = synthetic_pair(w, h, 3, 0);
     // A random network predicts disparities of either sign; the round trip is only tested
     // with positive ones in the map, so draw until the core gives some. (Burn's seed is
     // global and other tests draw at the same time, so a fixed seed alone is not enough.)

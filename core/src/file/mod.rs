@@ -15,6 +15,8 @@ pub mod crc32;
 mod header;
 mod json;
 mod metadata;
+
+pub use metadata::KEYS as METADATA_KEYS;
 #[cfg(test)]
 mod tests;
 

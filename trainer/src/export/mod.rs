@@ -227,18 +227,8 @@ mod tests {
     use burn::tensor::Device;
     use std::collections::HashSet;
 
-    const KEYS: [&str; 10] = [
-        "format",
-        "format_version",
-        "config",
-        "classes",
-        "class_colors",
-        "input_normalisation",
-        "norm_epsilon",
-        "precision",
-        "integer_scheme",
-        "checksum",
-    ];
+    /// The format's metadata keys, as the core reads them.
+    const KEYS: [&str; 10] = s3m_core::file::METADATA_KEYS;
 
     fn tiny(classes: usize) -> S3mNet {
         S3mNet::new(&Preset::Tiny.config(classes), &Device::flex()).unwrap()
