@@ -100,20 +100,14 @@ impl Header {
             }
             let bad = || format!("tensor `{key}`: malformed header entry");
             let dtype = value["dtype"].as_str().ok_or_else(bad)?.to_string();
-            let shape = value["shape"]
-                .as_array()
-                .ok_or_else(bad)?
-                .iter()
-                .map(|d| d.as_u64().map(|d| d as usize))
-                .collect::<Option<Vec<_>>>()
-                .ok_or_else(bad)?;
-            let offsets: Vec<usize> = value["data_offsets"]
-                .as_array()
-                .ok_or_else(bad)?
-                .iter()
-                .map(|d| d.as_u64().map(|d| d as usize))
-                .collect::<Option<Vec<_>>>()
-                .ok_or_else(bad)?;
+            let numbers = |field: &str| {
+                value[field]
+                    .as_array()
+                    .and_then(|a| a.iter().map(|d| d.as_u64().map(|d| d as usize)).collect())
+                    .ok_or_else(bad)
+            };
+            let shape: Vec<usize> = numbers("shape")?;
+            let offsets: Vec<usize> = numbers("data_offsets")?;
             let [begin, end] = offsets[..] else {
                 return Err(bad());
             };

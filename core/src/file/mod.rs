@@ -355,18 +355,26 @@ impl<'a> WeightFile<'a> {
 
     /// The tensor `name` with whatever shape it has.
     pub fn get(&self, name: &str) -> Option<Tensor<'a>> {
-        let entries = self.entries();
-        let i = entries
-            .binary_search_by(|e| e.name(self.header).cmp(name))
-            .ok()?;
-        entries.get(i).map(|e| self.make(e))
+        let i = self.index(name)?;
+        self.entries().get(i).map(|e| self.make(e))
     }
 
     /// The tensor `name`, which must have exactly `shape`.
     pub fn tensor(&self, name: &str, shape: &[usize]) -> Result<Tensor<'a>, Error> {
-        let t = self.get(name).ok_or_else(|| Error::TensorMissing {
+        self.lookup(name, shape).map(|(_, t)| t)
+    }
+
+    /// [`WeightFile::tensor`] with its table position (see [`WeightFile::index`]).
+    pub fn lookup(&self, name: &str, shape: &[usize]) -> Result<(usize, Tensor<'a>), Error> {
+        let missing = || Error::TensorMissing {
             name: Name::from(name),
-        })?;
+        };
+        let i = self.index(name).ok_or_else(missing)?;
+        let t = self
+            .entries()
+            .get(i)
+            .map(|e| self.make(e))
+            .ok_or_else(missing)?;
         if t.shape.as_slice() != shape {
             return Err(Error::TensorShape {
                 name: Name::from(name),
@@ -374,7 +382,7 @@ impl<'a> WeightFile<'a> {
                 found: t.shape,
             });
         }
-        Ok(t)
+        Ok((i, t))
     }
 
     /// Every tensor, in data-offset order.

@@ -30,12 +30,11 @@ impl<'f, 's> Ctx<'f, 's> {
 
     /// The tensor `name` of exactly `shape`, marked as read.
     pub fn tensor(&mut self, name: &Name, shape: &[usize]) -> Result<Tensor<'f>, Error> {
-        if let Some(i) = self.file.index(name.as_str())
-            && let Some(word) = self.used.get_mut(i / 64)
-        {
+        let (i, t) = self.file.lookup(name.as_str(), shape)?;
+        if let Some(word) = self.used.get_mut(i / 64) {
             *word |= 1 << (i % 64);
         }
-        self.file.tensor(name.as_str(), shape)
+        Ok(t)
     }
 
     /// The first tensor of the file that no lookup read.
