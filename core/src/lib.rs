@@ -23,7 +23,7 @@ pub mod ops;
 
 pub use error::{Error, Shape};
 pub use net::input::Image;
-pub use net::{Model, Observer, Outputs, Stage, Stats};
+pub use net::{Model, Observer, Outputs, Stage, Stats, TapData};
 
 /// Largest image side the core accepts (both sides), so sizes never overflow.
 pub const MAX_SIDE: usize = 8192;

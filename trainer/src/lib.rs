@@ -8,6 +8,7 @@ pub mod export;
 pub mod inspect;
 pub mod loss;
 pub mod model;
+pub mod quant;
 pub mod train;
 
 /// The CPU device training and evaluation run on: burn-flex, or burn-ndarray (deprecated in

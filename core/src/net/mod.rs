@@ -42,9 +42,25 @@ pub enum Stage {
     Output,
 }
 
-/// Told when each stage starts.
+/// One layer output (a "tap", docs/int8-scheme.md): real values from the f32 network,
+/// integers from the int8 one, in the same order and with the same names.
+#[derive(Debug, Clone, Copy)]
+pub enum TapData<'a> {
+    F32(&'a [f32]),
+    I8(&'a [i8]),
+    I16(&'a [i16]),
+    I32(&'a [i32]),
+}
+
+/// Told when each stage starts and, if it wants them, every layer output.
 pub trait Observer {
     fn stage(&mut self, stage: Stage);
+    /// Whether `tap` should be called (taps cost a call per layer, nothing otherwise).
+    fn wants_taps(&self) -> bool {
+        false
+    }
+    /// Layer `name`'s output, [c, h, w] row-major.
+    fn tap(&mut self, _name: &str, _shape: [usize; 3], _data: TapData<'_>) {}
 }
 
 impl Observer for () {
