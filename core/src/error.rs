@@ -91,6 +91,16 @@ pub enum Error {
     UnusedTensor { name: Name },
     /// The stored network geometry is invalid.
     Config(ConfigError),
+    /// An int8 file of another integer scheme than the one this core implements.
+    IntegerScheme {
+        found: Name,
+        supported: &'static str,
+    },
+    /// An int8 tensor holds a value outside its scheme range (a multiplier outside
+    /// [2^30, 2^31), a shift outside 1..=62, a zero point outside i8, a bad table).
+    QuantParam { name: Name },
+    /// The file asks for something this core's int8 path does not implement.
+    Unsupported { what: &'static str },
 
     // --- inference ---
     /// Left and right images differ in size.
@@ -169,6 +179,15 @@ impl fmt::Display for Error {
                 "tensor `{name}` is not read by the network the stored config describes"
             ),
             Error::Config(e) => write!(f, "invalid stored config: {e}"),
+            Error::IntegerScheme { found, supported } => write!(
+                f,
+                "int8 file of integer scheme `{found}`; this core implements `{supported}`"
+            ),
+            Error::QuantParam { name } => write!(
+                f,
+                "tensor `{name}` holds a value outside the integer scheme's range"
+            ),
+            Error::Unsupported { what } => write!(f, "not supported by the int8 core: {what}"),
             Error::PairMismatch { left, right } => write!(
                 f,
                 "left image is {}x{}, right image {}x{}",

@@ -3,7 +3,7 @@
 
 use super::json::{Lexer, SyntaxError};
 use super::metadata::KEYS;
-use super::{DType, Entry, MAX_TENSORS, PREFIX};
+use super::{DType, Entry, MAX_TENSORS, PREFIX, Precision};
 use crate::Error;
 use crate::name::{MAX_NAME, Name};
 
@@ -148,11 +148,11 @@ impl<'a> Reader<'a> {
     }
 
     /// Checks dtypes, names and offsets; sorts the table by name and returns the data order.
-    pub fn check_tensors(&mut self, dtype: DType) -> Result<[u16; MAX_TENSORS], Error> {
+    pub fn check_tensors(&mut self, precision: Precision) -> Result<[u16; MAX_TENSORS], Error> {
         let header = self.header;
         let err_name = |e: &Entry| Name::from(e.name(header));
         let entries = self.entries.get_mut(..self.count).unwrap_or(&mut []);
-        if let Some(e) = entries.iter().find(|e| e.dtype != dtype) {
+        if let Some(e) = entries.iter().find(|e| !precision.accepts(e.dtype)) {
             return Err(Error::TensorDtype { name: err_name(e) });
         }
         entries.sort_unstable_by(|a, b| a.name(header).cmp(b.name(header)));

@@ -52,6 +52,7 @@ pub fn precision(text: &str) -> Result<Precision, Error> {
     match text {
         "f32" => Ok(Precision::F32),
         "f16" => Ok(Precision::F16),
+        "int8" => Ok(Precision::Int8),
         _ => Err(Error::BadMetadata { key: "precision" }),
     }
 }
@@ -370,7 +371,8 @@ pub(crate) mod tests {
         assert_eq!(version("1"), Ok(1));
         assert!(version("+1").is_err() && version("").is_err());
         assert_eq!(precision("f16"), Ok(Precision::F16));
-        assert!(precision("int8").is_err());
+        assert_eq!(precision("int8"), Ok(Precision::Int8));
+        assert!(precision("i8").is_err() && precision("F32").is_err());
     }
 
     /// `text` with its first `from` replaced by `to`, in `buf`.

@@ -43,14 +43,29 @@ pub enum DType {
     F32,
     /// IEEE binary16.
     F16,
+    /// The integer types of int8 files (`docs/int8-scheme.md`), little-endian.
+    I8,
+    I16,
+    I32,
+    U8,
 }
 
 impl DType {
+    const ALL: [DType; 6] = [
+        DType::F32,
+        DType::F16,
+        DType::I8,
+        DType::I16,
+        DType::I32,
+        DType::U8,
+    ];
+
     /// Bytes per element.
     pub const fn size(self) -> usize {
         match self {
-            DType::F32 => 4,
-            DType::F16 => 2,
+            DType::F32 | DType::I32 => 4,
+            DType::F16 | DType::I16 => 2,
+            DType::I8 | DType::U8 => 1,
         }
     }
 
@@ -59,26 +74,44 @@ impl DType {
         match self {
             DType::F32 => "F32",
             DType::F16 => "F16",
+            DType::I8 => "I8",
+            DType::I16 => "I16",
+            DType::I32 => "I32",
+            DType::U8 => "U8",
         }
     }
 
     fn from_name(s: &str) -> Option<Self> {
-        [DType::F32, DType::F16].into_iter().find(|d| d.name() == s)
+        DType::ALL.into_iter().find(|d| d.name() == s)
     }
 }
 
-/// The precision a file was exported at (`precision` metadata); every tensor has its dtype.
+/// The precision a file was exported at (`precision` metadata); every tensor of a float file
+/// has its dtype, an int8 file holds integer tensors only.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Precision {
     F32,
     F16,
+    /// The integer network of `docs/int8-scheme.md` (`integer_scheme` [`INTEGER_SCHEME`]).
+    Int8,
 }
 
 impl Precision {
+    /// The weights' dtype.
     pub const fn dtype(self) -> DType {
         match self {
             Precision::F32 => DType::F32,
             Precision::F16 => DType::F16,
+            Precision::Int8 => DType::I8,
+        }
+    }
+
+    /// Whether a tensor of this file may have dtype `d`.
+    pub const fn accepts(self, d: DType) -> bool {
+        match self {
+            Precision::F32 => matches!(d, DType::F32),
+            Precision::F16 => matches!(d, DType::F16),
+            Precision::Int8 => matches!(d, DType::I8 | DType::I16 | DType::I32 | DType::U8),
         }
     }
 
@@ -87,9 +120,22 @@ impl Precision {
         match self {
             Precision::F32 => "f32",
             Precision::F16 => "f16",
+            Precision::Int8 => "int8",
+        }
+    }
+
+    /// The `integer_scheme` metadata value a file of this precision must carry.
+    pub const fn integer_scheme(self) -> &'static str {
+        match self {
+            Precision::F32 | Precision::F16 => "none",
+            Precision::Int8 => INTEGER_SCHEME,
         }
     }
 }
+
+/// The integer scheme this core implements (`docs/int8-scheme.md`); an int8 file with any
+/// other value is refused ([`Error::IntegerScheme`]).
+pub const INTEGER_SCHEME: &str = "s3m-int8/1";
 
 /// How input bytes become network inputs (`input_normalisation`): `f32(byte) · scale + offset`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -114,18 +160,17 @@ pub struct Tensor<'a> {
     pub data: &'a [u8],
 }
 
-impl Tensor<'_> {
+impl<'a> Tensor<'a> {
     pub fn elements(&self) -> usize {
         self.shape.elements().unwrap_or(0)
     }
 
-    /// Widens elements `[start, start + out.len())` to f32 into `out`;
-    /// `Err(Error::LengthMismatch)` if that range is not inside the tensor.
-    pub fn read(&self, start: usize, out: &mut [f32]) -> Result<(), Error> {
+    /// The bytes of elements `[start, end)`; `Err(Error::LengthMismatch)` if that range is
+    /// not inside the tensor.
+    fn span(&self, start: usize, end: usize) -> Result<&'a [u8], Error> {
         let elements = self.elements();
-        let end = start.saturating_add(out.len());
         let size = self.dtype.size();
-        let bytes = (end <= elements)
+        (start <= end && end <= elements)
             .then(|| {
                 self.data
                     .get(start.checked_mul(size)?..end.checked_mul(size)?)
@@ -134,7 +179,24 @@ impl Tensor<'_> {
             .ok_or(Error::LengthMismatch {
                 expected: elements,
                 got: end,
-            })?;
+            })
+    }
+
+    /// `Err(Error::TensorDtype)` unless the tensor has dtype `d`.
+    fn expect(&self, d: DType) -> Result<(), Error> {
+        match self.dtype == d {
+            true => Ok(()),
+            false => Err(Error::TensorDtype {
+                name: Name::from(self.name),
+            }),
+        }
+    }
+
+    /// Widens elements `[start, start + out.len())` of a float tensor to f32 into `out`;
+    /// `Err(Error::LengthMismatch)` if that range is not inside the tensor,
+    /// `Err(Error::TensorDtype)` for an integer tensor (the f32 path never reads one).
+    pub fn read(&self, start: usize, out: &mut [f32]) -> Result<(), Error> {
+        let bytes = self.span(start, start.saturating_add(out.len()))?;
         match self.dtype {
             DType::F32 => {
                 for (o, b) in out.iter_mut().zip(bytes.as_chunks::<4>().0) {
@@ -146,8 +208,60 @@ impl Tensor<'_> {
                     *o = half::f16::from_le_bytes(*b).to_f32();
                 }
             }
+            DType::I8 | DType::I16 | DType::I32 | DType::U8 => self.expect(DType::F32)?,
         }
         Ok(())
+    }
+
+    /// The elements of an I8 tensor, in place (any alignment: i8 has size 1).
+    pub fn i8s(&self) -> Result<&'a [i8], Error> {
+        self.expect(DType::I8)?;
+        let bytes = self.span(0, self.elements())?;
+        Ok(bytemuck::cast_slice(bytes))
+    }
+
+    /// The elements of a U8 tensor, in place.
+    pub fn u8s(&self) -> Result<&'a [u8], Error> {
+        self.expect(DType::U8)?;
+        self.span(0, self.elements())
+    }
+
+    /// The elements of an I16 tensor (little-endian, read at any alignment).
+    pub fn i16s(&self) -> Result<impl ExactSizeIterator<Item = i16> + 'a, Error> {
+        self.expect(DType::I16)?;
+        let bytes = self.span(0, self.elements())?;
+        Ok(bytes
+            .as_chunks::<2>()
+            .0
+            .iter()
+            .map(|b| i16::from_le_bytes(*b)))
+    }
+
+    /// The elements of an I32 tensor (little-endian, read at any alignment).
+    pub fn i32s(&self) -> Result<impl ExactSizeIterator<Item = i32> + 'a, Error> {
+        self.expect(DType::I32)?;
+        let bytes = self.span(0, self.elements())?;
+        Ok(bytes
+            .as_chunks::<4>()
+            .0
+            .iter()
+            .map(|b| i32::from_le_bytes(*b)))
+    }
+
+    /// Element `i` of an I16 tensor.
+    pub fn i16_at(&self, i: usize) -> Result<i16, Error> {
+        self.expect(DType::I16)?;
+        let b = self.span(i, i.saturating_add(1))?;
+        let b = b.first_chunk::<2>().ok_or(Error::Layout)?;
+        Ok(i16::from_le_bytes(*b))
+    }
+
+    /// Element `i` of an I32 tensor.
+    pub fn i32_at(&self, i: usize) -> Result<i32, Error> {
+        self.expect(DType::I32)?;
+        let b = self.span(i, i.saturating_add(1))?;
+        let b = b.first_chunk::<4>().ok_or(Error::Layout)?;
+        Ok(i32::from_le_bytes(*b))
     }
 }
 
@@ -284,15 +398,22 @@ impl<'a> WeightFile<'a> {
         }
 
         let precision = metadata::precision(r.get("precision")?.0)?;
-        if r.get("integer_scheme")?.0 != "none" {
-            return Err(Error::BadMetadata {
-                key: "integer_scheme",
+        let scheme = r.get("integer_scheme")?.0;
+        if scheme != precision.integer_scheme() {
+            return Err(match precision {
+                Precision::Int8 => Error::IntegerScheme {
+                    found: Name::from(scheme),
+                    supported: INTEGER_SCHEME,
+                },
+                _ => Error::BadMetadata {
+                    key: "integer_scheme",
+                },
             });
         }
         let norm_epsilon = metadata::epsilon(r.get("norm_epsilon")?.0)?;
         let (text, at) = r.get("input_normalisation")?;
         let normalisation = metadata::normalisation(text, at)?;
-        let order = r.check_tensors(precision.dtype())?;
+        let order = r.check_tensors(precision)?;
         let (text, at) = r.get("config")?;
         let config = metadata::config(text, at)?;
         config.validate()?;

@@ -242,7 +242,7 @@ fn rejects_other_versions_and_bad_metadata() {
             supported: 1
         }
     );
-    let cases: [(&str, &str, Error); 8] = [
+    let cases: [(&str, &str, Error); 9] = [
         (
             r#""format":"s3m""#,
             r#""format":"s3n""#,
@@ -271,8 +271,17 @@ fn rejects_other_versions_and_bad_metadata() {
         ),
         (
             r#""precision":"f32""#,
-            r#""precision":"int8""#,
+            r#""precision":"i8""#,
             Error::BadMetadata { key: "precision" },
+        ),
+        // An int8 file must name the integer scheme ("none" is for float files).
+        (
+            r#""precision":"f32""#,
+            r#""precision":"int8""#,
+            Error::IntegerScheme {
+                found: name("none"),
+                supported: INTEGER_SCHEME,
+            },
         ),
         (
             r#""integer_scheme":"none""#,
@@ -418,4 +427,101 @@ fn bounds_names_and_the_table() {
             }
         }
     }
+}
+
+/// An int8 file: one tensor of each integer dtype, listed out of order.
+fn int8_file(scheme: &str, extra: &str) -> Vec<u8> {
+    let meta = metadata("int8").replace(
+        r#""integer_scheme":"none""#,
+        &format!(r#""integer_scheme":"{scheme}""#),
+    );
+    let body = format!(
+        concat!(
+            r#"{},"w.weight":{{"dtype":"I8","shape":[2,2],"data_offsets":[0,4]}},"#,
+            r#""w.bias":{{"dtype":"I32","shape":[3],"data_offsets":[6,18]}},"#,
+            r#""t.table":{{"dtype":"I16","shape":[1],"data_offsets":[4,6]}},"#,
+            r#""u.labels":{{"dtype":"U8","shape":[2],"data_offsets":[18,20]}}{}"#
+        ),
+        meta, extra
+    );
+    let mut data = Vec::new();
+    data.extend_from_slice(&[0x80, 0xff, 0x00, 0x7f]);
+    data.extend_from_slice(&(-2i16).to_le_bytes());
+    for v in [i32::MIN, -1, 1 << 30] {
+        data.extend_from_slice(&v.to_le_bytes());
+    }
+    data.extend_from_slice(&[7, 255]);
+    build(&body, &data)
+}
+
+#[test]
+fn reads_int8_files_and_their_integer_tensors() {
+    let bytes = int8_file(INTEGER_SCHEME, "");
+    let f = WeightFile::parse(&bytes).unwrap();
+    assert_eq!(f.precision(), Precision::Int8);
+    let w = f.tensor("w.weight", &[2, 2]).unwrap();
+    assert_eq!(w.i8s().unwrap(), &[-128, -1, 0, 127]);
+    // The I32 data starts at byte 6 of the data section: unaligned, read byte-wise.
+    let b = f.tensor("w.bias", &[3]).unwrap();
+    let all: Vec<i32> = b.i32s().unwrap().collect();
+    assert_eq!(all, [i32::MIN, -1, 1 << 30]);
+    assert_eq!(b.i32_at(2), Ok(1 << 30));
+    assert_eq!(
+        b.i32_at(3),
+        Err(Error::LengthMismatch {
+            expected: 3,
+            got: 4
+        })
+    );
+    assert!(b.i32_at(usize::MAX).is_err());
+    let t = f.tensor("t.table", &[1]).unwrap();
+    assert_eq!((t.i16_at(0), t.i16s().unwrap().len()), (Ok(-2), 1));
+    assert_eq!(
+        f.tensor("u.labels", &[2]).unwrap().u8s(),
+        Ok(&[7u8, 255][..])
+    );
+    // Every accessor checks the dtype; integer tensors are never widened to f32.
+    let wrong = Err(Error::TensorDtype {
+        name: name("w.bias"),
+    });
+    assert_eq!(b.i8s().map(|_| ()), wrong);
+    assert_eq!(b.i16_at(0).map(|_| ()), wrong);
+    assert_eq!(b.read(0, &mut [0.0]), wrong);
+    assert!(w.i32s().is_err() && w.u8s().is_err() && t.i32_at(0).is_err());
+}
+
+#[test]
+fn int8_files_name_the_scheme_and_hold_integers_only() {
+    assert_eq!(
+        error(&int8_file("s3m-int8/2", "")),
+        Error::IntegerScheme {
+            found: name("s3m-int8/2"),
+            supported: INTEGER_SCHEME,
+        }
+    );
+    let float = r#","x.weight":{"dtype":"F32","shape":[0],"data_offsets":[20,20]}"#;
+    assert_eq!(
+        error(&int8_file(INTEGER_SCHEME, float)),
+        Error::TensorDtype {
+            name: name("x.weight")
+        }
+    );
+    // A float file stays "none"; an integer tensor in it is refused.
+    assert_eq!(
+        error(&edited(
+            r#""integer_scheme":"none""#,
+            r#""integer_scheme":"s3m-int8/1""#
+        )),
+        Error::BadMetadata {
+            key: "integer_scheme"
+        }
+    );
+    let body = format!(
+        r#"{},"a":{{"dtype":"I8","shape":[4],"data_offsets":[0,4]}}"#,
+        metadata("f32")
+    );
+    assert_eq!(
+        error(&build(&body, &[0; 4])),
+        Error::TensorDtype { name: name("a") }
+    );
 }
