@@ -5,6 +5,7 @@ pub mod eval;
 pub mod infer;
 pub mod inspect;
 pub mod load;
+pub mod parity;
 pub mod pictures;
 pub mod score;
 pub mod synth;

@@ -28,6 +28,8 @@ enum Command {
     Infer(s3m_tools::infer::InferArgs),
     /// Time the core's inference against the trainer's Burn forward on one thread.
     Bench(s3m_tools::bench::BenchArgs),
+    /// Float vs int8, per layer (max/mean error, SQNR) and in end metrics over a set.
+    Parity(s3m_tools::parity::ParityArgs),
 }
 
 fn main() -> ExitCode {
@@ -38,6 +40,7 @@ fn main() -> ExitCode {
         Command::Inspect(args) => s3m_tools::inspect::run(&args),
         Command::Infer(args) => s3m_tools::infer::run(&args),
         Command::Bench(args) => s3m_tools::bench::run(&args),
+        Command::Parity(args) => s3m_tools::parity::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

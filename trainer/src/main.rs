@@ -5,6 +5,9 @@ use s3m_trainer::config::{Preset, Task};
 use s3m_trainer::data::{self, Format, Summary};
 use s3m_trainer::export::{self as weights, Precision};
 use s3m_trainer::loss::LossConfig;
+use s3m_trainer::quant::calibrate::RangeMethod;
+use s3m_trainer::quant::export::{Options, WeightClip};
+use s3m_trainer::quant::int8_from_float;
 use s3m_trainer::train::run::{OptimConfig, RunOptions, Start, TrainConfig, load_model, train};
 use std::io::Write;
 use std::path::PathBuf;
@@ -40,14 +43,52 @@ enum Command {
 #[derive(Args)]
 struct ExportArgs {
     /// A run folder (its latest checkpoint) or one checkpoint folder.
+    #[arg(long, required_unless_present = "float", conflicts_with = "float")]
+    checkpoint: Option<PathBuf>,
+    /// An f32 or f16 weight file to quantise (--precision int8 only).
     #[arg(long)]
-    checkpoint: PathBuf,
-    /// Float precision of the file: f32 or f16 (rounded to nearest-even).
+    float: Option<PathBuf>,
+    /// f32, f16 (rounded to nearest-even) or int8 (s3m-int8/1, needs --calib).
     #[arg(long, default_value = "f32")]
-    precision: Precision,
+    precision: FilePrecision,
+    /// int8: the calibration dataset (its frames' activation ranges set the scales).
+    #[arg(long, required_if_eq("precision", "int8"))]
+    calib: Option<PathBuf>,
+    /// int8: the calibration dataset's format.
+    #[arg(long, default_value = "kitti2015")]
+    calib_format: Format,
+    /// int8: how many calibration frames, spread evenly over the set.
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u64).range(1..))]
+    calib_frames: u64,
+    /// int8: activation ranges, minmax or percentile:P (each tail's P-th percentile).
+    #[arg(long, default_value = "minmax")]
+    ranges: RangeMethod,
+    /// int8: per-channel weight clip, max or mse.
+    #[arg(long, default_value = "max")]
+    weights: WeightClip,
     /// The weight file to write (replaced atomically if it exists).
     #[arg(long)]
     out: PathBuf,
+}
+
+/// A weight file's precision on the command line.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum FilePrecision {
+    Float(Precision),
+    Int8,
+}
+
+impl std::str::FromStr for FilePrecision {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "int8" => Ok(FilePrecision::Int8),
+            _ => s
+                .parse()
+                .map(FilePrecision::Float)
+                .map_err(|_| format!("unknown precision `{s}` (f32, f16 or int8)")),
+        }
+    }
 }
 
 #[derive(Args)]
@@ -281,26 +322,79 @@ fn run_eval(a: &EvalArgs) -> Result<(), Failure> {
 }
 
 fn run_export(a: &ExportArgs) -> Result<(), Failure> {
-    if !a.checkpoint.is_dir() {
-        return Err(format!(
-            "{}: no such run or checkpoint folder",
-            a.checkpoint.display()
-        )
-        .into());
+    if let Some(f) = &a.float {
+        if a.precision != FilePrecision::Int8 {
+            return Err(format!("{}: --float is for --precision int8", f.display()).into());
+        }
+        let bytes = std::fs::read(f).map_err(|e| format!("{}: {e}", f.display()))?;
+        return export_int8(a, &bytes, &f.display().to_string());
     }
-    let (model, cfg) = load_model(&a.checkpoint, &s3m_trainer::cpu_device())?;
+    let checkpoint = a
+        .checkpoint
+        .as_ref()
+        .ok_or("--checkpoint or --float is required")?;
+    if !checkpoint.is_dir() {
+        return Err(format!("{}: no such run or checkpoint folder", checkpoint.display()).into());
+    }
+    let (model, cfg) = load_model(checkpoint, &s3m_trainer::cpu_device())?;
     let classes = weights::class_table(cfg.format, model.config())
-        .map_err(|e| format!("{}: {e}", a.checkpoint.display()))?;
-    let w = weights::export_file(&model, classes, a.precision, &a.out)?;
+        .map_err(|e| format!("{}: {e}", checkpoint.display()))?;
+    let precision = match a.precision {
+        FilePrecision::Float(p) => p,
+        FilePrecision::Int8 => {
+            let float = weights::export(&model, classes, Precision::F32);
+            return export_int8(a, &float, &checkpoint.display().to_string());
+        }
+    };
+    let w = weights::export_file(&model, classes, precision, &a.out)?;
     println!(
         "wrote {}: {} tensors, {} bytes, {} ({} {} classes), checksum crc32:{:08x}",
         w.path.display(),
         w.tensors,
         w.bytes,
-        a.precision,
+        precision,
         classes.len(),
         cfg.format,
         w.checksum
+    );
+    Ok(())
+}
+
+/// Calibrates `float` (named `from` in messages) on --calib and writes the int8 file.
+fn export_int8(a: &ExportArgs, float: &[u8], from: &str) -> Result<(), Failure> {
+    let calib = a
+        .calib
+        .as_ref()
+        .ok_or("--precision int8 needs --calib DIR")?;
+    let set = data::open(a.calib_format, calib)?;
+    let opts = Options {
+        ranges: a.ranges,
+        weights: a.weights,
+        source: format!("{} ({})", calib.display(), a.calib_format),
+    };
+    let frames = a.calib_frames as usize;
+    let bar = indicatif::ProgressBar::new(frames.min(set.len()) as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "calibrating {bar:30} {pos}/{len} frames, {elapsed}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let exported = int8_from_float(float, set.as_ref(), frames, &opts, |done, _| {
+        bar.set_position(done as u64)
+    })
+    .map_err(|e| format!("{from}: {e}"))?;
+    bar.finish_and_clear();
+    weights::write_atomic(&a.out, &exported.bytes)?;
+    println!(
+        "wrote {}: int8 ({}), {} tensors, {} bytes, calibrated on {} frames of {}, checksum crc32:{:08x}",
+        a.out.display(),
+        s3m_trainer::quant::export::INTEGER_SCHEME,
+        exported.tensors,
+        exported.bytes.len(),
+        frames.min(set.len()),
+        calib.display(),
+        exported.checksum
     );
     Ok(())
 }

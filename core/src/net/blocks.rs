@@ -7,25 +7,44 @@ use crate::arena::{Arena, Map};
 use crate::config::{BlockKind, Norm};
 use crate::file::{MAX_TENSORS, Tensor, WeightFile};
 use crate::name::Name;
+use crate::net::{Observer, Stage, TapData};
 use crate::ops::act::{self, relu};
 use crate::ops::conv::conv2d;
 use crate::ops::norm::{BatchNorm, batch_norm, instance_norm};
 
-/// What every stage of the forward pass works with: the weights, the scratch stack and which
-/// tensors were read (so loading can refuse a file with weights the config does not use).
-pub struct Ctx<'f, 's> {
+/// What every stage of the forward pass works with: the weights, the scratch stack, which
+/// tensors were read (so loading can refuse a file with weights the config does not use) and
+/// the caller's observer.
+pub struct Ctx<'f, 's, 'o> {
     pub file: &'f WeightFile<'f>,
     pub arena: Arena<'s>,
     pub used: [u64; MAX_TENSORS / 64],
+    observer: &'o mut dyn Observer,
 }
 
-impl<'f, 's> Ctx<'f, 's> {
-    pub fn new(file: &'f WeightFile<'f>, arena: Arena<'s>) -> Self {
+impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
+    pub fn new(file: &'f WeightFile<'f>, arena: Arena<'s>, observer: &'o mut dyn Observer) -> Self {
         Self {
             file,
             arena,
             used: [0; MAX_TENSORS / 64],
+            observer,
         }
+    }
+
+    pub fn stage(&mut self, stage: Stage) {
+        self.observer.stage(stage);
+    }
+
+    /// Hands layer `name`'s output `m` to an observer that wants taps (docs/int8-scheme.md).
+    pub fn tap(&mut self, name: &Name, m: Map) -> Result<(), Error> {
+        if self.arena.planning() || !self.observer.wants_taps() {
+            return Ok(());
+        }
+        let data = self.arena.get(m)?;
+        self.observer
+            .tap(name.as_str(), [m.c, m.h, m.w], TapData::F32(data));
+        Ok(())
     }
 
     /// The tensor `name` of exactly `shape`, marked as read.
@@ -106,9 +125,11 @@ impl<'f, 's> Ctx<'f, 's> {
         stride: usize,
         norm: Norm,
     ) -> Result<Map, Error> {
-        let y = self.conv(&name.join("conv"), inputs, cout, k, stride, true)?;
+        let conv = name.join("conv");
+        let y = self.conv(&conv, inputs, cout, k, stride, true)?;
         self.norm(&name.join("norm"), norm, y)?;
         self.relu(y)?;
+        self.tap(&conv, y)?;
         Ok(y)
     }
 
@@ -126,14 +147,23 @@ impl<'f, 's> Ctx<'f, 's> {
             return Ok(x);
         }
         let d = name.join("downsample");
-        let s = self.conv(&d.join("conv"), &[x], cout, 1, stride, bias)?;
+        let conv = d.join("conv");
+        let s = self.conv(&conv, &[x], cout, 1, stride, bias)?;
         self.norm(&d.join("norm"), norm, s)?;
+        self.tap(&conv, s)?;
         Ok(s)
     }
 
-    /// relu(shortcut + y) into `y`, then only `y` kept above `mark`.
-    fn join_residual(&mut self, mark: usize, shortcut: Map, y: Map) -> Result<Map, Error> {
+    /// Block `name`'s relu(shortcut + y) into `y`, then only `y` kept above `mark`.
+    fn join_residual(
+        &mut self,
+        name: &Name,
+        mark: usize,
+        shortcut: Map,
+        y: Map,
+    ) -> Result<Map, Error> {
         act::zip(&mut self.arena, y, shortcut, |y, s| relu(s + y))?;
+        self.tap(name, y)?;
         self.arena.keep(mark, y)
     }
 
@@ -148,14 +178,18 @@ impl<'f, 's> Ctx<'f, 's> {
         stride: usize,
     ) -> Result<Map, Error> {
         let mark = self.arena.mark();
-        let y = self.conv(&name.join("conv1"), &[x], cout, 3, stride, true)?;
-        self.norm(&name.join("norm1"), norm, y)?;
-        self.relu(y)?;
-        let y = self.conv(&name.join("conv2"), &[y], cout, 3, 1, true)?;
-        self.norm(&name.join("norm2"), norm, y)?;
-        self.relu(y)?;
+        let mut y = x;
+        for (i, s) in [(1, stride), (2, 1)] {
+            let (mut conv, mut bn) = (name.join("conv"), name.join("norm"));
+            conv.push_index(i);
+            bn.push_index(i);
+            y = self.conv(&conv, &[y], cout, 3, s, true)?;
+            self.norm(&bn, norm, y)?;
+            self.relu(y)?;
+            self.tap(&conv, y)?;
+        }
         let s = self.shortcut(name, x, cout, stride, true, norm)?;
-        self.join_residual(mark, s, y)
+        self.join_residual(name, mark, s, y)
     }
 
     /// A stack of residual blocks (`name.0`, `name.1`, …), the first with the stride.
@@ -191,13 +225,15 @@ impl<'f, 's> Ctx<'f, 's> {
         let mark = self.arena.mark();
         let mut y = x;
         for (i, &(o, k, s)) in shapes.iter().enumerate() {
-            y = self.conv(&convs.index(i), &[y], o, k, s, false)?;
+            let conv = convs.index(i);
+            y = self.conv(&conv, &[y], o, k, s, false)?;
             self.norm(&norms.index(i), Norm::Batch, y)?;
             if i + 1 < shapes.len() {
                 self.relu(y)?;
             }
+            self.tap(&conv, y)?;
         }
         let s = self.shortcut(name, x, cout, stride, false, Norm::Batch)?;
-        self.join_residual(mark, s, y)
+        self.join_residual(name, mark, s, y)
     }
 }

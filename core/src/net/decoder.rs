@@ -80,5 +80,6 @@ fn classifier(ctx: &mut Ctx, cfg: &Config, name: &Name, top: Map) -> Result<Map,
         }
         ctx.arena.release(mark);
     }
+    ctx.tap(name, logits)?;
     Ok(logits)
 }

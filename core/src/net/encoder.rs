@@ -76,14 +76,9 @@ pub fn matching(ctx: &mut Ctx, cfg: &Config, prefix: &Name, f3: Map) -> Result<M
         e.matching_norm,
         1,
     )?;
-    let y = ctx.conv(
-        &prefix.join("matching_conv"),
-        &[y],
-        e.matching_channels,
-        3,
-        1,
-        true,
-    )?;
+    let conv = prefix.join("matching_conv");
+    let y = ctx.conv(&conv, &[y], e.matching_channels, 3, 1, true)?;
+    ctx.tap(&conv, y)?;
     ctx.arena.keep(mark, y)
 }
 
@@ -99,22 +94,30 @@ pub fn context_level(
     let hidden = cfg.update.hidden;
     let level = prefix.join("context").index(k);
     // RAFT's "08"/"16" heads are a residual block and a conv, the "32" head the conv alone.
-    let head = |ctx: &mut Ctx, name: &Name| -> Result<Map, Error> {
+    let head = |ctx: &mut Ctx, name: &Name, relu: bool| -> Result<Map, Error> {
         let mark = ctx.arena.mark();
         let y = if k < 2 {
             ctx.residual_block(&name.join("block"), x, x.c, cfg.encoder.norm, 1)?
         } else {
             x
         };
-        let y = ctx.conv(&name.join("conv"), &[y], hidden, 3, 1, true)?;
+        let conv = name.join("conv");
+        let y = ctx.conv(&conv, &[y], hidden, 3, 1, true)?;
+        if relu {
+            ctx.relu(y)?;
+        }
+        ctx.tap(&conv, y)?;
         ctx.arena.keep(mark, y)
     };
-    let h = head(ctx, &level.join("hidden"))?;
+    let hidden_head = level.join("hidden");
+    let h = head(ctx, &hidden_head, false)?;
     act::map(&mut ctx.arena, h, tanh)?;
+    ctx.tap(&hidden_head, h)?;
     let mark = ctx.arena.mark();
-    let c = head(ctx, &level.join("context"))?;
-    ctx.relu(c)?;
-    let zqr = ctx.conv(&level.join("zqr"), &[c], 3 * hidden, 3, 1, true)?;
+    let c = head(ctx, &level.join("context"), true)?;
+    let zqr_name = level.join("zqr");
+    let zqr = ctx.conv(&zqr_name, &[c], 3 * hidden, 3, 1, true)?;
+    ctx.tap(&zqr_name, zqr)?;
     let zqr = ctx.arena.keep(mark, zqr)?;
     Ok((h, zqr))
 }

@@ -23,9 +23,12 @@ fn disparity_encoder(ctx: &mut Ctx, cfg: &Config, disparity: Map) -> Result<[Map
     let d = ctx.arena.alloc(1, disparity.h, disparity.w)?;
     ctx.arena.copy(disparity, d)?;
     act::map(&mut ctx.arena, d, |v| v / max)?;
-    let stem = ctx.conv(&p.join("stem"), &[d], e.stem, 7, 2, false)?;
+    ctx.tap(&Name::from("ffa.disparity"), d)?;
+    let stem_name = p.join("stem");
+    let stem = ctx.conv(&stem_name, &[d], e.stem, 7, 2, false)?;
     ctx.norm(&p.join("stem_norm"), Norm::Batch, stem)?;
     ctx.relu(stem)?;
+    ctx.tap(&stem_name, stem)?;
     let stem = ctx.arena.keep(mark, stem)?;
     let mut out = [stem; LEVELS];
     let mark = ctx.arena.mark();
@@ -97,16 +100,15 @@ pub fn fuse(
             (None, _) => adapted,
             (Some(e), Fusion::Add) => {
                 act::zip(&mut ctx.arena, adapted, e[level], |a, e| a + e)?;
+                ctx.tap(&p.join("add").index(level), adapted)?;
                 adapted
             }
-            (Some(e), Fusion::Concat) => ctx.conv(
-                &p.join("fuse").index(level),
-                &[adapted, e[level]],
-                ch[level],
-                1,
-                1,
-                true,
-            )?,
+            (Some(e), Fusion::Concat) => {
+                let conv = p.join("fuse").index(level);
+                let y = ctx.conv(&conv, &[adapted, e[level]], ch[level], 1, 1, true)?;
+                ctx.tap(&conv, y)?;
+                y
+            }
         };
         fused[level] = Some(ctx.arena.keep(mark, out)?);
     }

@@ -104,8 +104,9 @@ impl<'a> Model<'a> {
             file: WeightFile::parse(bytes)?,
         };
         let pad = Padding::new(PLAN_PROBE, PLAN_PROBE)?;
-        let mut ctx = Ctx::new(&model.file, Arena::planner());
-        forward(&mut ctx, &pad, None, None, &mut ())?;
+        let mut quiet = ();
+        let mut ctx = Ctx::new(&model.file, Arena::planner(), &mut quiet);
+        forward(&mut ctx, &pad, None, None)?;
         if let Some(name) = ctx.unused() {
             return Err(Error::UnusedTensor {
                 name: Name::from(name),
@@ -125,8 +126,9 @@ impl<'a> Model<'a> {
     /// Exact scratch length in f32 elements for an input of `height` × `width`.
     pub fn scratch_len(&self, height: usize, width: usize) -> Result<usize, Error> {
         let pad = Padding::new(height, width)?;
-        let mut ctx = Ctx::new(&self.file, Arena::planner());
-        forward(&mut ctx, &pad, None, None, &mut ())?;
+        let mut quiet = ();
+        let mut ctx = Ctx::new(&self.file, Arena::planner(), &mut quiet);
+        forward(&mut ctx, &pad, None, None)?;
         Ok(ctx.arena.high_water())
     }
 
@@ -154,8 +156,8 @@ impl<'a> Model<'a> {
                 got: scratch.len() * 4,
             });
         }
-        let mut ctx = Ctx::new(&self.file, Arena::new(scratch));
-        forward(&mut ctx, &pad, Some((left, right)), Some(outputs), observer)?;
+        let mut ctx = Ctx::new(&self.file, Arena::new(scratch), observer);
+        forward(&mut ctx, &pad, Some((left, right)), Some(outputs))?;
         Ok(Stats {
             scratch_high_water: ctx.arena.high_water() * 4,
         })
@@ -168,10 +170,9 @@ fn forward(
     pad: &Padding,
     pair: Option<(&Image, &Image)>,
     outputs: Option<&mut Outputs>,
-    observer: &mut dyn Observer,
 ) -> Result<(), Error> {
     let cfg = *ctx.file.config();
-    observer.stage(Stage::Input);
+    ctx.stage(Stage::Input);
     let left = input::load(ctx, pad, pair.map(|p| p.0), ctx.file.normalisation())?;
     let right = match cfg.task.has_stereo() {
         true => Some(input::load(
@@ -182,7 +183,7 @@ fn forward(
         )?),
         false => None,
     };
-    observer.stage(Stage::Encoder);
+    ctx.stage(Stage::Encoder);
     let prefix = Name::from(if cfg.task.has_stereo() {
         "stereo.encoder"
     } else {
@@ -190,22 +191,20 @@ fn forward(
     });
     let features = encoder::backbone(ctx, &cfg, &prefix, left, encoder::deepest_layer(&cfg))?;
     let mut disparity = match right {
-        Some(right) => Some(stereo_branch(
-            ctx, &cfg, &prefix, &features, right, observer,
-        )?),
+        Some(right) => Some(stereo_branch(ctx, &cfg, &prefix, &features, right)?),
         None => None,
     };
     let logits = match cfg.task.has_semantics() {
         true => {
-            observer.stage(Stage::Ffa);
+            ctx.stage(Stage::Ffa);
             let mut fused = ffa::fuse(ctx, &cfg, &features, disparity)?;
             disparity = compact(ctx, disparity, &mut fused)?;
-            observer.stage(Stage::Decoder);
+            ctx.stage(Stage::Decoder);
             Some(decoder::logits(ctx, &cfg, fused)?)
         }
         false => None,
     };
-    observer.stage(Stage::Output);
+    ctx.stage(Stage::Output);
     match outputs {
         Some(out) if !ctx.arena.planning() => {
             input::write_outputs(ctx, pad, disparity, logits, out)
@@ -246,7 +245,6 @@ fn stereo_branch(
     prefix: &Name,
     features: &encoder::Features,
     right: Map,
-    observer: &mut dyn Observer,
 ) -> Result<Map, Error> {
     let mark = ctx.arena.mark();
     let f3r = encoder::right_layer3(ctx, cfg, prefix, right)?;
@@ -254,7 +252,7 @@ fn stereo_branch(
     let fmap2 = ctx.arena.keep(mark, fmap2)?;
     let f3 = features[2].ok_or(Error::Layout)?;
     let fmap1 = encoder::matching(ctx, cfg, prefix, f3)?;
-    observer.stage(Stage::Correlation);
+    ctx.stage(Stage::Correlation);
     let start = ctx.arena.mark();
     let mut pyramid = corr::pyramid(ctx, fmap1, fmap2, &cfg.corr)?;
     // The features are dead once the volume exists: the pyramid moves down over them.
@@ -275,7 +273,7 @@ fn stereo_branch(
         state.hidden[k] = Some(h);
         state.context[k] = Some(c);
     }
-    observer.stage(Stage::Update);
-    let d = stereo::iterate(ctx, cfg, &pyramid, &state, observer)?;
+    ctx.stage(Stage::Update);
+    let d = stereo::iterate(ctx, cfg, &pyramid, &state)?;
     ctx.arena.keep(mark, d)
 }

@@ -4,11 +4,12 @@
 use crate::Error;
 use crate::arena::Map;
 use crate::config::Config;
+use crate::name::Name;
+use crate::net::Stage;
 use crate::net::blocks::Ctx;
 use crate::net::corr::Pyramid;
 use crate::net::update::State;
 use crate::net::upsample;
-use crate::net::{Observer, Stage};
 use crate::ops::act;
 
 /// Runs `cfg.update.test_iters` refinements and returns the full-resolution disparity of the
@@ -18,7 +19,6 @@ pub fn iterate(
     cfg: &Config,
     pyramid: &Pyramid,
     state: &State,
-    observer: &mut dyn Observer,
 ) -> Result<Map, Error> {
     let (h, w) = state
         .hidden
@@ -33,6 +33,7 @@ pub fn iterate(
         let last = i + 1 == iters;
         let mark = ctx.arena.mark();
         let corr = pyramid.lookup(ctx, flow)?;
+        ctx.tap(&Name::from("stereo.corr"), corr)?;
         if cfg.update.slow_fast {
             // RAFT-Stereo's real-time schedule: the coarse levels get extra passes.
             for n in 1..state.levels {
@@ -41,10 +42,12 @@ pub fn iterate(
         }
         let (delta, mask) = state.update(ctx, cfg, corr, flow, last)?;
         act::zip(&mut ctx.arena, flow, delta, |f, d| f + d)?;
+        ctx.tap(&Name::from("stereo.flow"), flow)?;
         match mask {
             Some(mask) => {
-                observer.stage(Stage::Upsample);
+                ctx.stage(Stage::Upsample);
                 let d = upsample::disparity(ctx, flow, mask, cfg.factor())?;
+                ctx.tap(&Name::from("stereo.upsample"), d)?;
                 return ctx.arena.keep(mark, d);
             }
             None => ctx.arena.release(mark),

@@ -35,24 +35,27 @@ fn motion(ctx: &mut Ctx, cfg: &Config, corr: Map, flow: Map) -> Result<Map, Erro
     let m = cfg.update.motion;
     let p = prefix().join("motion");
     let mark = ctx.arena.mark();
-    let c = ctx.conv(&p.join("corr1"), &[corr], m[0], 1, 1, true)?;
-    ctx.relu(c)?;
-    let c = ctx.conv(&p.join("corr2"), &[c], m[1], 3, 1, true)?;
-    ctx.relu(c)?;
-    let f = ctx.conv(&p.join("flow1"), &[flow], m[2], 7, 1, true)?;
-    ctx.relu(f)?;
-    let f = ctx.conv(&p.join("flow2"), &[f], m[3], 3, 1, true)?;
-    ctx.relu(f)?;
-    let fused = ctx.conv(
-        &p.join("fuse"),
-        &[c, f],
-        cfg.update.motion_channels() - 1,
-        3,
-        1,
-        true,
-    )?;
-    ctx.relu(fused)?;
+    let c = conv_relu(ctx, &p.join("corr1"), &[corr], m[0], 1)?;
+    let c = conv_relu(ctx, &p.join("corr2"), &[c], m[1], 3)?;
+    let f = conv_relu(ctx, &p.join("flow1"), &[flow], m[2], 7)?;
+    let f = conv_relu(ctx, &p.join("flow2"), &[f], m[3], 3)?;
+    let out = cfg.update.motion_channels() - 1;
+    let fused = conv_relu(ctx, &p.join("fuse"), &[c, f], out, 3)?;
     ctx.arena.keep(mark, fused)
+}
+
+/// A k×k conv with bias and ReLU, tapped.
+fn conv_relu(
+    ctx: &mut Ctx,
+    name: &Name,
+    inputs: &[Map],
+    cout: usize,
+    k: usize,
+) -> Result<Map, Error> {
+    let y = ctx.conv(name, inputs, cout, k, 1, true)?;
+    ctx.relu(y)?;
+    ctx.tap(name, y)?;
+    Ok(y)
 }
 
 /// h ← h + z·(q − h), z, r = σ(conv([h, x]) + c_z|r), q = tanh(conv([r·h, x]) + cq), with x
@@ -67,7 +70,9 @@ fn gru(ctx: &mut Ctx, name: &Name, h: Map, context: Map, inputs: &[Map]) -> Resu
     hx[1..parts].copy_from_slice(inputs);
     let mark = ctx.arena.mark();
     let gate = |ctx: &mut Ctx, conv: &str, hx: &[Map], i: usize, f: fn(f32) -> f32| {
-        let g = ctx.conv(&name.join(conv), hx, n, 3, 1, true)?;
+        let conv = name.join(conv);
+        let g = ctx.conv(&conv, hx, n, 3, 1, true)?;
+        ctx.tap(&conv, g)?;
         act::zip(&mut ctx.arena, g, context.channels(i * n, n)?, |g, c| g + c)?;
         act::map(&mut ctx.arena, g, f)?;
         Ok::<Map, Error>(g)
@@ -81,6 +86,7 @@ fn gru(ctx: &mut Ctx, name: &Name, h: Map, context: Map, inputs: &[Map]) -> Resu
     act::zip(&mut ctx.arena, q, z, |d, z| z * d)?;
     act::zip(&mut ctx.arena, q, h, |d, h| h + d)?;
     ctx.arena.copy(q, h)?;
+    ctx.tap(name, h)?;
     ctx.arena.release(mark);
     Ok(())
 }
@@ -145,18 +151,20 @@ impl State {
         let head = |ctx: &mut Ctx, name: &str, out: usize, k2: usize| {
             let p = prefix().join(name);
             let mark = ctx.arena.mark();
-            let y = ctx.conv(&p.join("conv1"), &[h0], cfg.update.head_hidden, 3, 1, true)?;
-            ctx.relu(y)?;
-            let y = ctx.conv(&p.join("conv2"), &[y], out, k2, 1, true)?;
+            let y = conv_relu(ctx, &p.join("conv1"), &[h0], cfg.update.head_hidden, 3)?;
+            let conv2 = p.join("conv2");
+            let y = ctx.conv(&conv2, &[y], out, k2, 1, true)?;
+            if name == "mask_head" {
+                act::map(&mut ctx.arena, y, |v| v * MASK_SCALE)?;
+            }
+            ctx.tap(&conv2, y)?;
             ctx.arena.keep(mark, y)
         };
         let delta = head(ctx, "flow_head", 1, 3)?;
         let logits = match mask {
             true => {
                 let f = cfg.factor();
-                let m = head(ctx, "mask_head", 9 * f * f, 1)?;
-                act::map(&mut ctx.arena, m, |v| v * MASK_SCALE)?;
-                Some(m)
+                Some(head(ctx, "mask_head", 9 * f * f, 1)?)
             }
             false => None,
         };

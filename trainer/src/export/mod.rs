@@ -8,6 +8,7 @@
 
 mod weights;
 
+pub(crate) use weights::{CHECKSUM_PLACEHOLDER, FileTensor, assemble};
 pub use weights::{Exported, FORMAT_VERSION, export, export_with_summary};
 
 use crate::config::ModelConfig;
@@ -146,7 +147,7 @@ pub fn export_file(
     })
 }
 
-fn write_atomic(out: &Path, bytes: &[u8]) -> Result<(), ExportError> {
+pub fn write_atomic(out: &Path, bytes: &[u8]) -> Result<(), ExportError> {
     let err = |action| {
         move |source| ExportError::Io {
             path: out.to_path_buf(),

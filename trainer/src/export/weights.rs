@@ -14,7 +14,7 @@ use std::collections::BTreeMap;
 pub const FORMAT_VERSION: &str = "1";
 
 /// The checksum's value before it is computed; the 8 zeros are patched in place.
-const CHECKSUM_PLACEHOLDER: &str = "crc32:00000000";
+pub(crate) const CHECKSUM_PLACEHOLDER: &str = "crc32:00000000";
 
 /// A file as written, with what `s3m-train export` reports about it.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -159,33 +159,58 @@ pub fn export_with_summary(model: &S3mNet, classes: &[Class], precision: Precisi
         "the class table has {} entries but the model has {expected} classes",
         classes.len()
     );
-    let tensors = tensors(model);
-    let metadata = metadata(model, classes, precision);
-    let mut data = Vec::with_capacity(
-        tensors.iter().map(|t| t.2.len()).sum::<usize>() * precision.element_bytes(),
-    );
-    let mut entries = BTreeMap::new();
-    for (name, shape, values) in &tensors {
-        let begin = data.len();
-        match precision {
-            Precision::F32 => values
-                .iter()
-                .for_each(|v| data.extend_from_slice(&v.to_le_bytes())),
-            Precision::F16 => values
-                .iter()
-                .for_each(|&v| data.extend_from_slice(&half::f16::from_f32(v).to_le_bytes())),
-        }
-        entries.insert(
-            name.as_str(),
-            Entry {
+    let tensors = tensors(model)
+        .into_iter()
+        .map(|(name, shape, values)| {
+            let data = match precision {
+                Precision::F32 => values.iter().flat_map(|v| v.to_le_bytes()).collect(),
+                Precision::F16 => values
+                    .iter()
+                    .flat_map(|&v| half::f16::from_f32(v).to_le_bytes())
+                    .collect(),
+            };
+            FileTensor {
+                name,
                 dtype: precision.dtype(),
-                shape: shape.clone(),
+                shape,
+                data,
+            }
+        })
+        .collect();
+    assemble(&metadata(model, classes, precision), tensors)
+}
+
+/// One tensor of a weight file: its safetensors dtype and little-endian bytes.
+pub(crate) struct FileTensor {
+    pub name: String,
+    pub dtype: &'static str,
+    pub shape: Vec<usize>,
+    pub data: Vec<u8>,
+}
+
+/// The file of `tensors` (any order; written in name order, contiguous) with `metadata`,
+/// whose `checksum` entry is the placeholder: the header padded to 8 bytes, the CRC patched in.
+pub(crate) fn assemble(
+    metadata: &BTreeMap<&'static str, String>,
+    mut tensors: Vec<FileTensor>,
+) -> Exported {
+    tensors.sort_by(|a, b| a.name.cmp(&b.name));
+    let mut data = Vec::with_capacity(tensors.iter().map(|t| t.data.len()).sum());
+    let mut entries = BTreeMap::new();
+    for t in &tensors {
+        let begin = data.len();
+        data.extend_from_slice(&t.data);
+        entries.insert(
+            t.name.as_str(),
+            Entry {
+                dtype: t.dtype,
+                shape: t.shape.clone(),
                 data_offsets: [begin, data.len()],
             },
         );
     }
     let mut header = json(&Header {
-        metadata: &metadata,
+        metadata,
         tensors: entries,
     })
     .into_bytes();
