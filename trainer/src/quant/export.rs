@@ -612,3 +612,80 @@ pub fn quantise(
     metadata.insert("quantisation", quantisation.to_string());
     Ok(assemble(&metadata, w.out))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn multipliers_are_q31_with_one_rounding() {
+        let mut x = 0.7311f64;
+        for i in 0..2000 {
+            // Reals from 1e−9 to 1e8, and the edge just below a power of two.
+            let real = match i {
+                0 => 1.0 - 1e-13,
+                1 => 0.5,
+                // What 1 ≤ t ≤ 62 holds: [2^−32, 2^30).
+                _ => 10f64.powf(-9.0 + 17.0 * x),
+            };
+            x = (x * 3.7 + 0.1234).fract();
+            let (m, t) = multiplier(real, "test").unwrap();
+            assert!(
+                (1 << 30..1i64 << 31).contains(&i64::from(m)),
+                "{real}: m {m}"
+            );
+            assert!((1..=62).contains(&t), "{real}: t {t}");
+            let back = f64::from(m) * 2f64.powi(-t);
+            assert!(
+                ((back - real) / real).abs() <= 2f64.powi(-31),
+                "{real} → {back}"
+            );
+        }
+        assert_eq!(multiplier(1.0 - 1e-13, "x").unwrap(), (1 << 30, 30));
+        assert_eq!(multiplier(0.5, "x").unwrap(), (1 << 30, 31));
+        for bad in [0.0, -1.0, f64::NAN, 2f64.powi(31), 1e-20] {
+            assert!(
+                matches!(multiplier(bad, "x"), Err(QuantError::Multiplier { .. })),
+                "{bad}"
+            );
+        }
+    }
+
+    #[test]
+    fn activation_parameters_cover_the_range_and_zero() {
+        let relu = asymmetric(0.0, 2.55);
+        assert!((relu.scale - 0.01).abs() < 1e-12);
+        assert_eq!(relu.zero, -128.0);
+        let q = asymmetric(-1.0, 3.0);
+        assert!((q.scale - 4.0 / 255.0).abs() < 1e-12);
+        // (q − z)·s must reach both ends within half a step, and 0 exactly.
+        assert!(((-128.0 - q.zero) * q.scale + 1.0).abs() <= q.scale / 2.0);
+        assert!(((127.0 - q.zero) * q.scale - 3.0).abs() <= q.scale / 2.0);
+        assert_eq!(
+            asymmetric(2.0, 5.0).zero,
+            -128.0,
+            "a positive range still holds 0"
+        );
+        assert_eq!(asymmetric(-5.0, -2.0).zero, 127.0);
+        let s = symmetric(-0.5, 1.27);
+        assert_eq!((s.scale, s.zero), (0.01, 0.0));
+    }
+
+    #[test]
+    fn mse_clip_never_loses_to_max() {
+        let w: Vec<f64> = (0..300)
+            .map(|i| {
+                ((i * 7919 % 1000) as f64 / 1000.0 - 0.5).powi(3) * if i == 0 { 40.0 } else { 1.0 }
+            })
+            .collect();
+        let err = |c: f64| {
+            let s = c / 127.0;
+            w.iter()
+                .map(|v| (v - (v / s).round_ties_even().clamp(-127.0, 127.0) * s).powi(2))
+                .sum::<f64>()
+        };
+        let (max, mse) = (clip(&w, WeightClip::Max), clip(&w, WeightClip::Mse));
+        assert!(mse <= max && mse >= max / 2.0);
+        assert!(err(mse) <= err(max));
+    }
+}
