@@ -32,6 +32,9 @@ pub struct BenchArgs {
     /// Time the core only (Burn is far slower on large inputs).
     #[arg(long)]
     pub skip_burn: bool,
+    /// An int8 file of the same network: one more row, the core's integer path.
+    #[arg(long)]
+    pub quant: Option<PathBuf>,
 }
 
 /// One implementation of the network's inference on a pair.
@@ -42,15 +45,15 @@ pub trait Engine {
     fn run(&mut self, left: &RgbImage, right: &RgbImage) -> Result<Option<Vec<f32>>, CliError>;
 }
 
-/// The core's f32 forward pass (single-threaded by construction).
-pub struct CoreF32<'m, 'a> {
+/// The core's forward pass of a float or int8 file (single-threaded by construction).
+pub struct Core<'m, 'a> {
     pub model: &'m Model<'a>,
     pub scratch: Vec<f32>,
 }
 
-impl Engine for CoreF32<'_, '_> {
+impl Engine for Core<'_, '_> {
     fn name(&self) -> String {
-        "core f32".into()
+        format!("core {}", self.model.file().precision().name())
     }
 
     fn run(&mut self, left: &RgbImage, right: &RgbImage) -> Result<Option<Vec<f32>>, CliError> {
@@ -109,17 +112,22 @@ impl Engine for BurnF32 {
 /// The engines of a file, the reference first.
 fn engines<'m, 'a>(
     model: &'m Model<'a>,
+    quant: Option<&'m Model<'a>>,
     bytes: &[u8],
     header: &inspect::Header,
     args: &BenchArgs,
 ) -> Result<Vec<Box<dyn Engine + 'm>>, CliError> {
-    let mut list: Vec<Box<dyn Engine + 'm>> = vec![Box::new(CoreF32 {
-        model,
-        scratch: Vec::new(),
-    })];
+    let core = |model| -> Box<dyn Engine + 'm> {
+        Box::new(Core {
+            model,
+            scratch: Vec::new(),
+        })
+    };
+    let mut list = vec![core(model)];
     if !args.skip_burn {
         list.push(Box::new(BurnF32::new(bytes, header)?));
     }
+    list.extend(quant.map(core));
     Ok(list)
 }
 
@@ -207,20 +215,50 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
     let model = inspect::load_model(path, &bytes)?;
     let header = inspect::header(path, &bytes)?;
     let named = |e: CliError| -> CliError { format!("{}: {e}", path.display()).into() };
-    let mut engines = engines(&model, &bytes, &header, args).map_err(named)?;
-    println!(
-        "{}: {} {}, model {}, 1 thread, {} runs after 1 warm-up",
-        path.display(),
-        model.config().task,
-        model.file().precision().name(),
-        bytes_and_mib(bytes.len()),
-        args.runs
-    );
+    let qbytes = args
+        .quant
+        .as_ref()
+        .map(|q| inspect::read_file(q))
+        .transpose()?;
+    let quant = match (&args.quant, &qbytes) {
+        (Some(q), Some(b)) => Some((q, inspect::load_model(q, b)?)),
+        _ => None,
+    };
+    if let Some((q, m)) = &quant
+        && m.config() != model.config()
+    {
+        return Err(format!("{} is another network than {}", q.display(), path.display()).into());
+    }
+    let models: Vec<(&PathBuf, &Model, usize)> = std::iter::once((path, &model, bytes.len()))
+        .chain(
+            quant
+                .iter()
+                .map(|(q, m)| (*q, m, qbytes.as_ref().map_or(0, Vec::len))),
+        )
+        .collect();
+    let mut engines =
+        engines(&model, quant.as_ref().map(|q| &q.1), &bytes, &header, args).map_err(named)?;
+    for (p, m, len) in &models {
+        println!(
+            "{}: {} {}, model {}",
+            p.display(),
+            m.config().task,
+            m.file().precision().name(),
+            bytes_and_mib(*len),
+        );
+    }
+    println!("1 thread, {} runs after 1 warm-up", args.runs);
     for &(w, h) in &args.sizes {
-        let scratch = model
-            .scratch_bytes(h, w)
-            .map_err(|e| format!("{}: at {w}x{h}: {e}", path.display()))?;
-        println!("size {w}x{h}: scratch {}", bytes_and_mib(scratch));
+        for (p, m, _) in &models {
+            let scratch = m
+                .scratch_bytes(h, w)
+                .map_err(|e| format!("{}: at {w}x{h}: {e}", p.display()))?;
+            println!(
+                "size {w}x{h}: {} scratch {}",
+                m.file().precision().name(),
+                bytes_and_mib(scratch)
+            );
+        }
         let pair = synthetic_pair(w as u32, h as u32, 6, 0);
         let mut rows = Vec::new();
         for engine in engines.iter_mut() {
