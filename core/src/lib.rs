@@ -8,7 +8,7 @@
 //! This crate holds everything that must run inside a vehicle's ECU image: the weight-file
 //! reader ([`file`]), the network's geometry ([`config`]), the f32 forward pass ([`net`]: one
 //! module per concept of the paper, over the kernels in [`ops`] and one scratch stack,
-//! [`arena`]), the class tables and the paper's evaluation metrics (Sect. IV-C, decisions
+//! [`arena`]), its integer twin ([`int8`], docs/int8-scheme.md), the class tables and the paper's evaluation metrics (Sect. IV-C, decisions
 //! 14–15). All errors are values of [`Error`].
 
 pub mod arena;
@@ -16,12 +16,14 @@ pub mod classes;
 pub mod config;
 pub mod error;
 pub mod file;
+pub mod int8;
 pub mod metrics;
 pub mod name;
 pub mod net;
 pub mod ops;
 
 pub use error::{Error, Shape};
+pub use int8::Int8Model;
 pub use net::input::Image;
 pub use net::{Model, Observer, Outputs, Stage, Stats, TapData};
 

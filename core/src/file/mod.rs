@@ -546,6 +546,48 @@ impl<'a> WeightFile<'a> {
     }
 }
 
+/// Which tensors of a file a forward pass read (a bit per table position), so that loading
+/// can refuse a file with tensors the configured network never reads.
+#[derive(Clone)]
+pub struct Reads {
+    bits: [u64; MAX_TENSORS / 64],
+}
+
+impl Default for Reads {
+    fn default() -> Self {
+        Self {
+            bits: [0; MAX_TENSORS / 64],
+        }
+    }
+}
+
+impl Reads {
+    /// [`WeightFile::tensor`], marking the tensor as read.
+    pub fn tensor<'a>(
+        &mut self,
+        file: &WeightFile<'a>,
+        name: &Name,
+        shape: &[usize],
+    ) -> Result<Tensor<'a>, Error> {
+        let (i, t) = file.lookup(name.as_str(), shape)?;
+        if let Some(word) = self.bits.get_mut(i / 64) {
+            *word |= 1 << (i % 64);
+        }
+        Ok(t)
+    }
+
+    /// The first tensor of `file` (in name order) that was not read.
+    pub fn first_unread<'a>(&self, file: &WeightFile<'a>) -> Option<&'a str> {
+        (0..file.tensor_count())
+            .find(|&i| {
+                self.bits
+                    .get(i / 64)
+                    .is_some_and(|w| w & (1 << (i % 64)) == 0)
+            })
+            .map(|i| file.name_at(i))
+    }
+}
+
 impl fmt::Debug for WeightFile<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("WeightFile")

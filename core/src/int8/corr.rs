@@ -1,0 +1,251 @@
+//! The correlation pyramid and its lookup in integers (twin of `net/corr.rs`): level 0 is
+//! Σ_d f1·f2 (i32) of the symmetric matching features, level k the sums of column pairs of
+//! level k − 1; the lookup interpolates at the Q16.16 field in i64 and requantises each level
+//! with its own (m, t) of point `stereo.corr` (1/√D, 2^−k and the feature scales are in it).
+
+use crate::Error;
+use crate::config::{CorrConfig, MAX_CORR_LEVELS};
+use crate::int8::arena::{QArena, QMap, view};
+use crate::int8::blocks::QCtx;
+use crate::int8::ops::eltwise::Point;
+use crate::int8::ops::pool::halve_width_sum;
+use crate::name::Name;
+
+/// Pyramid level k as a map of h·w rows (one per left pixel) of w_k columns.
+pub struct Pyramid {
+    levels: [Option<QMap<i32>>; MAX_CORR_LEVELS],
+    cfg: CorrConfig,
+    h: usize,
+    w: usize,
+}
+
+/// Level 0 = Σ_d f1(d, y, x1)·f2(d, y, x2) (wrapping i32), the further levels pairwise sums
+/// along x2 while the width is at least 2.
+pub fn pyramid(
+    arena: &mut QArena,
+    fmap1: QMap<i8>,
+    fmap2: QMap<i8>,
+    cfg: &CorrConfig,
+) -> Result<Pyramid, Error> {
+    let (d, h, w) = (fmap1.c, fmap1.h, fmap1.w);
+    if fmap2 != fmap1.at(fmap2.off) {
+        return Err(Error::Layout);
+    }
+    let mut levels = [None; MAX_CORR_LEVELS];
+    let volume = arena.alloc::<i32>(1, h * w, w)?;
+    if !arena.planning() {
+        let (lo, out) = arena.io(volume)?;
+        let (f1, f2) = (view(lo, fmap1)?, view(lo, fmap2)?);
+        out.fill(0);
+        for y in 0..h {
+            for c in 0..d {
+                let at = (c * h + y) * w;
+                let row2 = f2.get(at..at + w).ok_or(Error::Layout)?;
+                let row1 = f1.get(at..at + w).ok_or(Error::Layout)?;
+                for (x1, &a) in row1.iter().enumerate() {
+                    let at = (y * w + x1) * w;
+                    let dst = out.get_mut(at..at + w).ok_or(Error::Layout)?;
+                    let a = i32::from(a);
+                    for (o, &b) in dst.iter_mut().zip(row2) {
+                        *o = o.wrapping_add(a * i32::from(b));
+                    }
+                }
+            }
+        }
+    }
+    levels[0] = Some(volume);
+    let mut last = volume;
+    for level in levels.iter_mut().take(cfg.levels).skip(1) {
+        if last.w < 2 {
+            break;
+        }
+        last = halve_width_sum(arena, last)?;
+        *level = Some(last);
+    }
+    Ok(Pyramid {
+        levels,
+        cfg: *cfg,
+        h,
+        w,
+    })
+}
+
+impl Pyramid {
+    /// After the arena moved the pyramid `by` bytes down.
+    pub fn shift_down(&mut self, by: usize) {
+        for m in self.levels.iter_mut().flatten() {
+            m.off -= by;
+        }
+    }
+
+    /// The lookup at field `flow` [1, h, w] (Q16.16), tapped as `stereo.corr`.
+    pub fn lookup(&self, ctx: &mut QCtx, flow: QMap<i32>) -> Result<QMap<i8>, Error> {
+        let name = Name::from("stereo.corr");
+        let n = self.cfg.levels;
+        let mut points = [None; MAX_CORR_LEVELS];
+        for (k, p) in points.iter_mut().enumerate().take(n) {
+            *p = Some(ctx.point(&name, n, k)?);
+        }
+        let out = lookup(&mut ctx.arena, self, flow, &points)?;
+        ctx.tap(&name, out)?;
+        Ok(out)
+    }
+}
+
+/// [levels·(2r+1), h, w], channel k·(2r+1) + (δ + r): X = (x << 16) + F, x_k = X >> k,
+/// i0 = x_k >> 16, f = x_k & 0xFFFF, v = c_k[i0+δ]·(2^16 − f) + c_k[i0+δ+1]·f (a column outside
+/// the level is 0; a level not built is all 0), then level k's point.
+pub fn lookup(
+    arena: &mut QArena,
+    pyramid: &Pyramid,
+    flow: QMap<i32>,
+    points: &[Option<Point>; MAX_CORR_LEVELS],
+) -> Result<QMap<i8>, Error> {
+    let (h, w, r) = (pyramid.h, pyramid.w, pyramid.cfg.radius);
+    let taps = 2 * r + 1;
+    let out = arena.alloc::<i8>(pyramid.cfg.channels(), h, w)?;
+    if flow.len() != h * w {
+        return Err(Error::Layout);
+    }
+    if arena.planning() {
+        return Ok(out);
+    }
+    let (lo, dst) = arena.io(out)?;
+    let flow = view(lo, flow)?;
+    let plane = h * w;
+    for k in 0..pyramid.cfg.levels {
+        let point = points.get(k).copied().flatten().ok_or(Error::Layout)?;
+        let level = pyramid.levels.get(k).copied().flatten();
+        let volume = match level {
+            Some(m) => view(lo, m)?,
+            None => &[],
+        };
+        let wk = level.map_or(0, |m| m.w);
+        let outk = dst
+            .get_mut(k * taps * plane..(k + 1) * taps * plane)
+            .ok_or(Error::Layout)?;
+        for (p, &f) in flow.iter().enumerate() {
+            let row = volume.get(p * wk..(p + 1) * wk).unwrap_or(&[]);
+            let column = |c: i64| -> i64 {
+                usize::try_from(c)
+                    .ok()
+                    .and_then(|c| row.get(c))
+                    .map_or(0, |&v| i64::from(v))
+            };
+            let xk = ((((p % w) as i64) << 16) + i64::from(f)) >> k;
+            let (i0, frac) = (xk >> 16, xk & 0xFFFF);
+            for t in 0..taps {
+                let c = i0 + t as i64 - r as i64;
+                let v = column(c) * ((1 << 16) - frac) + column(c + 1) * frac;
+                if let Some(o) = outk.get_mut(t * plane + p) {
+                    *o = point.apply_wide(v);
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use super::*;
+    use crate::config::CorrImpl;
+    use crate::int8::ops::Requant;
+    use crate::int8::ops::testing::Rng;
+    use std::vec::Vec;
+
+    #[test]
+    fn pyramid_and_lookup_match_the_definition() {
+        let mut rng = Rng::new(51);
+        for case in 0..120 {
+            let (d, h, w) = (
+                rng.range(1, 5) as usize,
+                rng.range(1, 3) as usize,
+                rng.range(1, 13) as usize,
+            );
+            let levels = rng.range(1, 5) as usize;
+            let r = rng.range(1, 3) as usize;
+            let cfg = CorrConfig {
+                levels,
+                radius: r,
+                implementation: CorrImpl::Reg,
+            };
+            let f1: Vec<i8> = (0..d * h * w).map(|_| rng.i8_edgy(0)).collect();
+            let f2: Vec<i8> = (0..d * h * w).map(|_| rng.i8_edgy(0)).collect();
+            // Fields: in range, past both ends, negative, fractional, and i32's extremes.
+            let field: Vec<i32> = (0..h * w)
+                .map(|_| match rng.below(6) {
+                    0 => i32::MIN,
+                    1 => i32::MAX,
+                    2 => -(rng.range(0, 20 << 16) as i32),
+                    3 => rng.range(0, 20 << 16) as i32,
+                    _ => rng.range(-(w as i64) << 16, (w as i64) << 16) as i32,
+                })
+                .collect();
+            let mut mt = [(0i32, 0i32); MAX_CORR_LEVELS];
+            let mut points = [None; MAX_CORR_LEVELS];
+            let zero = rng.range(-128, 127) as i32;
+            for k in 0..levels {
+                mt[k] = (
+                    rng.range(1 << 30, (1 << 31) - 1) as i32,
+                    rng.range(16, 34) as i32,
+                );
+                points[k] = Some(Point::new(Requant::new(mt[k].0, mt[k].1).unwrap(), zero));
+            }
+            let mut buf = std::vec![0.0f32; 4096];
+            let mut arena = QArena::new(&mut buf);
+            let a = arena.alloc::<i8>(d, h, w).unwrap();
+            arena.get_mut(a).unwrap().copy_from_slice(&f1);
+            let b = arena.alloc::<i8>(d, h, w).unwrap();
+            arena.get_mut(b).unwrap().copy_from_slice(&f2);
+            let fl = arena.alloc::<i32>(1, h, w).unwrap();
+            arena.get_mut(fl).unwrap().copy_from_slice(&field);
+            let pyr = pyramid(&mut arena, a, b, &cfg).unwrap();
+            let out = lookup(&mut arena, &pyr, fl, &points).unwrap();
+            let got = arena.get(out).unwrap();
+
+            // The definition: level k column j = Σ of level-0 columns 2^k·j .. 2^k·(j+1),
+            // built while the previous width ≥ 2.
+            let c0 = |y: usize, x1: usize, x2: usize| -> i64 {
+                (0..d)
+                    .map(|c| f1[(c * h + y) * w + x1] as i64 * f2[(c * h + y) * w + x2] as i64)
+                    .sum()
+            };
+            let mut widths = std::vec![w];
+            while widths.len() < levels && *widths.last().unwrap() >= 2 {
+                widths.push(widths.last().unwrap() / 2);
+            }
+            for k in 0..levels {
+                for y in 0..h {
+                    for x in 0..w {
+                        let p = y * w + x;
+                        let ck = |j: i64| -> i64 {
+                            if k >= widths.len() || j < 0 || j >= widths[k] as i64 {
+                                return 0;
+                            }
+                            let j = j as usize;
+                            (j << k..(j + 1) << k).map(|x2| c0(y, x, x2)).sum()
+                        };
+                        let xk = ((x as i64) * 65536 + field[p] as i64).div_euclid(1 << k);
+                        let (i0, f) = (xk.div_euclid(65536), xk.rem_euclid(65536));
+                        for t in 0..2 * r + 1 {
+                            let c = i0 + t as i64 - r as i64;
+                            let v =
+                                ck(c) as i128 * (65536 - f) as i128 + ck(c + 1) as i128 * f as i128;
+                            let (m, s) = (mt[k].0 as i128, mt[k].1 as u32);
+                            let q = ((v * m + (1i128 << (s - 1))) >> s) + zero as i128;
+                            let want = q.clamp(-128, 127) as i8;
+                            let ch = k * (2 * r + 1) + t;
+                            assert_eq!(
+                                got[ch * h * w + p],
+                                want,
+                                "case {case} level {k} p {p} tap {t}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+}

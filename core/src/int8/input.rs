@@ -1,0 +1,85 @@
+//! The pair in and the results out of the int8 network: q = v − 128 per RGB channel on the
+//! f32 path's replicate padding, and the cropped outputs (disparity q/2^16, logits q − z,
+//! labels the arg-max of the int8 logits).
+
+use crate::Error;
+use crate::int8::arena::{QMap, view};
+use crate::int8::blocks::QCtx;
+use crate::int8::ops::eltwise::argmax;
+use crate::net::Outputs;
+use crate::net::input::{Image, Padding};
+
+/// Source row/column of padded index `i` (replicate padding, as `net::input::load`).
+fn source(i: usize, before: usize, n: usize) -> usize {
+    i.saturating_sub(before).min(n.saturating_sub(1))
+}
+
+/// The padded [3, H', W'] int8 input of `image` (planning when `None`).
+pub fn load(ctx: &mut QCtx, pad: &Padding, image: Option<&Image>) -> Result<QMap<i8>, Error> {
+    let [hp, wp] = pad.padded;
+    let m = ctx.arena.alloc::<i8>(3, hp, wp)?;
+    let Some(image) = image else { return Ok(m) };
+    let dst = ctx.arena.get_mut(m)?;
+    for y in 0..hp {
+        let sy = source(y, pad.top, pad.height);
+        for x in 0..wp {
+            let sx = source(x, pad.left, pad.width);
+            let at = (sy * pad.width + sx) * 3;
+            let px = image.rgb.get(at..at + 3).ok_or(Error::Layout)?;
+            for (c, &v) in px.iter().enumerate() {
+                *dst.get_mut((c * hp + y) * wp + x).ok_or(Error::Layout)? = (v ^ 0x80) as i8;
+            }
+        }
+    }
+    Ok(m)
+}
+
+/// Crops the padded maps back to the input and writes the requested outputs.
+pub fn write_outputs(
+    ctx: &mut QCtx,
+    pad: &Padding,
+    disparity: Option<QMap<i32>>,
+    logits: Option<(QMap<i8>, i32)>,
+    out: &mut Outputs,
+) -> Result<(), Error> {
+    let (h, w, [_, wp]) = (pad.height, pad.width, pad.padded);
+    let buf = ctx.arena.in_use();
+    // Row y of channel c of a padded map, cropped.
+    let start = |y: usize| (y + pad.top) * wp + pad.left;
+    if let (Some(d), Some(dst)) = (disparity, out.disparity.as_deref_mut()) {
+        let d = view(buf, d)?;
+        for (y, row) in dst.chunks_exact_mut(w).enumerate().take(h) {
+            let src = d.get(start(y)..start(y) + w).ok_or(Error::Layout)?;
+            for (o, &q) in row.iter_mut().zip(src) {
+                // q / 2^16: exact up to f32's 24 bits, then one rounding.
+                *o = q as f32 / 65536.0;
+            }
+        }
+    }
+    let Some((l, zero)) = logits else {
+        return Ok(());
+    };
+    let plane = l.plane();
+    let logits = view(buf, l)?;
+    if let Some(dst) = out.logits.as_deref_mut() {
+        for (i, row) in dst.chunks_exact_mut(w).enumerate() {
+            let (c, y) = (i / h, i % h);
+            let at = c * plane + start(y);
+            let src = logits.get(at..at + w).ok_or(Error::Layout)?;
+            for (o, &q) in row.iter_mut().zip(src) {
+                *o = (i32::from(q) - zero) as f32;
+            }
+        }
+    }
+    if let Some(labels) = out.labels.as_deref_mut() {
+        for (y, row) in labels.chunks_exact_mut(w).enumerate().take(h) {
+            for (x, label) in row.iter_mut().enumerate() {
+                let at = start(y) + x;
+                *label = argmax(
+                    (0..l.c).map(|c| logits.get(c * plane + at).copied().unwrap_or(i8::MIN)),
+                );
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,143 @@
+//! Pooling in integers: ResNet's 3×3/2 max pool (int8, same scale), the GRU's 3×3/2 window
+//! sums (i16 state → i32; padding counts as 0, the 1/9 is in the next multiplier) and the
+//! correlation pyramid's pairwise column sums.
+
+use crate::Error;
+use crate::int8::arena::{Elem, QArena, QMap, view};
+use crate::ops::conv::out_side;
+
+/// 3×3 windows, stride 2, padding 1: `fold` over the inside cells of each window from `init`.
+fn pool3x3s2<T: Elem, U: Elem>(
+    arena: &mut QArena,
+    x: QMap<T>,
+    init: U,
+    fold: impl Fn(U, T) -> U,
+) -> Result<QMap<U>, Error> {
+    let (ho, wo) = (out_side(x.h, 3, 2), out_side(x.w, 3, 2));
+    let out = arena.alloc::<U>(x.c, ho, wo)?;
+    if arena.planning() || x.is_empty() {
+        return Ok(out);
+    }
+    let (lo, dst) = arena.io(out)?;
+    let src = view(lo, x)?;
+    for (i, o) in src
+        .chunks_exact(x.plane())
+        .zip(dst.chunks_exact_mut((ho * wo).max(1)))
+    {
+        for oy in 0..ho {
+            for ox in 0..wo {
+                let mut acc = init;
+                for iy in (2 * oy).saturating_sub(1)..(2 * oy + 2).min(x.h) {
+                    let row = i.get(iy * x.w..(iy + 1) * x.w).ok_or(Error::Layout)?;
+                    let cols = (2 * ox).saturating_sub(1)..(2 * ox + 2).min(x.w);
+                    for &v in row.get(cols).ok_or(Error::Layout)? {
+                        acc = fold(acc, v);
+                    }
+                }
+                *o.get_mut(oy * wo + ox).ok_or(Error::Layout)? = acc;
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Max over the inside cells (padding never wins).
+pub fn max_pool_3x3s2(arena: &mut QArena, x: QMap<i8>) -> Result<QMap<i8>, Error> {
+    pool3x3s2(arena, x, i8::MIN, i8::max)
+}
+
+/// Sums of the inside cells (the padding's cells are 0).
+pub fn sum_pool_3x3s2(arena: &mut QArena, x: QMap<i16>) -> Result<QMap<i32>, Error> {
+    pool3x3s2(arena, x, 0i32, |s, v| s + i32::from(v))
+}
+
+/// Rows of `x` ([c·h rows, w]) with each column pair summed, an odd last column dropped
+/// (wrapping: a level of sums of 2^k level-0 columns).
+pub fn halve_width_sum(arena: &mut QArena, x: QMap<i32>) -> Result<QMap<i32>, Error> {
+    let wo = x.w / 2;
+    let out = arena.alloc::<i32>(x.c, x.h, wo)?;
+    if arena.planning() || wo == 0 {
+        return Ok(out);
+    }
+    let (lo, dst) = arena.io(out)?;
+    let src = view(lo, x)?;
+    for (i, o) in src.chunks_exact(x.w).zip(dst.chunks_exact_mut(wo)) {
+        for (o, pair) in o.iter_mut().zip(i.as_chunks::<2>().0) {
+            *o = pair[0].wrapping_add(pair[1]);
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use super::*;
+    use crate::int8::ops::testing::Rng;
+    use std::vec::Vec;
+
+    /// Window (oy, ox) of a plane, read by the definition: cells 2o − 1 + d, d ∈ 0..3, that
+    /// lie inside the plane.
+    fn window<T: Copy>(p: &[T], h: usize, w: usize, oy: usize, ox: usize) -> Vec<T> {
+        let mut v = Vec::new();
+        for dy in 0..3i64 {
+            for dx in 0..3i64 {
+                let (y, x) = (2 * oy as i64 - 1 + dy, 2 * ox as i64 - 1 + dx);
+                if y >= 0 && x >= 0 && (y as usize) < h && (x as usize) < w {
+                    v.push(p[y as usize * w + x as usize]);
+                }
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn pools_match_the_definition_on_odd_and_even_sides() {
+        let mut rng = Rng::new(21);
+        for _ in 0..200 {
+            let (c, h, w) = (
+                rng.range(1, 3) as usize,
+                rng.range(1, 9) as usize,
+                rng.range(1, 9) as usize,
+            );
+            let x8: Vec<i8> = (0..c * h * w).map(|_| rng.i8_edgy(-128)).collect();
+            let x16: Vec<i16> = (0..c * h * w).map(|_| rng.i16_edgy()).collect();
+            let mut buf = std::vec![0.0f32; 1024];
+            let mut arena = QArena::new(&mut buf);
+            let a = arena.alloc::<i8>(c, h, w).unwrap();
+            arena.get_mut(a).unwrap().copy_from_slice(&x8);
+            let b = arena.alloc::<i16>(c, h, w).unwrap();
+            arena.get_mut(b).unwrap().copy_from_slice(&x16);
+            let mx = max_pool_3x3s2(&mut arena, a).unwrap();
+            let sm = sum_pool_3x3s2(&mut arena, b).unwrap();
+            let (ho, wo) = ((h - 1) / 2 + 1, (w - 1) / 2 + 1);
+            assert_eq!((mx.h, mx.w, sm.h, sm.w), (ho, wo, ho, wo));
+            let (mx, sm) = (arena.get(mx).unwrap(), arena.get(sm).unwrap());
+            for ch in 0..c {
+                let (p8, p16) = (&x8[ch * h * w..][..h * w], &x16[ch * h * w..][..h * w]);
+                for oy in 0..ho {
+                    for ox in 0..wo {
+                        let at = (ch * ho + oy) * wo + ox;
+                        let m = *window(p8, h, w, oy, ox).iter().max().unwrap();
+                        let s: i32 = window(p16, h, w, oy, ox).iter().map(|&v| v as i32).sum();
+                        assert_eq!((mx[at], sm[at]), (m, s));
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn halving_sums_column_pairs_and_drops_an_odd_column() {
+        let mut buf = [0.0f32; 32];
+        let mut arena = QArena::new(&mut buf);
+        let x = arena.alloc::<i32>(1, 2, 5).unwrap();
+        let v = [1, 2, 3, 4, 5, i32::MAX, 1, -7, -8, 100];
+        arena.get_mut(x).unwrap().copy_from_slice(&v);
+        let y = halve_width_sum(&mut arena, x).unwrap();
+        assert_eq!(arena.get(y).unwrap(), &[3, 7, i32::MIN, -15]);
+        let z = halve_width_sum(&mut arena, y).unwrap();
+        let z = halve_width_sum(&mut arena, z).unwrap();
+        assert_eq!((z.w, z.len()), (0, 0));
+    }
+}
