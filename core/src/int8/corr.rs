@@ -2,25 +2,31 @@
 //! Σ_d f1·f2 (i32) of the symmetric matching features, level k the sums of column pairs of
 //! level k − 1; the lookup interpolates at the Q16.16 field in i64 and requantises each level
 //! with its own (m, t) of point `stereo.corr` (1/√D, 2^−k and the feature scales are in it).
+//!
+//! The pyramid is stored as one volume of prefix sums along x2 (wrapping i32): P[j] =
+//! Σ_{i<j} c0[i], so level k column j = c_k[j] = P[(j+1)·2^k] − P[j·2^k], the sum of its 2^k
+//! level-0 columns. Modulo 2^32 that is exactly the pairwise sums of the scheme, so the
+//! integers are the same, and the levels above 0 take no memory.
 
 use crate::Error;
 use crate::config::{CorrConfig, MAX_CORR_LEVELS};
 use crate::int8::arena::{QArena, QMap, view};
 use crate::int8::blocks::QCtx;
 use crate::int8::ops::eltwise::Point;
-use crate::int8::ops::pool::halve_width_sum;
 use crate::name::Name;
 
-/// Pyramid level k as a map of h·w rows (one per left pixel) of w_k columns.
+/// The prefix-sum volume: h·w rows (one per left pixel) of w + 1 columns.
 pub struct Pyramid {
-    levels: [Option<QMap<i32>>; MAX_CORR_LEVELS],
+    volume: QMap<i32>,
+    /// Width of level k, 0 where the level is not built.
+    widths: [usize; MAX_CORR_LEVELS],
     cfg: CorrConfig,
     h: usize,
     w: usize,
 }
 
-/// Level 0 = Σ_d f1(d, y, x1)·f2(d, y, x2) (wrapping i32), the further levels pairwise sums
-/// along x2 while the width is at least 2.
+/// Level 0 = Σ_d f1(d, y, x1)·f2(d, y, x2) (wrapping i32) as prefix sums; level k (while the
+/// previous width is at least 2, at most `cfg.levels`) has width ⌊w / 2^k⌋.
 pub fn pyramid(
     arena: &mut QArena,
     fmap1: QMap<i8>,
@@ -31,8 +37,14 @@ pub fn pyramid(
     if fmap2 != fmap1.at(fmap2.off) {
         return Err(Error::Layout);
     }
-    let mut levels = [None; MAX_CORR_LEVELS];
-    let volume = arena.alloc::<i32>(1, h * w, w)?;
+    let mut widths = [0; MAX_CORR_LEVELS];
+    for (k, width) in widths.iter_mut().enumerate().take(cfg.levels) {
+        if k == 0 || w >> (k - 1) >= 2 {
+            *width = w >> k;
+        }
+    }
+    let cols = w + 1;
+    let volume = arena.alloc::<i32>(1, h * w, cols)?;
     if !arena.planning() {
         let (lo, out) = arena.io(volume)?;
         let (f1, f2) = (view(lo, fmap1)?, view(lo, fmap2)?);
@@ -43,7 +55,7 @@ pub fn pyramid(
                 let row2 = f2.get(at..at + w).ok_or(Error::Layout)?;
                 let row1 = f1.get(at..at + w).ok_or(Error::Layout)?;
                 for (x1, &a) in row1.iter().enumerate() {
-                    let at = (y * w + x1) * w;
+                    let at = (y * w + x1) * cols + 1;
                     let dst = out.get_mut(at..at + w).ok_or(Error::Layout)?;
                     let a = i32::from(a);
                     for (o, &b) in dst.iter_mut().zip(row2) {
@@ -52,18 +64,17 @@ pub fn pyramid(
                 }
             }
         }
-    }
-    levels[0] = Some(volume);
-    let mut last = volume;
-    for level in levels.iter_mut().take(cfg.levels).skip(1) {
-        if last.w < 2 {
-            break;
+        for row in out.chunks_exact_mut(cols) {
+            let mut sum = 0i32;
+            for v in row.iter_mut() {
+                sum = sum.wrapping_add(*v);
+                *v = sum;
+            }
         }
-        last = halve_width_sum(arena, last)?;
-        *level = Some(last);
     }
     Ok(Pyramid {
-        levels,
+        volume,
+        widths,
         cfg: *cfg,
         h,
         w,
@@ -73,9 +84,7 @@ pub fn pyramid(
 impl Pyramid {
     /// After the arena moved the pyramid `by` bytes down.
     pub fn shift_down(&mut self, by: usize) {
-        for m in self.levels.iter_mut().flatten() {
-            m.off -= by;
-        }
+        self.volume.off -= by;
     }
 
     /// The lookup at field `flow` [1, h, w] (Q16.16), tapped as `stereo.corr`.
@@ -111,26 +120,22 @@ pub fn lookup(
         return Ok(out);
     }
     let (lo, dst) = arena.io(out)?;
-    let flow = view(lo, flow)?;
-    let plane = h * w;
+    let (flow, volume) = (view(lo, flow)?, view(lo, pyramid.volume)?);
+    let (plane, cols) = (h * w, w + 1);
     for k in 0..pyramid.cfg.levels {
         let point = points.get(k).copied().flatten().ok_or(Error::Layout)?;
-        let level = pyramid.levels.get(k).copied().flatten();
-        let volume = match level {
-            Some(m) => view(lo, m)?,
-            None => &[],
-        };
-        let wk = level.map_or(0, |m| m.w);
+        let wk = pyramid.widths.get(k).copied().unwrap_or(0) as i64;
         let outk = dst
             .get_mut(k * taps * plane..(k + 1) * taps * plane)
             .ok_or(Error::Layout)?;
         for (p, &f) in flow.iter().enumerate() {
-            let row = volume.get(p * wk..(p + 1) * wk).unwrap_or(&[]);
-            let column = |c: i64| -> i64 {
-                usize::try_from(c)
-                    .ok()
-                    .and_then(|c| row.get(c))
-                    .map_or(0, |&v| i64::from(v))
+            let row = volume.get(p * cols..(p + 1) * cols).ok_or(Error::Layout)?;
+            let prefix = |j: i64| row.get((j << k) as usize).copied().unwrap_or(0);
+            let column = |j: i64| -> i64 {
+                match (0..wk).contains(&j) {
+                    true => i64::from(prefix(j + 1).wrapping_sub(prefix(j))),
+                    false => 0,
+                }
             };
             let xk = ((((p % w) as i64) << 16) + i64::from(f)) >> k;
             let (i0, frac) = (xk >> 16, xk & 0xFFFF);

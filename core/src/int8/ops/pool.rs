@@ -1,6 +1,5 @@
 //! Pooling in integers: ResNet's 3×3/2 max pool (int8, same scale), the GRU's 3×3/2 window
-//! sums (i16 state → i32; padding counts as 0, the 1/9 is in the next multiplier) and the
-//! correlation pyramid's pairwise column sums.
+//! sums (i16 state → i32; padding counts as 0, the 1/9 is in the next multiplier).
 
 use crate::Error;
 use crate::int8::arena::{Elem, QArena, QMap, view};
@@ -49,24 +48,6 @@ pub fn max_pool_3x3s2(arena: &mut QArena, x: QMap<i8>) -> Result<QMap<i8>, Error
 /// Sums of the inside cells (the padding's cells are 0).
 pub fn sum_pool_3x3s2(arena: &mut QArena, x: QMap<i16>) -> Result<QMap<i32>, Error> {
     pool3x3s2(arena, x, 0i32, |s, v| s + i32::from(v))
-}
-
-/// Rows of `x` ([c·h rows, w]) with each column pair summed, an odd last column dropped
-/// (wrapping: a level of sums of 2^k level-0 columns).
-pub fn halve_width_sum(arena: &mut QArena, x: QMap<i32>) -> Result<QMap<i32>, Error> {
-    let wo = x.w / 2;
-    let out = arena.alloc::<i32>(x.c, x.h, wo)?;
-    if arena.planning() || wo == 0 {
-        return Ok(out);
-    }
-    let (lo, dst) = arena.io(out)?;
-    let src = view(lo, x)?;
-    for (i, o) in src.chunks_exact(x.w).zip(dst.chunks_exact_mut(wo)) {
-        for (o, pair) in o.iter_mut().zip(i.as_chunks::<2>().0) {
-            *o = pair[0].wrapping_add(pair[1]);
-        }
-    }
-    Ok(out)
 }
 
 #[cfg(test)]
@@ -125,19 +106,5 @@ mod tests {
                 }
             }
         }
-    }
-
-    #[test]
-    fn halving_sums_column_pairs_and_drops_an_odd_column() {
-        let mut buf = [0.0f32; 32];
-        let mut arena = QArena::new(&mut buf);
-        let x = arena.alloc::<i32>(1, 2, 5).unwrap();
-        let v = [1, 2, 3, 4, 5, i32::MAX, 1, -7, -8, 100];
-        arena.get_mut(x).unwrap().copy_from_slice(&v);
-        let y = halve_width_sum(&mut arena, x).unwrap();
-        assert_eq!(arena.get(y).unwrap(), &[3, 7, i32::MIN, -15]);
-        let z = halve_width_sum(&mut arena, y).unwrap();
-        let z = halve_width_sum(&mut arena, z).unwrap();
-        assert_eq!((z.w, z.len()), (0, 0));
     }
 }
