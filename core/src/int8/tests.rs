@@ -239,7 +239,8 @@ impl Observer for Recorder {
 
 /// A textured pair: the right image is the left shifted by a few pixels.
 fn pair(h: usize, w: usize) -> (Vec<u8>, Vec<u8>) {
-    let px = |x: usize, y: usize, c: usize| (((x * 37 + y * 91 + c * 53) % 251) ^ ((x * y) % 7)) as u8;
+    let px =
+        |x: usize, y: usize, c: usize| (((x * 37 + y * 91 + c * 53) % 251) ^ ((x * y) % 7)) as u8;
     let left: Vec<u8> = (0..h * w * 3)
         .map(|i| px(i / 3 % w, i / 3 / w, i % 3))
         .collect();
