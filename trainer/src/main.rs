@@ -38,6 +38,8 @@ enum Command {
     Bench(BenchArgs),
     /// Write a checkpoint as an s3m weight file (safetensors, docs/weights-format.md).
     Export(ExportArgs),
+    /// The integer reference's golden vectors of an int8 file (docs/int8-scheme.md).
+    Golden(s3m_trainer::golden::GoldenArgs),
 }
 
 #[derive(Args)]
@@ -214,6 +216,7 @@ fn main() -> ExitCode {
         Command::Eval(args) => report(run_eval(&args)),
         Command::Inspect(args) => report(run_inspect(&args)),
         Command::Export(args) => report(run_export(&args)),
+        Command::Golden(args) => report(s3m_trainer::golden::run(&args)),
         Command::Bench(args) => {
             let mut cfg = args.preset.config(args.classes);
             cfg.task = args.task;

@@ -3,7 +3,7 @@
 //! labels the arg-max of the int8 logits).
 
 use crate::Error;
-use crate::int8::arena::{QMap, view};
+use crate::int8::arena::{QArena, QMap, view};
 use crate::int8::blocks::QCtx;
 use crate::int8::ops::eltwise::argmax;
 use crate::net::Outputs;
@@ -15,11 +15,11 @@ fn source(i: usize, before: usize, n: usize) -> usize {
 }
 
 /// The padded [3, H', W'] int8 input of `image` (planning when `None`).
-pub fn load(ctx: &mut QCtx, pad: &Padding, image: Option<&Image>) -> Result<QMap<i8>, Error> {
+pub fn load(arena: &mut QArena, pad: &Padding, image: Option<&Image>) -> Result<QMap<i8>, Error> {
     let [hp, wp] = pad.padded;
-    let m = ctx.arena.alloc::<i8>(3, hp, wp)?;
+    let m = arena.alloc::<i8>(3, hp, wp)?;
     let Some(image) = image else { return Ok(m) };
-    let dst = ctx.arena.get_mut(m)?;
+    let dst = arena.get_mut(m)?;
     for y in 0..hp {
         let sy = source(y, pad.top, pad.height);
         for x in 0..wp {
@@ -82,4 +82,44 @@ pub fn write_outputs(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use super::*;
+    use crate::int8::ops::testing::Rng;
+    use std::vec::Vec;
+
+    #[test]
+    fn the_input_is_v_minus_128_on_replicate_padding() {
+        let mut rng = Rng::new(71);
+        for (h, w) in [(1, 1), (31, 33), (32, 64), (5, 40)] {
+            let rgb: Vec<u8> = (0..h * w * 3)
+                .map(|i| [0, 255, 128, 127][i % 4].max(rng.u64() as u8 * (i % 3 == 0) as u8))
+                .collect();
+            let image = Image {
+                width: w,
+                height: h,
+                rgb: &rgb,
+            };
+            let pad = Padding::new(h, w).unwrap();
+            let [hp, wp] = pad.padded;
+            let mut buf = std::vec![0.0f32; (3 * hp * wp).div_ceil(4) + 4];
+            let mut arena = QArena::new(&mut buf);
+            let m = load(&mut arena, &pad, Some(&image)).unwrap();
+            let got = arena.get(m).unwrap();
+            for c in 0..3 {
+                for y in 0..hp {
+                    for x in 0..wp {
+                        // The source pixel: the nearest one inside the image.
+                        let sy = (y as i64 - pad.top as i64).clamp(0, h as i64 - 1) as usize;
+                        let sx = (x as i64 - pad.left as i64).clamp(0, w as i64 - 1) as usize;
+                        let v = rgb[(sy * w + sx) * 3 + c] as i32 - 128;
+                        assert_eq!(got[(c * hp + y) * wp + x] as i32, v);
+                    }
+                }
+            }
+        }
+    }
 }

@@ -132,9 +132,9 @@ fn forward(
 ) -> Result<(), Error> {
     let cfg = *ctx.file.config();
     ctx.stage(Stage::Input);
-    let left = input::load(ctx, pad, pair.map(|p| p.0))?;
+    let left = input::load(&mut ctx.arena, pad, pair.map(|p| p.0))?;
     let right = match cfg.task.has_stereo() {
-        true => Some(input::load(ctx, pad, pair.map(|p| p.1))?),
+        true => Some(input::load(&mut ctx.arena, pad, pair.map(|p| p.1))?),
         false => None,
     };
     ctx.stage(Stage::Encoder);

@@ -4,12 +4,11 @@
 
 use crate::Error;
 use crate::config::Config;
-use crate::int8::arena::QMap;
+use crate::int8::arena::{QMap, view};
 use crate::int8::blocks::QCtx;
 use crate::int8::ops::eltwise::{self, Point};
 use crate::int8::ops::pool::sum_pool_3x3s2;
 use crate::int8::ops::resize::bilinear;
-use crate::int8::ops::rshr;
 use crate::int8::ops::table::Table;
 use crate::name::Name;
 
@@ -53,7 +52,7 @@ fn motion(
 /// σ or tanh of sat16(gate + context), in place on the gate.
 fn activate(ctx: &mut QCtx, g: QMap<i16>, context: QMap<i16>, table: &Table) -> Result<(), Error> {
     eltwise::zip(&mut ctx.arena, g, context, |g, c| {
-        table.apply((i32::from(g) + i32::from(c)).clamp(i16::MIN.into(), i16::MAX.into()) as i16)
+        table.apply(eltwise::sat_add16(g, c))
     })
 }
 
@@ -80,21 +79,15 @@ fn gru(
     let r = ctx.conv12(&name.join("convr"), &hx[..parts], n, 3)?;
     activate(ctx, r, context.channels(n, n)?, &sigmoid)?;
     // rh = rshr(r·h, 15), then the level's hidden point.
-    eltwise::zip(&mut ctx.arena, r, h, |r, h| {
-        rshr(i64::from(r) * i64::from(h), 15) as i16
-    })?;
+    eltwise::zip(&mut ctx.arena, r, h, eltwise::q15_mul)?;
     hx[0] = eltwise::point(&mut ctx.arena, &hidden, r)?;
     let q = ctx.conv12(&name.join("convq"), &hx[..parts], n, 3)?;
     activate(ctx, q, context.channels(2 * n, n)?, &tanh)?;
     if !ctx.arena.planning() {
         let (lo, qs) = ctx.arena.io(q)?;
-        let (hs, zs) = (
-            crate::int8::arena::view(lo, h)?,
-            crate::int8::arena::view(lo, z)?,
-        );
+        let (hs, zs) = (view(lo, h)?, view(lo, z)?);
         for ((q, &h), &z) in qs.iter_mut().zip(hs).zip(zs) {
-            let (h, d) = (i64::from(h), i64::from(*q) - i64::from(h));
-            *q = (h + rshr(i64::from(z) * d, 15)).clamp(i16::MIN.into(), i16::MAX.into()) as i16;
+            *q = eltwise::gru_blend(h, z, *q);
         }
     }
     ctx.arena.copy(q, h)?;

@@ -159,6 +159,22 @@ pub fn zip<T: Elem, U: Elem>(
     Ok(())
 }
 
+/// The GRU's Q0.15 product `rshr(a·b, 15)` (r·h).
+pub fn q15_mul(a: i16, b: i16) -> i16 {
+    i16::sat(super::rshr(i64::from(a) * i64::from(b), 15))
+}
+
+/// The GRU's new state `sat16(h + rshr(z·(q − h), 15))`.
+pub fn gru_blend(h: i16, z: i16, q: i16) -> i16 {
+    let (h, d) = (i64::from(h), i64::from(q) - i64::from(h));
+    i16::sat(h + super::rshr(i64::from(z) * d, 15))
+}
+
+/// A gate's pre-activation `sat16(conv + context)` (both Q3.12).
+pub fn sat_add16(a: i16, b: i16) -> i16 {
+    a.saturating_add(b)
+}
+
 /// The class of the largest logit, the lowest class among equal ones (0 for none).
 pub fn argmax(logits: impl Iterator<Item = i8>) -> u8 {
     let mut best = (0u8, i8::MIN);
@@ -278,6 +294,43 @@ mod tests {
         // Level 0's pair (7, 9) is not a valid multiplier.
         let (r, zb) = (le(&[7, 9]), le(&[0]));
         assert!(Point::read(&tensor("r", &r, 2), &tensor("z", &zb, 1), 0).is_err());
+    }
+
+    #[test]
+    fn gru_arithmetic_matches_the_definition_at_the_edges() {
+        let mut rng = Rng::new(14);
+        let edges = [
+            i16::MIN,
+            i16::MIN + 1,
+            -16384,
+            -1,
+            0,
+            1,
+            16384,
+            i16::MAX - 1,
+            i16::MAX,
+        ];
+        let check = |a: i16, b: i16, c: i16| {
+            let r = |v: i64| (v + (1 << 14)) >> 15;
+            let sat = |v: i64| v.clamp(-32768, 32767);
+            assert_eq!(q15_mul(a, b) as i64, sat(r(a as i64 * b as i64)), "{a}·{b}");
+            let blend = sat(a as i64 + r(b as i64 * (c as i64 - a as i64)));
+            assert_eq!(gru_blend(a, b, c) as i64, blend, "h {a} z {b} q {c}");
+            assert_eq!(sat_add16(a, b) as i64, sat(a as i64 + b as i64));
+        };
+        for &a in &edges {
+            for &b in &edges {
+                for &c in &edges {
+                    check(a, b, c);
+                }
+            }
+        }
+        for _ in 0..20_000 {
+            check(rng.i16_edgy(), rng.i16_edgy(), rng.i16_edgy());
+        }
+        // −1 · −1 in Q0.15 saturates at 32767; z = 1.0 (32767) almost replaces h by q.
+        assert_eq!(q15_mul(i16::MIN, i16::MIN), i16::MAX);
+        assert_eq!(gru_blend(-32768, 32767, 32767), 32765);
     }
 
     #[test]
