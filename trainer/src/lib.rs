@@ -5,6 +5,7 @@ pub mod augment;
 pub mod config;
 pub mod data;
 pub mod export;
+pub mod golden;
 pub mod inspect;
 pub mod loss;
 pub mod model;
