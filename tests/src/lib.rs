@@ -1,5 +1,6 @@
 //! Helpers shared by the cross-crate tests in `tests/tests/`.
 
+pub mod int8;
 pub mod parity;
 
 use std::path::PathBuf;
@@ -33,4 +34,40 @@ pub fn reseal(file: &mut [u8]) {
         &file[at + 8..],
     );
     file[at..at + 8].copy_from_slice(format!("{crc:08x}").as_bytes());
+}
+
+/// The knobs the presets leave at one value, each varied on `base`: instance-norm matching
+/// features (`paper`), concatenation fusion, bottleneck E^D blocks, the `alt` correlation,
+/// fewer GRU levels, slow-fast at 1/8, an E^D with deeper stages.
+pub fn knob_variants(
+    base: s3m_trainer::config::ModelConfig,
+) -> Vec<(&'static str, s3m_trainer::config::ModelConfig)> {
+    use s3m_trainer::config::{BlockKind, CorrImpl, Fusion, Norm};
+    let mut variants = Vec::new();
+    let mut v = base.clone();
+    v.encoder.matching_norm = Norm::Instance;
+    v.encoder.norm = Norm::Instance;
+    variants.push(("instance norm", v));
+    let mut v = base.clone();
+    v.ffa.fusion = Fusion::Concat;
+    variants.push(("concat fusion", v));
+    let mut v = base.clone();
+    v.ffa.disparity_encoder.block = BlockKind::Bottleneck;
+    v.ffa.disparity_encoder.blocks = [1, 2, 1, 1];
+    variants.push(("bottleneck E^D", v));
+    let mut v = base.clone();
+    v.corr.implementation = CorrImpl::Alt;
+    v.corr.levels = 3;
+    variants.push(("alt correlation", v));
+    let mut v = base.clone();
+    v.update.gru_levels = 1;
+    v.ffa.taps = [1, 2, 3];
+    variants.push(("one GRU level", v));
+    let mut v = base;
+    v.encoder.n_downsample = 3;
+    v.update.gru_levels = 2;
+    v.update.slow_fast = true;
+    v.ffa.taps = [1, 2, 3];
+    variants.push(("1/8 slow-fast", v));
+    variants
 }

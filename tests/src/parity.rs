@@ -36,7 +36,7 @@ pub fn stereo_pair(h: u32, w: u32, shift: u32, seed: u64) -> (RgbImage, RgbImage
 }
 
 /// The core's view of an image.
-fn image(img: &RgbImage) -> Image<'_> {
+pub fn image(img: &RgbImage) -> Image<'_> {
     let (w, h) = img.dimensions();
     Image {
         width: w as usize,

@@ -72,40 +72,11 @@ fn f16_files_match_burn_with_the_same_rounded_weights() {
     }
 }
 
-/// The knobs the presets leave at one value: instance-norm matching features (`paper`),
-/// concatenation fusion, bottleneck E^D blocks, the `alt` correlation, fewer GRU levels,
-/// slow-fast at 1/8, an E^D with deeper stages.
+/// Every open knob (tests/src/lib.rs `knob_variants`) against Burn.
 #[test]
 fn every_open_knob_matches_burn() {
-    use s3m_trainer::config::{BlockKind, CorrImpl, Fusion, Norm};
     let device = device(44);
-    let base = Preset::Tiny.config(VKITTI2.len());
-    let mut variants = Vec::new();
-    let mut v = base.clone();
-    v.encoder.matching_norm = Norm::Instance;
-    v.encoder.norm = Norm::Instance;
-    variants.push(("instance norm", v));
-    let mut v = base.clone();
-    v.ffa.fusion = Fusion::Concat;
-    variants.push(("concat fusion", v));
-    let mut v = base.clone();
-    v.ffa.disparity_encoder.block = BlockKind::Bottleneck;
-    v.ffa.disparity_encoder.blocks = [1, 2, 1, 1];
-    variants.push(("bottleneck E^D", v));
-    let mut v = base.clone();
-    v.corr.implementation = CorrImpl::Alt;
-    v.corr.levels = 3;
-    variants.push(("alt correlation", v));
-    let mut v = base.clone();
-    v.update.gru_levels = 1;
-    v.ffa.taps = [1, 2, 3];
-    variants.push(("one GRU level", v));
-    let mut v = base.clone();
-    v.encoder.n_downsample = 3;
-    v.update.gru_levels = 2;
-    v.update.slow_fast = true;
-    v.ffa.taps = [1, 2, 3];
-    variants.push(("1/8 slow-fast", v));
+    let variants = s3m_tests::knob_variants(Preset::Tiny.config(VKITTI2.len()));
     for (what, cfg) in variants {
         let net = S3mNet::new(&cfg, &device).expect(what);
         let file = export(&net, &VKITTI2, Precision::F32);

@@ -105,6 +105,40 @@ fn tiny_overfits_one_synthetic_pair() {
             );
         }
     }
+    // The trained weights in int8 (issue 5): BN statistics that are not the identity folded,
+    // core == reference bit for bit, and the integer network still fits the pair.
+    let float = s3m_trainer::export::export(&model, classes, Precision::F32);
+    let sample = set.sample(0).unwrap();
+    let pair = (sample.left.clone(), sample.right.clone());
+    let q = s3m_tests::int8::quantised(&float, std::slice::from_ref(&pair));
+    s3m_tests::int8::assert_bit_exact("trained tiny int8", &q, &pair);
+    let run = s3m_tests::int8::core_run(&q, &pair);
+    let gt = sample.gt.disparity.as_ref().unwrap();
+    let (w, h) = pair.0.dimensions();
+    let (mut sum, mut n) = (0.0f64, 0usize);
+    for y in 0..h {
+        for x in 0..w {
+            if let Some(d) = gt.get(x, y) {
+                sum += f64::from((run.disparity[(y * w + x) as usize] - d).abs());
+                n += 1;
+            }
+        }
+    }
+    let gt_labels = sample.gt.labels.as_ref().unwrap();
+    let valid: Vec<_> = run
+        .labels
+        .iter()
+        .zip(&gt_labels.ids)
+        .filter(|(_, g)| **g != 255)
+        .collect();
+    let agree = valid.iter().filter(|(a, g)| a == g).count() as f64 / valid.len() as f64;
+    eprintln!(
+        "trained tiny int8: EPE {:.3} px, Acc {:.2} %",
+        sum / n as f64,
+        100.0 * agree
+    );
+    assert!(sum / (n as f64) < 1.0, "int8 EPE {}", sum / n as f64);
+    assert!(agree > 0.9, "int8 pixel accuracy {agree}");
 }
 
 /// A run stopped after 3 of 6 steps (checkpoint every 2, so step 3 is lost and redone) and

@@ -2,7 +2,7 @@
 //! and the table checks that run once the checksum has been verified.
 
 use super::json::{Lexer, SyntaxError};
-use super::metadata::KEYS;
+use super::metadata::{HOST_KEYS, KEYS};
 use super::{DType, Entry, MAX_TENSORS, PREFIX, Precision};
 use crate::Error;
 use crate::name::{MAX_NAME, Name};
@@ -59,6 +59,9 @@ impl<'a> Reader<'a> {
         let mut first = true;
         while let Some((key, _)) = lx.next_key(&mut first).map_err(syntax)? {
             let value = lx.string().map_err(syntax)?;
+            if HOST_KEYS.contains(&key) {
+                continue;
+            }
             let i = KEYS.iter().position(|k| *k == key);
             match i.and_then(|i| Some((self.meta.get_mut(i)?, *KEYS.get(i)?))) {
                 Some((slot @ None, _)) => *slot = Some(value),

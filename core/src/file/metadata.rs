@@ -25,6 +25,11 @@ pub const KEYS: [&str; 10] = [
     "checksum",
 ];
 
+/// Optional `__metadata__` keys for host tools, which the core accepts (the checksum covers
+/// them) and never interprets: `quantisation` (an int8 file's calibration record and every
+/// tap's real meaning, docs/int8-scheme.md) changes nothing the device computes.
+pub const HOST_KEYS: [&str; 1] = ["quantisation"];
+
 /// The length of the checksum value's `crc32:` prefix.
 pub const CHECKSUM_PREFIX: usize = 6;
 

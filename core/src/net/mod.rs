@@ -16,7 +16,8 @@ pub mod upsample;
 use crate::Error;
 use crate::arena::{Arena, Map};
 use crate::config::Config;
-use crate::file::WeightFile;
+use crate::file::{Precision, WeightFile};
+use crate::int8::Int8Model;
 use crate::name::Name;
 use blocks::Ctx;
 use input::{Image, Padding};
@@ -86,10 +87,18 @@ pub struct Stats {
     pub scratch_high_water: usize,
 }
 
-/// A validated weight file, ready to run. Borrows the file's bytes; nothing is copied.
+/// A validated weight file, ready to run: f32 and f16 files run the float network of this
+/// module, int8 files the integer network of [`crate::int8`]. Borrows the file's bytes;
+/// nothing is copied.
 #[derive(Debug)]
 pub struct Model<'a> {
-    file: WeightFile<'a>,
+    network: Network<'a>,
+}
+
+#[derive(Debug)]
+enum Network<'a> {
+    Float(WeightFile<'a>),
+    Int8(Int8Model<'a>),
 }
 
 /// The size every tensor lookup is checked at when a model is loaded.
@@ -100,41 +109,56 @@ impl<'a> Model<'a> {
     /// dtype and shape of every tensor the configured network reads (by planning a forward),
     /// and that it reads every tensor of the file.
     pub fn new(bytes: &'a [u8]) -> Result<Self, Error> {
-        let model = Self {
-            file: WeightFile::parse(bytes)?,
-        };
+        let file = WeightFile::parse(bytes)?;
+        if file.precision() == Precision::Int8 {
+            return Ok(Self {
+                network: Network::Int8(Int8Model::from_file(file)?),
+            });
+        }
         let pad = Padding::new(PLAN_PROBE, PLAN_PROBE)?;
         let mut quiet = ();
-        let mut ctx = Ctx::new(&model.file, Arena::planner(), &mut quiet);
+        let mut ctx = Ctx::new(&file, Arena::planner(), &mut quiet);
         forward(&mut ctx, &pad, None, None)?;
         if let Some(name) = ctx.unused() {
             return Err(Error::UnusedTensor {
                 name: Name::from(name),
             });
         }
-        Ok(model)
+        Ok(Self {
+            network: Network::Float(file),
+        })
     }
 
     pub fn config(&self) -> &Config {
-        self.file.config()
+        self.file().config()
     }
 
     pub fn file(&self) -> &WeightFile<'a> {
-        &self.file
+        match &self.network {
+            Network::Float(file) => file,
+            Network::Int8(model) => model.file(),
+        }
     }
 
     /// Exact scratch length in f32 elements for an input of `height` × `width`.
     pub fn scratch_len(&self, height: usize, width: usize) -> Result<usize, Error> {
+        let file = match &self.network {
+            Network::Float(file) => file,
+            Network::Int8(model) => return model.scratch_len(height, width),
+        };
         let pad = Padding::new(height, width)?;
         let mut quiet = ();
-        let mut ctx = Ctx::new(&self.file, Arena::planner(), &mut quiet);
+        let mut ctx = Ctx::new(file, Arena::planner(), &mut quiet);
         forward(&mut ctx, &pad, None, None)?;
         Ok(ctx.arena.high_water())
     }
 
     /// Exact scratch size in bytes for an input of `height` × `width`.
     pub fn scratch_bytes(&self, height: usize, width: usize) -> Result<usize, Error> {
-        Ok(self.scratch_len(height, width)? * 4)
+        match &self.network {
+            Network::Float(_) => Ok(self.scratch_len(height, width)? * 4),
+            Network::Int8(model) => model.scratch_bytes(height, width),
+        }
     }
 
     /// Runs the network on a rectified pair (RGB8, same size). Single-threaded, no
@@ -147,6 +171,10 @@ impl<'a> Model<'a> {
         outputs: &mut Outputs,
         observer: &mut dyn Observer,
     ) -> Result<Stats, Error> {
+        let file = match &self.network {
+            Network::Float(file) => file,
+            Network::Int8(model) => return model.infer(left, right, scratch, outputs, observer),
+        };
         let pad = input::check_pair(left, right)?;
         input::check_outputs(&pad, self.config(), outputs)?;
         let needed = self.scratch_len(pad.height, pad.width)?;
@@ -156,7 +184,7 @@ impl<'a> Model<'a> {
                 got: scratch.len() * 4,
             });
         }
-        let mut ctx = Ctx::new(&self.file, Arena::new(scratch), observer);
+        let mut ctx = Ctx::new(file, Arena::new(scratch), observer);
         forward(&mut ctx, &pad, Some((left, right)), Some(outputs))?;
         Ok(Stats {
             scratch_high_water: ctx.arena.high_water() * 4,
