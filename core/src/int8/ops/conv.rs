@@ -163,7 +163,10 @@ fn accumulate_row(acc: &mut [i32], row: &[i8], taps: &[i8], g: &Geometry) {
         let (Some(dst), Some(src)) = (acc.get_mut(x_lo..x_hi), row.get(start..)) else {
             continue;
         };
-        let term = |x: i8| (i32::from(x) - g.fill).wrapping_mul(wv);
+        // |x − fill| ≤ 255 and |w| ≤ 127, so the product fits i16 exactly (32385): 16-bit
+        // multiplies vectorise on every x86-64 and aarch64, 32-bit ones need SSE4.1.
+        let (fill, wv) = (g.fill as i16, wv as i16);
+        let term = |x: i8| i32::from((i16::from(x).wrapping_sub(fill)).wrapping_mul(wv));
         if g.stride == 1 {
             for (a, &x) in dst.iter_mut().zip(src) {
                 *a = a.wrapping_add(term(x));
