@@ -124,7 +124,10 @@ fn the_real_kitti_frame_is_bit_exact() {
         image::imageops::crop_imm(&img, 500, 200, 192, 96).to_image()
     };
     let pair = (read("image_2"), read("image_3"));
-    let q = quantised(&float_file(&tiny(Task::Joint), 95), &[pair.clone()]);
+    let q = quantised(
+        &float_file(&tiny(Task::Joint), 95),
+        std::slice::from_ref(&pair),
+    );
     assert_bit_exact("KITTI 000000_10 crop", &q, &pair);
 }
 

@@ -259,9 +259,9 @@ pub fn layers(
     Ok(out)
 }
 
-fn metrics(args: &ParityArgs, model: &PathBuf) -> Result<Scores, CliError> {
+fn metrics(args: &ParityArgs, model: &std::path::Path) -> Result<Scores, CliError> {
     let eval = EvalArgs {
-        model: model.clone(),
+        model: model.to_path_buf(),
         data: args.data.clone(),
         format: args.format,
         max_disparity: s3m_core::metrics::MAX_DISPARITY,

@@ -113,7 +113,9 @@ impl Observer for Ranges {
 }
 
 impl Ranges {
-    /// Runs `model` on one pair (RGB8, `h`×`w`) and records its taps.
+    /// Runs `model` on one pair (RGB8, `h`×`w`) and records its taps. (The core's error is
+    /// returned once per frame: its size costs nothing.)
+    #[allow(clippy::result_large_err)]
     pub fn run(
         &mut self,
         model: &Model,

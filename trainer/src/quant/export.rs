@@ -387,7 +387,7 @@ impl Writer<'_> {
                 .collect();
             let sum: i64 = qs.iter().sum();
             let bq = (b[ch] / (qin.scale * s_w) - qin.zero * sum as f64).round_ties_even();
-            if !(bq.abs() + (k as f64) * 127.0 * 128.0 < 2f64.powi(31)) {
+            if bq.is_nan() || bq.abs() + (k as f64) * 127.0 * 128.0 >= 2f64.powi(31) {
                 return Err(QuantError::Overflow {
                     layer: c.name.clone(),
                     k,

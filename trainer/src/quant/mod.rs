@@ -19,11 +19,14 @@ use export::{Options, QuantError};
 #[derive(Debug, thiserror::Error)]
 pub enum CalibrationError {
     #[error("the float model: {0}")]
-    Model(s3m_core::Error),
+    Model(Box<s3m_core::Error>),
     #[error(transparent)]
     Data(#[from] DataError),
     #[error("calibration frame {id}: {source}")]
-    Frame { id: String, source: s3m_core::Error },
+    Frame {
+        id: String,
+        source: Box<s3m_core::Error>,
+    },
     #[error("the calibration set {0} has no frames")]
     Empty(String),
     #[error(transparent)]
@@ -46,7 +49,8 @@ pub fn int8_from_float(
     opts: &Options,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<Exported, CalibrationError> {
-    let model = s3m_core::Model::new(float_file).map_err(CalibrationError::Model)?;
+    let model =
+        s3m_core::Model::new(float_file).map_err(|e| CalibrationError::Model(Box::new(e)))?;
     let picked = calibration_frames(set, frames);
     if picked.is_empty() {
         return Err(CalibrationError::Empty(set.root().display().to_string()));
@@ -65,7 +69,7 @@ pub fn int8_from_float(
             )
             .map_err(|source| CalibrationError::Frame {
                 id: s.id.clone(),
-                source,
+                source: Box::new(source),
             })?;
         progress(done + 1, picked.len());
     }
