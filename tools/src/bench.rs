@@ -1,5 +1,7 @@
-//! `s3m bench`: inference time of a weight file on one thread, the core's f32 forward against
-//! the trainer's Burn forward with the same weights, on a synthetic textured pair.
+//! `s3m bench`: inference speed of a weight file on one thread — frames per second, latency
+//! p50/p99 — with its MACs, model bytes and scratch bytes: the core's forward against the
+//! trainer's Burn forward with the same weights and, with `--quant`, the core's int8 path, on
+//! a synthetic textured pair at each `--size` (default 1248×384 and 640×192).
 //!
 //! Every implementation is an [`Engine`]; one row of the table per engine and size. The first
 //! engine is the reference: the others' ratio and max |disparity difference| are relative to
@@ -24,7 +26,7 @@ pub struct BenchArgs {
     #[arg(long)]
     pub model: PathBuf,
     /// Input size WxH; repeat for several sizes.
-    #[arg(long = "size", value_parser = parse_size, default_value = "1248x384")]
+    #[arg(long = "size", value_parser = parse_size, default_values = ["1248x384", "640x192"])]
     pub sizes: Vec<(usize, usize)>,
     /// Timed runs per engine and size, after one warm-up run.
     #[arg(long, default_value_t = 3)]
@@ -153,6 +155,14 @@ impl Row {
             n => (t[n / 2 - 1] + t[n / 2]) / 2,
         }
     }
+
+    /// The nearest-rank percentile `p` (0–100) of the runs: with few runs p99 is the slowest.
+    pub fn percentile(&self, p: f64) -> Duration {
+        let mut t = self.times.clone();
+        t.sort();
+        let rank = ((p / 100.0 * t.len() as f64).ceil() as usize).clamp(1, t.len().max(1));
+        t.get(rank - 1).copied().unwrap_or_default()
+    }
 }
 
 /// Warm-up, then `runs` timed runs.
@@ -248,7 +258,16 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
         );
     }
     println!("1 thread, {} runs after 1 warm-up", args.runs);
+    let device = s3m_trainer::cpu_device();
+    let cfg = header.model_config()?;
     for &(w, h) in &args.sizes {
+        let macs = s3m_trainer::inspect::macs(&cfg, h, w, &device)
+            .map_err(|e| format!("{}: MACs at {w}x{h}: {e}", path.display()))?;
+        println!(
+            "size {w}x{h}: {:.2} GMAC per frame ({:.2} G per GRU iteration)",
+            macs.total as f64 / 1e9,
+            macs.per_iteration as f64 / 1e9
+        );
         for (p, m, _) in &models {
             let scratch = m
                 .scratch_bytes(h, w)
@@ -272,8 +291,8 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
 /// The table of one size: the first row is the reference.
 pub fn print_rows(rows: &[Row]) {
     println!(
-        "  {:<10} {:>10} {:>10} {:>9} {:>14}",
-        "engine", "min ms", "median ms", "× ref", "max |Δd| px"
+        "  {:<10} {:>8} {:>10} {:>10} {:>10} {:>9} {:>14}",
+        "engine", "fps", "p50 ms", "p99 ms", "min ms", "× ref", "max |Δd| px"
     );
     let Some(reference) = rows.first() else {
         return;
@@ -286,10 +305,12 @@ pub fn print_rows(rows: &[Row]) {
             _ => "-".into(),
         };
         println!(
-            "  {:<10} {:>10.2} {:>10.2} {:>9.2} {:>14}",
+            "  {:<10} {:>8.3} {:>10.1} {:>10.1} {:>10.1} {:>9.2} {:>14}",
             row.engine,
-            ms(row.min()),
+            1.0 / row.median().as_secs_f64().max(1e-12),
             ms(row.median()),
+            ms(row.percentile(99.0)),
+            ms(row.min()),
             ratio,
             diff
         );
