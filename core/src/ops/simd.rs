@@ -19,6 +19,15 @@ pub fn row_3x1_interior(out: &mut [f32], row: &[f32], w: [f32; 3]) -> bool {
     false
 }
 
+/// Whether the CPU has AVX2 and FMA (probed once, here): the int8 kernels ask the same probe.
+pub fn avx2_fma() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    let found = x86::available();
+    #[cfg(not(target_arch = "x86_64"))]
+    let found = false;
+    found
+}
+
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use core::arch::x86_64::*;

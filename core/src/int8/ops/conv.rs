@@ -3,11 +3,14 @@
 //! then (m, t) per output channel and the caller's output rule (int8 with zero point and
 //! optional ReLU, Q3.12 or Q16.16).
 //!
-//! The fill is folded once per output channel: base[o] = bias[o] + fill·Σw[o], after which
-//! each tap inside the map adds (x − fill)·w. That is the same integer as the definition
-//! (each padded tap contributes fill·w, each inside tap x·w); sums wrap modulo 2^32, so the
-//! result is the definition's whenever the exporter's no-overflow proof holds, and defined
-//! (never a panic) when a file breaks it.
+//! Each input row is copied once per block of output channels into a ring of padded rows (the
+//! fill on both sides, as the definition reads it), so the kernel sums x·w over every tap with
+//! no edge cases; sums wrap modulo 2^32, so the result is the definition's whenever the
+//! exporter's no-overflow proof holds, and defined (never a panic) when a file breaks it.
+//!
+//! The kernel ([`rows_portable`], and its AVX2 twin in [`super::simd`]) takes the rows in
+//! pairs and keeps a block's accumulators across all of them: the AVX2 one multiplies the two
+//! rows' bytes with one `pmaddwd` (|x·w| ≤ 2^14, so the pair's sum is exact in i32).
 
 use super::Requant;
 use crate::Error;
@@ -36,24 +39,117 @@ impl ConvParams<'_> {
             name: Name::from(self.requant.name),
         })
     }
+}
 
-    /// bias[o] + fill·Σw[o] (wrapping).
-    fn base(&self, o: usize) -> Result<i32, Error> {
-        let n = self.cin * self.k * self.k;
-        let w = self.weight.get(o * n..(o + 1) * n).ok_or(Error::Layout)?;
-        let sum = w.iter().fold(0i32, |s, &w| s.wrapping_add(i32::from(w)));
-        Ok(self
-            .bias
-            .i32_at(o)?
-            .wrapping_add(self.fill.wrapping_mul(sum)))
+/// Output channels computed together (each input row is read once per block, and the
+/// block's accumulators stay in registers across all input rows).
+pub const BLOCK: usize = 8;
+
+/// Output columns per kernel tile: accumulator rows are padded to a multiple of it.
+pub const TILE: usize = 8;
+
+/// The padded input rows of one kernel call: pair `i` is the rows at byte offsets
+/// `offs[2i]` and `offs[2i + 1]` of `bytes`, each `len` bytes long (padded column q holds
+/// input column q − k/2, or the fill outside the row).
+pub struct Rows<'a> {
+    pub bytes: &'a [i8],
+    pub offs: &'a [u32],
+    pub len: usize,
+}
+
+impl Rows<'_> {
+    fn row(&self, off: u32) -> Option<&[i8]> {
+        let off = usize::try_from(off).ok()?;
+        self.bytes.get(off..off.checked_add(self.len)?)
     }
 }
 
-/// Output channels computed together (each input row is read once per block).
-const BLOCK: usize = 8;
+/// Sizes of one kernel call: `n` accumulator rows of `rw` (a multiple of [`TILE`]) i32 each,
+/// of which the first `wo` are outputs; `k` taps per row at `stride`.
+#[derive(Clone, Copy, Debug)]
+pub struct Kern {
+    pub n: usize,
+    pub k: usize,
+    pub stride: usize,
+    pub wo: usize,
+    pub rw: usize,
+}
+
+/// A pair's two weights as one i32 (row a's in the low half, row b's in the high half), the
+/// operand layout of `pmaddwd`.
+pub const fn pair_word(a: i8, b: i8) -> i32 {
+    ((a as i16 as u16 as u32) | ((b as i16 as u16 as u32) << 16)) as i32
+}
+
+/// acc[j·rw + x] += Σ_i Σ_kx a_i[s·x + kx]·w_a + b_i[s·x + kx]·w_b for x < wo, where
+/// (w_a, w_b) is `w[(i·k + kx)·n + j]` (see [`pair_word`]). Rows or weights out of range are
+/// skipped (the callers never pass them).
+pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
+    let (n, k, s) = (g.n, g.k, g.stride);
+    if n == 0 || k == 0 || s == 0 || g.rw == 0 {
+        return;
+    }
+    // x·w fits i16 exactly (|x·w| ≤ 2^14): 16-bit multiplies vectorise everywhere (NEON's
+    // smull, SSE2's pmullw); a pair's sum needs the i32.
+    let t = |x: i8, w: i16| i32::from(i16::from(x).wrapping_mul(w));
+    for (pair, wi) in rows.offs.chunks_exact(2).zip(w.chunks_exact(k * n)) {
+        let (Some(a), Some(b)) = (rows.row(pair[0]), rows.row(pair[1])) else {
+            continue;
+        };
+        for (j, out) in acc.chunks_exact_mut(g.rw).take(n).enumerate() {
+            let Some(out) = out.get_mut(..g.wo) else {
+                continue;
+            };
+            let tap = |kx: usize| {
+                let v = wi.get(kx * n + j).copied().unwrap_or(0);
+                (v as i16, (v >> 16) as i16)
+            };
+            match (k, s) {
+                (1, 1) => {
+                    let (wa, wb) = tap(0);
+                    for ((o, &xa), &xb) in out.iter_mut().zip(a).zip(b) {
+                        *o = o.wrapping_add(t(xa, wa) + t(xb, wb));
+                    }
+                }
+                (3, 1) => {
+                    let ((a0, b0), (a1, b1), (a2, b2)) = (tap(0), tap(1), tap(2));
+                    let (Some(ra), Some(rb)) =
+                        (a.get(1..).zip(a.get(2..)), b.get(1..).zip(b.get(2..)))
+                    else {
+                        continue;
+                    };
+                    let xs = a
+                        .iter()
+                        .zip(ra.0)
+                        .zip(ra.1)
+                        .zip(b.iter().zip(rb.0).zip(rb.1));
+                    for (o, (((&xa0, &xa1), &xa2), ((&xb0, &xb1), &xb2))) in out.iter_mut().zip(xs)
+                    {
+                        let sa = t(xa0, a0) + t(xa1, a1) + t(xa2, a2);
+                        let sb = t(xb0, b0) + t(xb1, b1) + t(xb2, b2);
+                        *o = o.wrapping_add(sa + sb);
+                    }
+                }
+                _ => {
+                    for kx in 0..k {
+                        let (wa, wb) = tap(kx);
+                        let (Some(a), Some(b)) = (a.get(kx..), b.get(kx..)) else {
+                            continue;
+                        };
+                        let xs = a.iter().step_by(s).zip(b.iter().step_by(s));
+                        for (o, (&xa, &xb)) in out.iter_mut().zip(xs) {
+                            *o = o.wrapping_add(t(xa, wa) + t(xb, wb));
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
 
 /// `p` over the concatenation of `inputs` (equal sizes, Σc = cin) with `stride`; each
-/// output value is `out(requant(acc, m[o], t[o]))`. Accumulator rows live above the output.
+/// output value is `out(requant(acc, m[o], t[o]))`. The accumulator rows, the block's packed
+/// weights, the row table and the ring of padded input rows live above the output.
 pub fn conv<T: Elem>(
     arena: &mut QArena,
     inputs: &[QMap<i8>],
@@ -61,67 +157,138 @@ pub fn conv<T: Elem>(
     stride: usize,
     out: impl Fn(i64) -> T,
 ) -> Result<QMap<T>, Error> {
+    conv_with(arena, inputs, p, stride, out, true)
+}
+
+/// [`conv`], with the SIMD kernel allowed (`simd`) or the portable one forced (tests).
+fn conv_with<T: Elem>(
+    arena: &mut QArena,
+    inputs: &[QMap<i8>],
+    p: &ConvParams,
+    stride: usize,
+    out: impl Fn(i64) -> T,
+    simd: bool,
+) -> Result<QMap<T>, Error> {
     let first = inputs.first().ok_or(Error::Layout)?;
-    let (h, w, k) = (first.h, first.w, p.k);
+    let (h, w, k, cin) = (first.h, first.w, p.k, p.cin);
     let given: usize = inputs.iter().map(|m| m.c).sum();
     if k == 0
         || stride == 0
-        || given != p.cin
-        || p.weight.len() != p.cout * p.cin * k * k
+        || given != cin
+        || p.weight.len() != p.cout * cin * k * k
         || inputs.iter().any(|m| !m.same_size(first))
         || h + 2 * (k / 2) < k
         || w + 2 * (k / 2) < k
     {
         return Err(Error::Layout);
     }
+    let fill = i8::try_from(p.fill).map_err(|_| Error::Layout)?;
     let (ho, wo) = (out_side(h, k, stride), out_side(w, k, stride));
     let dst_map = arena.alloc::<T>(p.cout, ho, wo)?;
     let block = BLOCK.min(p.cout).max(1);
-    let tmp = arena.alloc::<i32>(1, block, wo)?;
+    let pad = k / 2;
+    // Padded rows hold every column a tile reads: s·rw + k − 1 ≥ w + 2·pad.
+    let rw = wo.div_ceil(TILE) * TILE;
+    let len = mul(stride, rw)?.checked_add(k - 1).ok_or(Error::Layout)?;
+    let nrows = mul(k, cin)?;
+    let pairs = nrows.div_ceil(2);
+    // i32 words: accumulators, packed weights, the row table (u32), the ring of k·cin rows
+    // and one row of fill.
+    let n_acc = mul(block, rw)?;
+    let n_w = mul(mul(pairs, k)?, block)?;
+    let n_offs = 2 * pairs;
+    let ring_bytes = mul(nrows + 1, len)?;
+    let total = [n_acc, n_w, n_offs, ring_bytes.div_ceil(4)]
+        .iter()
+        .try_fold(0usize, |a, &b| a.checked_add(b))
+        .ok_or(Error::Layout)?;
+    let tmp = arena.alloc::<i32>(1, 1, total)?;
     if arena.planning() {
         arena.release(tmp.off);
         return Ok(dst_map);
     }
-    let (lo, dst, acc) = arena.io2(dst_map, tmp)?;
-    let g = Geometry {
-        w,
-        wo,
-        k,
-        stride,
-        fill: p.fill,
-    };
-    let wlen = p.cin * k * k;
+    let (lo, dst, tmp_buf) = arena.io2(dst_map, tmp)?;
+    let (acc, rest) = tmp_buf.split_at_mut_checked(n_acc).ok_or(Error::Layout)?;
+    let (wbuf, rest) = rest.split_at_mut_checked(n_w).ok_or(Error::Layout)?;
+    let (offs, ring) = rest.split_at_mut_checked(n_offs).ok_or(Error::Layout)?;
+    let offs: &mut [u32] = bytemuck::cast_slice_mut(offs);
+    let offs = offs.get_mut(..2 * pairs).ok_or(Error::Layout)?;
+    let ring: &mut [i8] = bytemuck::cast_slice_mut(ring);
+    let ring = ring.get_mut(..ring_bytes).ok_or(Error::Layout)?;
+    let fill_at = nrows * len;
+    ring.get_mut(fill_at..).ok_or(Error::Layout)?.fill(fill);
+    let fill_off = u32::try_from(fill_at).map_err(|_| Error::Layout)?;
     for o0 in (0..p.cout).step_by(block) {
         let n = block.min(p.cout - o0);
-        let mut base = [0i32; BLOCK];
+        let wbuf = wbuf.get_mut(..pairs * k * n).ok_or(Error::Layout)?;
+        pack(wbuf, p, o0, n)?;
+        let mut bias = [0i32; BLOCK];
         let mut rq = [None; BLOCK];
         for j in 0..n {
-            base[j] = p.base(o0 + j)?;
+            bias[j] = p.bias.i32_at(o0 + j)?;
             rq[j] = Some(p.requant(o0 + j)?);
         }
+        let g = Kern {
+            n,
+            k,
+            stride,
+            wo,
+            rw,
+        };
         for oy in 0..ho {
-            for (a, &b) in acc.chunks_exact_mut(wo).zip(&base).take(n) {
-                a.fill(b);
-            }
-            let mut ci = 0;
-            for m in inputs {
-                for plane in view(lo, *m)?.chunks_exact(m.plane().max(1)) {
-                    for ky in 0..k {
-                        let Some(iy) = (oy * stride + ky).checked_sub(k / 2).filter(|&y| y < h)
-                        else {
-                            continue;
-                        };
-                        let row = plane.get(iy * w..(iy + 1) * w).ok_or(Error::Layout)?;
-                        for (j, a) in acc.chunks_exact_mut(wo).take(n).enumerate() {
-                            let at = (o0 + j) * wlen + (ci * k + ky) * k;
-                            let taps = p.weight.get(at..at + k).ok_or(Error::Layout)?;
-                            accumulate_row(a, row, taps, &g);
+            for ky in 0..k {
+                let at = ky * cin;
+                let Some(iy) = (oy * stride + ky).checked_sub(pad).filter(|&y| y < h) else {
+                    offs.get_mut(at..at + cin)
+                        .ok_or(Error::Layout)?
+                        .fill(fill_off);
+                    continue;
+                };
+                // Rows iy − k … are out of the window, so slot iy mod k is free; the row is
+                // already there unless it was outside the previous output row's window.
+                let slot = iy % k;
+                if oy == 0 || ky + stride >= k {
+                    let mut dst_row = ring.get_mut(slot * cin * len..).ok_or(Error::Layout)?;
+                    for m in inputs {
+                        for plane in view(lo, *m)?.chunks_exact(m.plane().max(1)) {
+                            let (row, rest) =
+                                dst_row.split_at_mut_checked(len).ok_or(Error::Layout)?;
+                            let src = plane.get(iy * w..(iy + 1) * w).ok_or(Error::Layout)?;
+                            let (left, right) =
+                                row.split_at_mut_checked(pad).ok_or(Error::Layout)?;
+                            let (mid, right) =
+                                right.split_at_mut_checked(w).ok_or(Error::Layout)?;
+                            left.fill(fill);
+                            mid.copy_from_slice(src);
+                            right.fill(fill);
+                            dst_row = rest;
                         }
                     }
-                    ci += 1;
+                }
+                for (ci, o) in offs
+                    .get_mut(at..at + cin)
+                    .ok_or(Error::Layout)?
+                    .iter_mut()
+                    .enumerate()
+                {
+                    *o = u32::try_from((slot * cin + ci) * len).map_err(|_| Error::Layout)?;
                 }
             }
-            for (j, a) in acc.chunks_exact(wo).take(n).enumerate() {
+            if let Some(o) = offs.get_mut(nrows) {
+                *o = fill_off;
+            }
+            for (a, &b) in acc.chunks_exact_mut(rw).zip(&bias).take(n) {
+                a.fill(b);
+            }
+            let rows = Rows {
+                bytes: ring,
+                offs,
+                len,
+            };
+            if !(simd && super::simd::rows(acc, &rows, wbuf, &g)) {
+                rows_portable(acc, &rows, wbuf, &g);
+            }
+            for (j, a) in acc.chunks_exact(rw).take(n).enumerate() {
                 let Some(q) = rq[j] else {
                     return Err(Error::Layout);
                 };
@@ -137,46 +304,31 @@ pub fn conv<T: Elem>(
     Ok(dst_map)
 }
 
-/// Sizes of one input row → output row pass.
-struct Geometry {
-    w: usize,
-    wo: usize,
-    k: usize,
-    stride: usize,
-    fill: i32,
+fn mul(a: usize, b: usize) -> Result<usize, Error> {
+    a.checked_mul(b).ok_or(Error::Layout)
 }
 
-/// acc[ox] += Σ_kx (row[ox·s + kx − p] − fill) · taps[kx] over the taps inside the row.
-fn accumulate_row(acc: &mut [i32], row: &[i8], taps: &[i8], g: &Geometry) {
-    let p = g.k / 2;
-    for (kx, &wv) in taps.iter().enumerate() {
-        let wv = i32::from(wv);
-        if wv == 0 {
-            continue;
+/// Output channels o0..o0 + n's weights in the kernel's order: row r = ky·cin + ci (the
+/// order of the row table), pairs of rows, then kx, then the channel; an odd last row pairs
+/// with the fill row at weight 0.
+fn pack(wbuf: &mut [i32], p: &ConvParams, o0: usize, n: usize) -> Result<(), Error> {
+    let (k, cin) = (p.k, p.cin);
+    let (nrows, wlen) = (k * cin, cin * k * k);
+    let at = |o: usize, r: usize, kx: usize| -> Result<i8, Error> {
+        if r >= nrows {
+            return Ok(0);
         }
-        let x_lo = (p.saturating_sub(kx)).div_ceil(g.stride);
-        let x_hi = ((g.w + p).saturating_sub(kx)).div_ceil(g.stride).min(g.wo);
-        if x_lo >= x_hi {
-            continue;
-        }
-        let start = x_lo * g.stride + kx - p;
-        let (Some(dst), Some(src)) = (acc.get_mut(x_lo..x_hi), row.get(start..)) else {
-            continue;
-        };
-        // |x − fill| ≤ 255 and |w| ≤ 127, so the product fits i16 exactly (32385): 16-bit
-        // multiplies vectorise on every x86-64 and aarch64, 32-bit ones need SSE4.1.
-        let (fill, wv) = (g.fill as i16, wv as i16);
-        let term = |x: i8| i32::from((i16::from(x).wrapping_sub(fill)).wrapping_mul(wv));
-        if g.stride == 1 {
-            for (a, &x) in dst.iter_mut().zip(src) {
-                *a = a.wrapping_add(term(x));
-            }
-        } else {
-            for (a, &x) in dst.iter_mut().zip(src.iter().step_by(g.stride)) {
-                *a = a.wrapping_add(term(x));
-            }
+        let (ky, ci) = (r / cin, r % cin);
+        let i = o * wlen + (ci * k + ky) * k + kx;
+        p.weight.get(i).copied().ok_or(Error::Layout)
+    };
+    for (i, chunk) in wbuf.chunks_exact_mut(k * n).enumerate() {
+        for (q, word) in chunk.iter_mut().enumerate() {
+            let (kx, j) = (q / n, q % n);
+            *word = pair_word(at(o0 + j, 2 * i, kx)?, at(o0 + j, 2 * i + 1, kx)?);
         }
     }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -248,10 +400,19 @@ mod tests {
     #[test]
     fn matches_the_definition_on_random_shapes_fills_and_kernels() {
         let mut rng = Rng::new(7);
-        for case in 0..300 {
-            let (k, s) = [(1, 1), (3, 1), (3, 2), (7, 2), (7, 1), (1, 2)][case % 6];
+        for case in 0..600 {
+            let (k, s) = [
+                (1, 1),
+                (3, 1),
+                (3, 2),
+                (7, 2),
+                (7, 1),
+                (1, 2),
+                (5, 1),
+                (3, 3),
+            ][case % 8];
             let h = rng.range(1, 9) as usize;
-            let w = rng.range(1, 11) as usize;
+            let w = rng.range(1, [11, 40][case / 8 % 2]) as usize;
             if h + 2 * (k / 2) < k || w + 2 * (k / 2) < k {
                 continue;
             }
@@ -259,7 +420,7 @@ mod tests {
                 .map(|_| rng.range(1, 3) as usize)
                 .collect();
             let c: usize = parts.iter().sum();
-            let cout = rng.range(1, 11) as usize;
+            let cout = rng.range(1, 19) as usize;
             let fill = [-128, 127, 0, rng.range(-128, 127)][rng.below(4) as usize] as i32;
             let x: Vec<i8> = (0..c * h * w).map(|_| rng.i8_edgy(fill)).collect();
             let wt: Vec<i8> = (0..cout * c * k * k)
@@ -286,7 +447,7 @@ mod tests {
             let relu = rng.below(2) == 0;
             let lo = if relu { z_out } else { -128 };
 
-            let mut buf = std::vec![0.0f32; 4096];
+            let mut buf = std::vec![0.0f32; 1 << 16];
             let mut arena = QArena::new(&mut buf);
             let mut maps = Vec::new();
             let mut at = 0;
@@ -310,10 +471,11 @@ mod tests {
                 fill,
             };
             let mark = arena.mark();
-            let out = conv(&mut arena, &maps, &params, s, |v| {
-                v.saturating_add(z_out.into()).clamp(lo.into(), 127) as i8
-            })
-            .unwrap();
+            let rule = |v: i64| v.saturating_add(z_out.into()).clamp(lo.into(), 127) as i8;
+            let portable = conv_with(&mut arena, &maps, &params, s, rule, false).unwrap();
+            let portable = arena.get(portable).unwrap().to_vec();
+            arena.release(mark);
+            let out = conv(&mut arena, &maps, &params, s, rule).unwrap();
             assert_eq!(arena.high_water(), {
                 let mut plan = QArena::planner();
                 for &pc in &parts {
@@ -337,6 +499,7 @@ mod tests {
                 &want[..],
                 "case {case} k {k} s {s} {h}x{w}"
             );
+            assert_eq!(portable, want, "portable: case {case} k {k} s {s} {h}x{w}");
         }
     }
 

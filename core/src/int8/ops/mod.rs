@@ -1,13 +1,14 @@
 //! The int8 path's kernels and the scheme's primitives (docs/int8-scheme.md, "Primitives"):
 //! every rounding step is one of [`rshr`], [`Requant`] and [`div_round`], each exact on its
 //! whole input range (wide products in i128), so no file and no input can overflow them.
-//! Portable Rust only; the tests compare every kernel with a scalar loop written from the
-//! scheme's formulas.
+//! Portable Rust, plus one AVX2 kernel ([`simd`]: the conv's rows) with its portable twin;
+//! the tests compare every kernel with a scalar loop written from the scheme's formulas.
 
 pub mod conv;
 pub mod eltwise;
 pub mod pool;
 pub mod resize;
+pub mod simd;
 pub mod table;
 
 #[cfg(test)]
