@@ -150,3 +150,65 @@ fn int8_files_are_small_and_need_less_scratch() {
     let run = core_run(&q, &stereo_pair(40, 72, 3, 12));
     assert_eq!(run.high_water, run.scratch_bytes);
 }
+
+/// `s3m-train golden`'s directory, read back as plain safetensors + PNGs (nothing of the
+/// trainer), against the core: every tap and both outputs, bit for bit.
+#[test]
+fn golden_vectors_from_files_match_the_core() {
+    use safetensors::{Dtype, SafeTensors};
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("tiny-int8.safetensors");
+    let q = quantised(&float_file(&tiny(Task::Joint), 97), &calib(64, 128));
+    std::fs::write(&model, &q).unwrap();
+    let out = dir.path().join("golden");
+    let written = s3m_trainer::golden::write(&s3m_trainer::golden::GoldenArgs {
+        model: model.clone(),
+        out: out.clone(),
+        left: None,
+        right: None,
+    })
+    .unwrap();
+    let read = |n: &str| image::open(out.join(n)).unwrap().to_rgb8();
+    let pair = (read("left.png"), read("right.png"));
+    let bytes = std::fs::read(out.join("golden.safetensors")).unwrap();
+    let golden = SafeTensors::deserialize(&bytes).unwrap();
+    let mut taps: Vec<_> = golden
+        .tensors()
+        .into_iter()
+        .filter(|(n, _)| !n.starts_with("output:"))
+        .collect();
+    taps.sort_by(|a, b| a.0.cmp(&b.0));
+    let core = core_run(&q, &pair);
+    assert_eq!(taps.len(), written.taps);
+    assert_eq!(taps.len(), core.taps.len(), "tap count");
+    let ints = |v: &safetensors::tensor::TensorView| -> Vec<i64> {
+        let d = v.data();
+        match v.dtype() {
+            Dtype::I8 => d.iter().map(|&b| i64::from(b as i8)).collect(),
+            Dtype::U8 => d.iter().map(|&b| i64::from(b)).collect(),
+            Dtype::I16 => d
+                .chunks_exact(2)
+                .map(|b| i64::from(i16::from_le_bytes([b[0], b[1]])))
+                .collect(),
+            Dtype::I32 => d
+                .chunks_exact(4)
+                .map(|b| i64::from(i32::from_le_bytes([b[0], b[1], b[2], b[3]])))
+                .collect(),
+            other => panic!("golden dtype {other:?}"),
+        }
+    };
+    for ((name, view), c) in taps.iter().zip(&core.taps) {
+        let (index, tap) = name.split_once(':').unwrap();
+        assert_eq!(tap, c.name, "golden {index}");
+        assert_eq!(view.shape(), &c.shape[..], "golden {name}");
+        assert!(ints(view) == c.data, "golden {name}: the core differs");
+    }
+    let disparity: Vec<i64> = core
+        .disparity
+        .iter()
+        .map(|&v| (f64::from(v) * 65536.0) as i64)
+        .collect();
+    assert_eq!(ints(&golden.tensor("output:disparity").unwrap()), disparity);
+    let labels: Vec<i64> = core.labels.iter().map(|&l| i64::from(l)).collect();
+    assert_eq!(ints(&golden.tensor("output:labels").unwrap()), labels);
+}
