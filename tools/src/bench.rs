@@ -186,26 +186,8 @@ pub fn measure(
 }
 
 /// A textured `w` × `h` pair whose right view is the left shifted by `shift` px (so matching
-/// has a true answer): stripes plus noise from a `seed`ed LCG. The parity tests use it too.
-pub fn synthetic_pair(w: u32, h: u32, shift: u32, seed: u64) -> (RgbImage, RgbImage) {
-    let mut state = seed
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    let wide = w + shift;
-    let mut base = RgbImage::new(wide, h);
-    for y in 0..h {
-        for x in 0..wide {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            let noise = (state >> 56) as u8;
-            let stripe = ((x / 5 + y / 7) % 2) as u8 * 120;
-            base.put_pixel(x, y, image::Rgb([noise / 2 + stripe, noise, 255 - stripe]));
-        }
-    }
-    let view = |x0: u32| RgbImage::from_fn(w, h, |x, y| *base.get_pixel(x + x0, y));
-    (view(shift), view(0))
-}
+/// has a true answer), from a `seed`: the trainer's golden-vector pair. The parity tests use it.
+pub use s3m_trainer::golden::synthetic_pair;
 
 /// max |a − b| over the pixels.
 pub fn max_abs_difference(a: &[f32], b: &[f32]) -> f32 {

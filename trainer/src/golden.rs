@@ -8,7 +8,7 @@ use safetensors::Dtype;
 use safetensors::tensor::TensorView;
 use std::collections::HashMap;
 use std::fs;
-use std::io::{Cursor, Write};
+use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
 /// The size of the synthetic pair written without --left/--right.
@@ -31,6 +31,9 @@ pub struct GoldenArgs {
 
 #[derive(Debug, thiserror::Error)]
 pub enum GoldenError {
+    /// Writing a file (atomically, as the exporter does).
+    #[error(transparent)]
+    Write(#[from] crate::export::ExportError),
     #[error("{}: {action}: {source}", .path.display())]
     Io {
         path: PathBuf,
@@ -140,32 +143,6 @@ pub fn golden_bytes(
     safetensors::serialize(views, Some(metadata))
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same folder and a rename.
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), GoldenError> {
-    let err = |action| {
-        move |source| GoldenError::Io {
-            path: path.to_path_buf(),
-            action,
-            source,
-        }
-    };
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(path.file_name().unwrap_or_default());
-    tmp_name.push(format!(".{}.tmp", std::process::id()));
-    let tmp = path.with_file_name(tmp_name);
-    let written = (|| {
-        let mut f = fs::File::create(&tmp).map_err(err("cannot create a temporary file"))?;
-        f.write_all(bytes).map_err(err("cannot write"))?;
-        f.sync_all().map_err(err("cannot sync"))?;
-        drop(f);
-        fs::rename(&tmp, path).map_err(err("cannot rename the temporary file into place"))
-    })();
-    if written.is_err() {
-        let _ = fs::remove_file(&tmp);
-    }
-    written
-}
-
 fn png(path: &Path, image: &RgbImage) -> Result<Vec<u8>, GoldenError> {
     let mut bytes = Cursor::new(Vec::new());
     image
@@ -240,9 +217,9 @@ pub fn write(args: &GoldenArgs) -> Result<Written, GoldenError> {
     })?;
     for (name, image) in [("left.png", &left), ("right.png", &right)] {
         let path = args.out.join(name);
-        write_atomic(&path, &png(&path, image)?)?;
+        crate::export::write_atomic(&path, &png(&path, image)?)?;
     }
-    write_atomic(&golden, &bytes)?;
+    crate::export::write_atomic(&golden, &bytes)?;
     Ok(Written {
         dir: args.out.clone(),
         taps: out.taps.len(),

@@ -586,16 +586,11 @@ pub fn quantise(
         return Err(QuantError::Unused(unused.clone()));
     }
     let mut metadata: BTreeMap<&'static str, String> = BTreeMap::new();
-    for key in [
-        "format",
-        "format_version",
-        "config",
-        "classes",
-        "class_colors",
-        "input_normalisation",
-        "norm_epsilon",
-    ] {
-        metadata.insert(key, w.float.meta(key)?.to_string());
+    // Everything of the float file's metadata but what says it is a float file.
+    for key in s3m_core::file::METADATA_KEYS {
+        if !matches!(key, "precision" | "integer_scheme" | "checksum") {
+            metadata.insert(key, w.float.meta(key)?.to_string());
+        }
     }
     metadata.insert("precision", "int8".into());
     metadata.insert("integer_scheme", INTEGER_SCHEME.into());
