@@ -90,7 +90,8 @@ pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
         return;
     }
     // x·w fits i16 exactly (|x·w| ≤ 2^14): 16-bit multiplies vectorise everywhere (NEON's
-    // smull, SSE2's pmullw); a pair's sum needs the i32.
+    // smull, SSE2's pmullw); a pair's sum needs the i32. The sums cannot overflow; wrapping
+    // adds only keep the debug build's overflow checks out of the loop.
     let t = |x: i8, w: i16| i32::from(i16::from(x).wrapping_mul(w));
     for (pair, wi) in rows.offs.chunks_exact(2).zip(w.chunks_exact(k * n)) {
         let (Some(a), Some(b)) = (rows.row(pair[0]), rows.row(pair[1])) else {
@@ -108,7 +109,7 @@ pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
                 (1, 1) => {
                     let (wa, wb) = tap(0);
                     for ((o, &xa), &xb) in out.iter_mut().zip(a).zip(b) {
-                        *o = o.wrapping_add(t(xa, wa) + t(xb, wb));
+                        *o = o.wrapping_add(t(xa, wa)).wrapping_add(t(xb, wb));
                     }
                 }
                 (3, 1) => {
@@ -125,9 +126,9 @@ pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
                         .zip(b.iter().zip(rb.0).zip(rb.1));
                     for (o, (((&xa0, &xa1), &xa2), ((&xb0, &xb1), &xb2))) in out.iter_mut().zip(xs)
                     {
-                        let sa = t(xa0, a0) + t(xa1, a1) + t(xa2, a2);
-                        let sb = t(xb0, b0) + t(xb1, b1) + t(xb2, b2);
-                        *o = o.wrapping_add(sa + sb);
+                        let sa = t(xa0, a0).wrapping_add(t(xa1, a1)).wrapping_add(t(xa2, a2));
+                        let sb = t(xb0, b0).wrapping_add(t(xb1, b1)).wrapping_add(t(xb2, b2));
+                        *o = o.wrapping_add(sa.wrapping_add(sb));
                     }
                 }
                 _ => {
@@ -138,7 +139,7 @@ pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
                         };
                         let xs = a.iter().step_by(s).zip(b.iter().step_by(s));
                         for (o, (&xa, &xb)) in out.iter_mut().zip(xs) {
-                            *o = o.wrapping_add(t(xa, wa) + t(xb, wb));
+                            *o = o.wrapping_add(t(xa, wa)).wrapping_add(t(xb, wb));
                         }
                     }
                 }
@@ -187,9 +188,10 @@ fn conv_with<T: Elem>(
     let dst_map = arena.alloc::<T>(p.cout, ho, wo)?;
     let block = BLOCK.min(p.cout).max(1);
     let pad = k / 2;
-    // Padded rows hold every column a tile reads: s·rw + k − 1 ≥ w + 2·pad.
+    // Padded rows hold every column a tile reads (s·rw + k − 1 ≥ w + 2·pad) and 8 bytes of
+    // slack for the SIMD kernel's 16-byte loads.
     let rw = wo.div_ceil(TILE) * TILE;
-    let len = mul(stride, rw)?.checked_add(k - 1).ok_or(Error::Layout)?;
+    let len = mul(stride, rw)?.checked_add(k + 7).ok_or(Error::Layout)?;
     let nrows = mul(k, cin)?;
     let pairs = nrows.div_ceil(2);
     // i32 words: accumulators, packed weights, the row table (u32), the ring of k·cin rows
@@ -313,19 +315,24 @@ fn mul(a: usize, b: usize) -> Result<usize, Error> {
 /// with the fill row at weight 0.
 fn pack(wbuf: &mut [i32], p: &ConvParams, o0: usize, n: usize) -> Result<(), Error> {
     let (k, cin) = (p.k, p.cin);
-    let (nrows, wlen) = (k * cin, cin * k * k);
-    let at = |o: usize, r: usize, kx: usize| -> Result<i8, Error> {
-        if r >= nrows {
-            return Ok(0);
-        }
-        let (ky, ci) = (r / cin, r % cin);
-        let i = o * wlen + (ci * k + ky) * k + kx;
-        p.weight.get(i).copied().ok_or(Error::Layout)
-    };
-    for (i, chunk) in wbuf.chunks_exact_mut(k * n).enumerate() {
-        for (q, word) in chunk.iter_mut().enumerate() {
-            let (kx, j) = (q / n, q % n);
-            *word = pair_word(at(o0 + j, 2 * i, kx)?, at(o0 + j, 2 * i + 1, kx)?);
+    let wlen = cin * k * k;
+    for j in 0..n {
+        let at = (o0 + j) * wlen;
+        let wrow = p.weight.get(at..at + wlen).ok_or(Error::Layout)?;
+        let taps = |r: usize| -> &[i8] {
+            if r >= k * cin {
+                return &[];
+            }
+            let (ky, ci) = (r / cin, r % cin);
+            let at = (ci * k + ky) * k;
+            wrow.get(at..at + k).unwrap_or(&[])
+        };
+        for (i, chunk) in wbuf.chunks_exact_mut(k * n).enumerate() {
+            let (a, b) = (taps(2 * i), taps(2 * i + 1));
+            for (kx, word) in chunk.iter_mut().skip(j).step_by(n).enumerate() {
+                let tap = |t: &[i8]| t.get(kx).copied().unwrap_or(0);
+                *word = pair_word(tap(a), tap(b));
+            }
         }
     }
     Ok(())

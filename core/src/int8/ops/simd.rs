@@ -40,14 +40,13 @@ mod x86 {
             rw,
         } = *g;
         let tiles = wo.div_ceil(TILE);
-        let pairs = rows.offs.len() / 2;
-        // A tile reads bytes s·x + kx … of each row: 8 of them for stride 1, 16 (of which the
-        // even ones are used) for stride 2, so row reads end at s·8·tiles + k − 1.
-        let span = (stride * TILE * tiles).checked_add(k - 1);
+        // A tile loads 16 bytes at s·x + kx of each row (stride 1 uses the first 8, stride 2
+        // the even ones), so row reads end before s·8·tiles + k + 7.
+        let span = (stride * TILE * tiles).checked_add(k + 7);
         let acc_end = (n.wrapping_sub(1))
             .checked_mul(rw)
             .map(|v| v + tiles * TILE);
-        let w_len = pairs.checked_mul(k * n);
+        let w_len = (rows.offs.len() / 2).checked_mul(k * n);
         let (Some(span), Some(acc_end), Some(w_len)) = (span, acc_end, w_len) else {
             return false;
         };
@@ -67,15 +66,19 @@ mod x86 {
         {
             return false;
         }
-        let (a, b, offs, wp) = (acc.as_mut_ptr(), rows.bytes.as_ptr(), rows.offs, w.as_ptr());
+        let (a, b, offs) = (
+            acc.as_mut_ptr(),
+            rows.bytes.as_ptr(),
+            rows.offs.as_chunks().0,
+        );
         macro_rules! run {
             ($($n:literal)*) => {
                 match (n, stride) {
                     $(
                         // SAFETY: AVX2 is present (the caller probed it); the checks above
-                        // keep every access inside `acc`, `rows.bytes` and `w`.
-                        ($n, 1) => unsafe { kernel::<$n, 1>(a, rw, tiles, b, offs, wp, k) },
-                        ($n, _) => unsafe { kernel::<$n, 2>(a, rw, tiles, b, offs, wp, k) },
+                        // keep every access inside `acc` and `rows.bytes`.
+                        ($n, 1) => unsafe { kernel::<$n, 1>(a, rw, tiles, b, offs, w.as_chunks().0, k) },
+                        ($n, _) => unsafe { kernel::<$n, 2>(a, rw, tiles, b, offs, w.as_chunks().0, k) },
                     )*
                     _ => return false,
                 }
@@ -85,66 +88,63 @@ mod x86 {
         true
     }
 
+    /// The tiles' sums. The loads and stores are `lddqu` and `maskstore` and the pointer steps
+    /// wrapping: none of them carries a debug-build check, so the dev profile (which the
+    /// parity tests run) keeps the release loop.
+    ///
     /// # Safety
-    /// AVX2 must be present; `acc` holds `(N − 1)·rw + 8·tiles` i32; every `offs[i] + S·8·tiles
-    /// + k − 1` bytes lie in `bytes`; `w` holds `(offs.len() / 2)·k·N` i32.
+    /// AVX2 must be present; `acc` holds `(N − 1)·rw + 8·tiles` i32; for every row offset o,
+    /// bytes o … o + S·8·tiles + k + 7 lie in `bytes`.
     #[target_feature(enable = "avx2")]
     unsafe fn kernel<const N: usize, const S: usize>(
         acc: *mut i32,
         rw: usize,
         tiles: usize,
         bytes: *const i8,
-        offs: &[u32],
-        w: *const i32,
+        offs: &[[u32; 2]],
+        w: &[[i32; N]],
         k: usize,
     ) {
         let even = _mm_setr_epi8(0, 2, 4, 6, 8, 10, 12, 14, -1, -1, -1, -1, -1, -1, -1, -1);
+        let all = _mm256_set1_epi32(-1);
         for t in 0..tiles {
             let x = t * TILE;
+            let at = |j: usize| acc.wrapping_add(j.wrapping_mul(rw).wrapping_add(x));
             let mut sum = [_mm256_setzero_si256(); N];
             for (j, s) in sum.iter_mut().enumerate() {
                 // SAFETY: j·rw + x + 8 ≤ (N − 1)·rw + 8·tiles.
-                *s = unsafe { _mm256_loadu_si256(acc.add(j * rw + x).cast()) };
+                *s = unsafe { _mm256_lddqu_si256(at(j).cast()) };
             }
-            let mut wp = w;
-            for pair in offs.chunks_exact(2) {
-                // SAFETY: reads at ra/rb + kx span at most S·8·tiles + k − 1 bytes past the
-                // row's offset (S·x + kx + 8 for stride 1, + 16 for stride 2).
-                let (ra, rb) = unsafe {
-                    (
-                        bytes.add(pair[0] as usize + S * x),
-                        bytes.add(pair[1] as usize + S * x),
-                    )
-                };
+            let mut taps = w.iter();
+            for &[a, b] in offs {
+                let ra = bytes.wrapping_add((a as usize).wrapping_add(S.wrapping_mul(x)));
+                let rb = bytes.wrapping_add((b as usize).wrapping_add(S.wrapping_mul(x)));
                 for kx in 0..k {
-                    // SAFETY: see above.
+                    let Some(wv) = taps.next() else {
+                        break;
+                    };
+                    // SAFETY: S·x + kx + 16 ≤ S·8·tiles + k + 7 bytes past the row's offset.
                     let (va, vb) = unsafe {
-                        if S == 1 {
-                            (
-                                _mm_loadl_epi64(ra.add(kx).cast()),
-                                _mm_loadl_epi64(rb.add(kx).cast()),
-                            )
-                        } else {
-                            (
-                                _mm_shuffle_epi8(_mm_loadu_si128(ra.add(kx).cast()), even),
-                                _mm_shuffle_epi8(_mm_loadu_si128(rb.add(kx).cast()), even),
-                            )
-                        }
+                        (
+                            _mm_lddqu_si128(ra.wrapping_add(kx).cast()),
+                            _mm_lddqu_si128(rb.wrapping_add(kx).cast()),
+                        )
+                    };
+                    let (va, vb) = if S == 1 {
+                        (va, vb)
+                    } else {
+                        (_mm_shuffle_epi8(va, even), _mm_shuffle_epi8(vb, even))
                     };
                     // (a_x, b_x) pairs as i16 for the 8 columns of the tile.
                     let p = _mm256_cvtepi8_epi16(_mm_unpacklo_epi8(va, vb));
-                    for (j, s) in sum.iter_mut().enumerate() {
-                        // SAFETY: w holds (pairs·k)·N words and wp advances N per tap.
-                        let wv = _mm256_set1_epi32(unsafe { *wp.add(j) });
-                        *s = _mm256_add_epi32(*s, _mm256_madd_epi16(p, wv));
+                    for (s, &wj) in sum.iter_mut().zip(wv) {
+                        *s = _mm256_add_epi32(*s, _mm256_madd_epi16(p, _mm256_set1_epi32(wj)));
                     }
-                    // SAFETY: at most one past the end of `w`.
-                    wp = unsafe { wp.add(N) };
                 }
             }
             for (j, s) in sum.iter().enumerate() {
                 // SAFETY: as for the loads.
-                unsafe { _mm256_storeu_si256(acc.add(j * rw + x).cast(), *s) };
+                unsafe { _mm256_maskstore_epi32(at(j), all, *s) };
             }
         }
     }
@@ -168,7 +168,7 @@ mod tests {
         }
         let wo = (w + 2 * pad - k) / s + 1;
         let rw = wo.div_ceil(TILE) * TILE + TILE * rng.below(2) as usize;
-        let len = s * rw + k - 1;
+        let len = s * rw + k + 7;
         let nrows = rng.range(1, 9) as usize;
         let mut bytes = std::vec![fill; (nrows + 1) * len];
         for r in 0..nrows {
