@@ -92,7 +92,7 @@ pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
     // x·w fits i16 exactly (|x·w| ≤ 2^14): 16-bit multiplies vectorise everywhere (NEON's
     // smull, SSE2's pmullw); a pair's sum needs the i32. The sums cannot overflow; wrapping
     // adds only keep the debug build's overflow checks out of the loop.
-    let t = |x: i8, w: i16| i32::from(i16::from(x).wrapping_mul(w));
+    let t = |x: i8, w: i8| i32::from(i16::from(x).wrapping_mul(i16::from(w)));
     for (pair, wi) in rows.offs.chunks_exact(2).zip(w.chunks_exact(k * n)) {
         let (Some(a), Some(b)) = (rows.row(pair[0]), rows.row(pair[1])) else {
             continue;
@@ -103,43 +103,21 @@ pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
             };
             let tap = |kx: usize| {
                 let v = wi.get(kx * n + j).copied().unwrap_or(0);
-                (v as i16, (v >> 16) as i16)
+                (v as i8, (v >> 16) as i8)
             };
-            match (k, s) {
-                (1, 1) => {
-                    let (wa, wb) = tap(0);
-                    for ((o, &xa), &xb) in out.iter_mut().zip(a).zip(b) {
-                        *o = o.wrapping_add(t(xa, wa)).wrapping_add(t(xb, wb));
-                    }
-                }
-                (3, 1) => {
-                    let ((a0, b0), (a1, b1), (a2, b2)) = (tap(0), tap(1), tap(2));
-                    let (Some(ra), Some(rb)) =
-                        (a.get(1..).zip(a.get(2..)), b.get(1..).zip(b.get(2..)))
-                    else {
+            for kx in 0..k {
+                let (wa, wb) = tap(kx);
+                for (row, wv) in [(a, wa), (b, wb)] {
+                    let Some(row) = row.get(kx..) else {
                         continue;
                     };
-                    let xs = a
-                        .iter()
-                        .zip(ra.0)
-                        .zip(ra.1)
-                        .zip(b.iter().zip(rb.0).zip(rb.1));
-                    for (o, (((&xa0, &xa1), &xa2), ((&xb0, &xb1), &xb2))) in out.iter_mut().zip(xs)
-                    {
-                        let sa = t(xa0, a0).wrapping_add(t(xa1, a1)).wrapping_add(t(xa2, a2));
-                        let sb = t(xb0, b0).wrapping_add(t(xb1, b1)).wrapping_add(t(xb2, b2));
-                        *o = o.wrapping_add(sa.wrapping_add(sb));
-                    }
-                }
-                _ => {
-                    for kx in 0..k {
-                        let (wa, wb) = tap(kx);
-                        let (Some(a), Some(b)) = (a.get(kx..), b.get(kx..)) else {
-                            continue;
-                        };
-                        let xs = a.iter().step_by(s).zip(b.iter().step_by(s));
-                        for (o, (&xa, &xb)) in out.iter_mut().zip(xs) {
-                            *o = o.wrapping_add(t(xa, wa)).wrapping_add(t(xb, wb));
+                    if s == 1 {
+                        for (o, &x) in out.iter_mut().zip(row) {
+                            *o = o.wrapping_add(t(x, wv));
+                        }
+                    } else {
+                        for (o, &x) in out.iter_mut().zip(row.iter().step_by(s)) {
+                            *o = o.wrapping_add(t(x, wv));
                         }
                     }
                 }
