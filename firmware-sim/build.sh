@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Builds the s3m ECU image for aarch64-unknown-none with a weight file linked in:
+#   firmware-sim/build.sh MODEL WIDTH HEIGHT
+# Installs the Rust target (rustup) and QEMU (apt-get, Debian's qemu-system-arm) when they are
+# missing and it can; says clearly when it cannot. Prints the ELF's path last.
+# Exit: 0 built; 3 the target cannot be installed (nothing built); 1 build error.
+# S3M_ECU_NO_QEMU=1 skips the QEMU install (the image still builds).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+[ $# -eq 3 ] || { echo "usage: $0 MODEL WIDTH HEIGHT" >&2; exit 2; }
+model=$(realpath "$1"); width=$2; height=$3
+target=aarch64-unknown-none
+
+if ! rustup target list --installed 2>/dev/null | grep -qx "$target"; then
+  echo "build.sh: installing the Rust target $target (rustup)" >&2
+  if ! rustup target add "$target" >&2; then
+    echo "build.sh: CANNOT install $target with rustup: the aarch64 image is not built" >&2
+    exit 3
+  fi
+fi
+if [ "${S3M_ECU_NO_QEMU:-0}" != 1 ] && ! command -v qemu-system-aarch64 >/dev/null; then
+  echo "build.sh: installing QEMU (apt-get install qemu-system-arm)" >&2
+  if ! { command -v apt-get >/dev/null \
+      && { [ "$(id -u)" = 0 ] || command -v sudo >/dev/null; } \
+      && ${SUDO:-$([ "$(id -u)" = 0 ] || echo sudo)} apt-get update -qq >&2 \
+      && DEBIAN_FRONTEND=noninteractive ${SUDO:-$([ "$(id -u)" = 0 ] || echo sudo)} \
+           apt-get install -y -qq --no-install-recommends qemu-system-arm >&2; }; then
+    echo "build.sh: CANNOT install QEMU (qemu-system-aarch64): the image builds but cannot run here" >&2
+  fi
+fi
+
+S3M_ECU_MODEL="$model" S3M_ECU_WIDTH="$width" S3M_ECU_HEIGHT="$height" \
+  cargo build -q --release --locked --target "$target" -p s3m-firmware-sim --bin s3m-ecu --features image >&2
+echo "target/$target/release/s3m-ecu"
