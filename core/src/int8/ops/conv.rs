@@ -139,6 +139,17 @@ pub fn conv<T: Elem>(
     conv_with(arena, inputs, p, stride, out, true)
 }
 
+/// [`conv`] on the portable kernel only (what non-x86 targets run; tests and benchmarks).
+pub fn conv_portable<T: Elem>(
+    arena: &mut QArena,
+    inputs: &[QMap<i8>],
+    p: &ConvParams,
+    stride: usize,
+    out: impl Fn(i64) -> T,
+) -> Result<QMap<T>, Error> {
+    conv_with(arena, inputs, p, stride, out, false)
+}
+
 /// [`conv`], with the SIMD kernel allowed (`simd`) or the portable one forced (tests).
 fn conv_with<T: Elem>(
     arena: &mut QArena,

@@ -1,0 +1,116 @@
+//! Kernel micro-benchmarks (`cargo bench -p s3m-core`): the f32 and int8 3×3 convolutions at
+//! edge's 1/4 level of a 640×192 frame (64 → 64 channels, 48×160), the int8 one on its AVX2
+//! and its portable kernel, and the bilinear resize that hands GRU states between levels.
+
+use criterion::{Criterion, black_box, criterion_group, criterion_main};
+use s3m_core::Shape;
+use s3m_core::arena::Arena;
+use s3m_core::file::{DType, Tensor};
+use s3m_core::int8::arena::QArena;
+use s3m_core::int8::ops::conv::{ConvParams, conv, conv_portable};
+use s3m_core::ops::conv::conv2d;
+use s3m_core::ops::resize::bilinear;
+
+const C: usize = 64;
+const H: usize = 48;
+const W: usize = 160;
+
+/// Deterministic bytes (an LCG), so every run times the same data.
+fn bytes(n: usize, seed: u64) -> Vec<u8> {
+    let mut s = seed;
+    (0..n)
+        .map(|_| {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 56) as u8
+        })
+        .collect()
+}
+
+fn tensor<'a>(name: &'a str, dtype: DType, dims: &[usize], data: &'a [u8]) -> Tensor<'a> {
+    Tensor {
+        name,
+        dtype,
+        shape: Shape::new(dims),
+        data,
+    }
+}
+
+fn f32_conv(c: &mut Criterion) {
+    let w: Vec<u8> = bytes(C * C * 9, 1)
+        .iter()
+        .flat_map(|&b| (f32::from(b) / 2550.0 - 0.05).to_le_bytes())
+        .collect();
+    let b: Vec<u8> = (0..C).flat_map(|_| 0.01f32.to_le_bytes()).collect();
+    let (weight, bias) = (
+        tensor("w", DType::F32, &[C, C, 3, 3], &w),
+        tensor("b", DType::F32, &[C], &b),
+    );
+    let mut scratch = vec![0.5f32; 3 * C * H * W];
+    c.bench_function("conv3x3 f32 64->64 48x160", |bench| {
+        bench.iter(|| {
+            let mut arena = Arena::new(&mut scratch);
+            let x = arena.alloc(C, H, W).unwrap();
+            black_box(conv2d(&mut arena, &[x], &weight, Some(&bias), 1).unwrap());
+        })
+    });
+    c.bench_function("bilinear f32 64ch 24x80->48x160", |bench| {
+        bench.iter(|| {
+            let mut arena = Arena::new(&mut scratch);
+            let x = arena.alloc(C, H / 2, W / 2).unwrap();
+            black_box(bilinear(&mut arena, x, H, W).unwrap());
+        })
+    });
+}
+
+fn int8_conv(c: &mut Criterion) {
+    let w: Vec<i8> = bytes(C * C * 9, 2)
+        .iter()
+        .map(|&b| (b as i8).max(-127))
+        .collect();
+    let bias: Vec<u8> = (0..C as i32)
+        .flat_map(|o| (o * 100).to_le_bytes())
+        .collect();
+    let requant: Vec<u8> = (0..C)
+        .flat_map(|_| {
+            [1_500_000_000i32, 40]
+                .into_iter()
+                .flat_map(i32::to_le_bytes)
+        })
+        .collect();
+    let params = ConvParams {
+        weight: &w,
+        bias: tensor("b", DType::I32, &[C], &bias),
+        requant: tensor("r", DType::I32, &[C, 2], &requant),
+        cout: C,
+        cin: C,
+        k: 3,
+        fill: -128,
+    };
+    let input = bytes(C * H * W, 3);
+    let mut scratch = vec![0.0f32; 2 * C * H * W];
+    let rule = |v: i64| (v - 128).clamp(-128, 127) as i8;
+    for (name, portable) in [
+        ("conv3x3 int8 64->64 48x160 (SIMD where available)", false),
+        ("conv3x3 int8 64->64 48x160 (portable)", true),
+    ] {
+        c.bench_function(name, |bench| {
+            bench.iter(|| {
+                let mut arena = QArena::new(&mut scratch);
+                let x = arena.alloc::<i8>(C, H, W).unwrap();
+                for (d, &s) in arena.get_mut(x).unwrap().iter_mut().zip(&input) {
+                    *d = s as i8;
+                }
+                let y = match portable {
+                    false => conv(&mut arena, &[x], &params, 1, rule),
+                    true => conv_portable(&mut arena, &[x], &params, 1, rule),
+                };
+                black_box(y.unwrap());
+            })
+        });
+    }
+}
+
+criterion_group!(benches, f32_conv, int8_conv);
+criterion_main!(benches);
