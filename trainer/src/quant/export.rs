@@ -344,7 +344,7 @@ impl Writer<'_> {
         let o = shape[0];
         let k = w.len() / o;
         let bias_name = format!("{}.bias", c.name);
-        let mut b = match self.float.has_tensor(&bias_name) {
+        let mut b = match plan::Tensors::has(&self.float, &bias_name) {
             true => self.float.take(&bias_name)?.1.clone(),
             false => vec![0.0; o],
         };
@@ -518,12 +518,6 @@ impl Writer<'_> {
             .collect();
         self.out
             .push(i32_tensor("stereo.upsample.exp".into(), vec![256], &exp));
-    }
-}
-
-impl Float {
-    fn has_tensor(&self, name: &str) -> bool {
-        self.tensors.contains_key(name)
     }
 }
 

@@ -258,13 +258,11 @@ pub fn plan(cfg: &Config, file: &dyn Tensors) -> Result<Plan, Unsupported> {
         }
         layers.push(x.clone());
     }
-    let mut disparity = None;
     if cfg.task.has_stereo() {
         stereo(&mut w, cfg, p, &layers);
-        disparity = Some(());
     }
     if cfg.task.has_semantics() {
-        let fused = ffa(&mut w, cfg, &layers, disparity.is_some());
+        let fused = ffa(&mut w, cfg, &layers, cfg.task.has_stereo());
         decoder(&mut w, fused);
     }
     Ok(w.plan)
