@@ -394,7 +394,9 @@ fn bench_loads_the_weights_into_burn_and_compares() {
     ]);
     assert!(ok, "bench failed: {err}");
     println!("$ s3m bench --model tiny.safetensors --size 64x40 --runs 1\n{out}");
-    assert!(out.contains("size 64x40: scratch "), "{out}");
+    assert!(out.contains("size 64x40: f16 scratch "), "{out}");
+    assert!(out.contains("size 64x40: 0.11 GMAC per frame"), "{out}");
+    assert!(out.contains("fps") && out.contains("p99 ms"), "{out}");
     let burn = out
         .lines()
         .find(|l| l.trim_start().starts_with("burn f32"))
@@ -402,7 +404,7 @@ fn bench_loads_the_weights_into_burn_and_compares() {
     let diff: f32 = burn.split_whitespace().last().unwrap().parse().unwrap();
     assert!(diff <= 1e-3, "core vs Burn: {diff} px\n{out}");
     assert!(
-        out.lines().any(|l| l.trim_start().starts_with("core f32")),
+        out.lines().any(|l| l.trim_start().starts_with("core f16")),
         "{out}"
     );
 }
