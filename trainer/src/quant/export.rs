@@ -105,6 +105,28 @@ pub fn multiplier(real: f64, layer: &str) -> Result<(i32, i32), QuantError> {
     }
 }
 
+pub fn sigmoid(x: f64) -> f64 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+/// T[j] = sat16(round(2^15·g((128j − 32768)/2^12))) for j < 513: σ or tanh from Q3.12 to
+/// Q0.15 (docs/int8-scheme.md "Tables").
+pub fn activation_table(g: fn(f64) -> f64) -> Vec<i16> {
+    (0..513)
+        .map(|j: i32| {
+            let x = f64::from(128 * j - 32768) / 4096.0;
+            (g(x) * 32768.0).round_ties_even().clamp(-32768.0, 32767.0) as i16
+        })
+        .collect()
+}
+
+/// E[i] = round(2^16·exp(−i·s_mask)), i < 256 (E[0] = 2^16): convex upsampling's softmax.
+pub fn exp_table(mask_scale: f64) -> Vec<i32> {
+    (0..256)
+        .map(|i| (65536.0 * (-f64::from(i) * mask_scale).exp()).round_ties_even() as i32)
+        .collect()
+}
+
 /// Asymmetric int8 parameters covering [lo, hi] (and 0).
 fn asymmetric(lo: f64, hi: f64) -> Q {
     let lo = lo.min(0.0);
@@ -490,32 +512,21 @@ impl Writer<'_> {
 
     /// σ, tanh (Q3.12 → Q0.15, 513 entries) and the convex upsampling's exp table.
     fn tables(&mut self, mask_scale: f64) {
-        let table = |g: fn(f64) -> f64| -> Vec<u8> {
-            (0..513)
-                .flat_map(|j: i32| {
-                    let x = f64::from(128 * j - 32768) / 4096.0;
-                    let v = (g(x) * 32768.0).round_ties_even().clamp(-32768.0, 32767.0);
-                    (v as i16).to_le_bytes()
-                })
-                .collect()
-        };
         for (name, g) in [
-            (
-                "tables.sigmoid",
-                (|x: f64| 1.0 / (1.0 + (-x).exp())) as fn(f64) -> f64,
-            ),
+            ("tables.sigmoid", sigmoid as fn(f64) -> f64),
             ("tables.tanh", f64::tanh),
         ] {
             self.out.push(FileTensor {
                 name: name.into(),
                 dtype: "I16",
                 shape: vec![513],
-                data: table(g),
+                data: activation_table(g)
+                    .iter()
+                    .flat_map(|v| v.to_le_bytes())
+                    .collect(),
             });
         }
-        let exp: Vec<i64> = (0..256)
-            .map(|i| (65536.0 * (-f64::from(i) * mask_scale).exp()).round_ties_even() as i64)
-            .collect();
+        let exp: Vec<i64> = exp_table(mask_scale).into_iter().map(i64::from).collect();
         self.out
             .push(i32_tensor("stereo.upsample.exp".into(), vec![256], &exp));
     }

@@ -58,7 +58,9 @@ impl RandomSource {
     /// (m, t) of `real` scaled by a random factor in [0.8, 1.25).
     fn mt(&mut self, real: f64) -> (i64, i64) {
         let jitter = self.rng.random_range(0.8..1.25);
-        let (m, t) = prim::multiplier(real * jitter).expect("a multiplier within the scheme");
+        let (m, t) = crate::quant::export::multiplier(real * jitter, "random")
+            .map(|(m, t)| (i64::from(m), t as u32))
+            .expect("a multiplier within the scheme");
         (m, i64::from(t))
     }
 }
@@ -147,8 +149,8 @@ impl Source for RandomSource {
 
     fn table(&mut self, name: &str) -> Result<Vec<i64>, RefError> {
         let t = match name {
-            "tables.sigmoid" => prim::make_table(prim::sigmoid),
-            "tables.tanh" => prim::make_table(f64::tanh),
+            "tables.sigmoid" => host_table(crate::quant::export::sigmoid),
+            "tables.tanh" => host_table(f64::tanh),
             other => unreachable!("no table {other}"),
         };
         let bytes = t.iter().flat_map(|&v| (v as i16).to_le_bytes()).collect();
@@ -158,7 +160,10 @@ impl Source for RandomSource {
 
     fn exp_table(&mut self) -> Result<Vec<i64>, RefError> {
         let s_mask = self.rng.random_range(0.02..0.08);
-        let e = prim::make_exp_table(s_mask);
+        let e: Vec<i64> = crate::quant::export::exp_table(s_mask)
+            .into_iter()
+            .map(i64::from)
+            .collect();
         let name = "stereo.upsample.exp";
         self.record(name.to_string(), Dtype::I32, vec![256], i32_bytes(&e));
         params::check_exp(name, &e)?;
@@ -266,4 +271,12 @@ pub fn random_file(cfg: &ModelConfig, seed: u64) -> Result<Vec<u8>, RefError> {
 
 fn json<T: Serialize + ?Sized>(value: &T) -> String {
     serde_json::to_string(value).expect("plain values serialise")
+}
+
+/// The exporter's σ/tanh table, widened.
+pub(crate) fn host_table(g: fn(f64) -> f64) -> Vec<i64> {
+    crate::quant::export::activation_table(g)
+        .into_iter()
+        .map(i64::from)
+        .collect()
 }

@@ -143,7 +143,7 @@ fn div_round_is_half_away_from_zero() {
 
 #[test]
 fn table_interpolates_between_entries() {
-    let t = prim::make_table(f64::tanh);
+    let t = super::random::host_table(f64::tanh);
     assert_eq!(t.len(), prim::TABLE_LEN);
     assert_eq!(t[256], 0);
     assert_eq!(t[0], -32768);
@@ -163,7 +163,7 @@ fn table_interpolates_between_entries() {
         prim::table(&t, x),
         t[300] + (((t[301] - t[300]) * 64 + 64) >> 7)
     );
-    let s = prim::make_table(prim::sigmoid);
+    let s = super::random::host_table(crate::quant::export::sigmoid);
     assert_eq!(s[256], 16384);
     // The tensor version over every Q3.12 input.
     let all: Vec<i64> = (-32768..32768).collect();
@@ -232,22 +232,6 @@ fn bilinear_resize_matches_a_scalar_loop_along_x_then_y() {
                 }
             }
         }
-    }
-}
-
-#[test]
-fn multipliers_follow_the_host_rule() {
-    assert_eq!(prim::multiplier(0.5), Some((1 << 30, 31)));
-    assert_eq!(prim::multiplier(1.0), Some((1 << 30, 30)));
-    assert_eq!(prim::multiplier(0.75), Some((3 << 29, 31)));
-    // Rounds to 2^31: becomes 2^30 with one shift less.
-    assert_eq!(prim::multiplier(1.0 - 1e-12), Some((1 << 30, 30)));
-    assert_eq!(prim::multiplier(2f64.powi(40)), None);
-    assert_eq!(prim::multiplier(0.0), None);
-    for real in [1e-9, 3.7e-4, 0.123, 0.999, 1.5, 1000.0] {
-        let (m, t) = prim::multiplier(real).unwrap();
-        assert!((1 << 30..1 << 31).contains(&m));
-        assert!(((m as f64 / 2f64.powi(t as i32)) / real - 1.0).abs() < 1e-9);
     }
 }
 
