@@ -5,7 +5,7 @@
 use crate::Error;
 use crate::arena::{Arena, Map};
 use crate::config::{BlockKind, Norm};
-use crate::file::{MAX_TENSORS, Tensor, WeightFile};
+use crate::file::{Reads, Tensor, WeightFile};
 use crate::name::Name;
 use crate::net::{Observer, Stage, TapData};
 use crate::ops::act::{self, relu};
@@ -18,7 +18,7 @@ use crate::ops::norm::{BatchNorm, batch_norm, instance_norm};
 pub struct Ctx<'f, 's, 'o> {
     pub file: &'f WeightFile<'f>,
     pub arena: Arena<'s>,
-    pub used: [u64; MAX_TENSORS / 64],
+    reads: Reads,
     observer: &'o mut dyn Observer,
 }
 
@@ -27,7 +27,7 @@ impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
         Self {
             file,
             arena,
-            used: [0; MAX_TENSORS / 64],
+            reads: Reads::default(),
             observer,
         }
     }
@@ -49,22 +49,12 @@ impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
 
     /// The tensor `name` of exactly `shape`, marked as read.
     pub fn tensor(&mut self, name: &Name, shape: &[usize]) -> Result<Tensor<'f>, Error> {
-        let (i, t) = self.file.lookup(name.as_str(), shape)?;
-        if let Some(word) = self.used.get_mut(i / 64) {
-            *word |= 1 << (i % 64);
-        }
-        Ok(t)
+        self.reads.tensor(self.file, name, shape)
     }
 
     /// The first tensor of the file that no lookup read.
     pub fn unused(&self) -> Option<&'f str> {
-        (0..self.file.tensor_count())
-            .find(|&i| {
-                self.used
-                    .get(i / 64)
-                    .is_some_and(|w| w & (1 << (i % 64)) == 0)
-            })
-            .map(|i| self.file.name_at(i))
+        self.reads.first_unread(self.file)
     }
 
     /// A k×k convolution `name` (`.weight` [cout, Σc, k, k], `.bias` [cout] if `bias`) over
