@@ -29,9 +29,10 @@ work=$(realpath -m "${work:-$root/target/ecu-run}")
 rm -rf "$work"; mkdir -p "$work"
 cd "$root"
 
-echo "== building the host tools (dev profile)"
-cargo build -q --locked -p s3m-tools --bin s3m -p s3m-ecu-tool --bin s3m-ecu-tool
-CARGO_TARGET_DIR=target/ecu-host cargo build -q --locked -p s3m-ecu-host --bins
+echo "== building the host tools (dev profile, the test build's selection: nothing rebuilds after it)"
+. scripts/main-crates.sh
+cargo test -q "${MAIN_CRATES[@]}" --no-run
+CARGO_TARGET_DIR=target/ecu-host cargo test -q "${ECU_CRATES[@]}" --no-run
 s3m=target/debug/s3m tool=target/debug/s3m-ecu-tool
 ecu_host=target/ecu-host/debug/s3m-ecu-host ecu_log=target/ecu-host/debug/s3m-ecu-log
 
