@@ -6,7 +6,7 @@
 use crate::CliError;
 use crate::eval::{EvalArgs, evaluate};
 use crate::inspect;
-use crate::score::{Scores, print_tables, to_json};
+use crate::score::{Scores, Tables, to_json};
 use clap::Args;
 use s3m_core::{Image, Model, Observer, Outputs, Stage, TapData};
 use s3m_trainer::data::{self, Format};
@@ -330,9 +330,7 @@ pub fn run(args: &ParityArgs) -> Result<(), CliError> {
             d.sqnr_db()
         );
     }
-    println!("\nfloat: {}", args.float.display());
-    print_tables(&fm);
-    println!("\nint8: {}", args.quant.display());
-    print_tables(&qm);
+    println!("\nfloat: {}\n{}", args.float.display(), Tables(&fm));
+    println!("int8: {}\n{}", args.quant.display(), Tables(&qm));
     Ok(())
 }

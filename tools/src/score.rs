@@ -287,21 +287,23 @@ pub fn to_json(s: &Scores) -> serde_json::Value {
     o.into()
 }
 
-/// The paper-style tables.
-pub fn print_tables(s: &Scores) {
-    println!("{} frames", s.frames);
-    if let Some(m) = &s.stereo {
-        println!("{m}");
-    }
-    if let Some((m, matrix)) = &s.segmentation {
-        println!("{m}");
-        println!(
-            "{}",
-            ClassIou {
-                matrix,
-                classes: &s.classes
-            }
-        );
+/// The paper-style tables, as `s3m score`, `s3m eval` and `s3m parity` print them (and
+/// docs/results.md quotes them: tests/tests/results.rs compares the text).
+pub struct Tables<'a>(pub &'a Scores);
+
+impl Display for Tables<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let s = self.0;
+        writeln!(f, "{} frames", s.frames)?;
+        if let Some(m) = &s.stereo {
+            writeln!(f, "{m}")?;
+        }
+        if let Some((m, matrix)) = &s.segmentation {
+            writeln!(f, "{m}")?;
+            let classes = &s.classes;
+            writeln!(f, "{}", ClassIou { matrix, classes })?;
+        }
+        Ok(())
     }
 }
 
@@ -310,7 +312,7 @@ pub fn print_scores(s: &Scores, json: bool) {
     if json {
         println!("{}", to_json(s));
     } else {
-        print_tables(s);
+        print!("{}", Tables(s));
     }
 }
 
