@@ -68,6 +68,10 @@ struct ExportArgs {
     /// int8: per-channel weight clip, max or mse.
     #[arg(long, default_value = "max")]
     weights: WeightClip,
+    /// Update iterations the exported network runs at test time (the file's
+    /// update.test_iters; default: the run's). --checkpoint exports only.
+    #[arg(long, conflicts_with = "float")]
+    iters: Option<usize>,
     /// The weight file to write (replaced atomically if it exists).
     #[arg(long)]
     out: PathBuf,
@@ -339,7 +343,12 @@ fn run_export(a: &ExportArgs) -> Result<(), Failure> {
     if !checkpoint.is_dir() {
         return Err(format!("{}: no such run or checkpoint folder", checkpoint.display()).into());
     }
-    let (model, cfg) = load_model(checkpoint, &s3m_trainer::cpu_device())?;
+    let (mut model, cfg) = load_model(checkpoint, &s3m_trainer::cpu_device())?;
+    if let Some(iters) = a.iters {
+        model = model
+            .with_test_iters(iters)
+            .map_err(|e| format!("--iters {iters}: {e}"))?;
+    }
     let classes = weights::class_table(cfg.format, model.config())
         .map_err(|e| format!("{}: {e}", checkpoint.display()))?;
     let precision = match a.precision {

@@ -79,6 +79,14 @@ impl S3mNet {
         &self.config
     }
 
+    /// The same weights running `iters` update iterations at test time (a knob of the paper,
+    /// not of training: the exported file records it and the core runs what the file says).
+    pub fn with_test_iters(mut self, iters: usize) -> Result<Self, ConfigError> {
+        self.config.update.test_iters = iters;
+        self.config.validate()?;
+        Ok(self)
+    }
+
     /// Runs the network on a rectified pair [B, 3, H, W] in [−1, 1] of any size: the pair is
     /// replicate-padded to a multiple of 32 and the outputs are cropped back.
     pub fn forward(&self, left: Tensor<4>, right: Tensor<4>, mode: Mode) -> Output {
@@ -160,6 +168,32 @@ mod tests {
         assert_eq!(padding(40), (12, 12));
         assert_eq!(padding(375), (4, 5));
         assert_eq!(padding(64), (0, 0));
+    }
+
+    #[test]
+    fn test_iterations_are_a_knob_of_the_trained_weights() {
+        let device = Device::flex();
+        device.seed(5);
+        let net = S3mNet::new(&Preset::Tiny.config(5), &device).unwrap();
+        assert!(net.clone().with_test_iters(0).is_err(), "validated");
+        let image =
+            || Tensor::<4>::random([1, 3, 32, 64], Distribution::Uniform(-1.0, 1.0), &device);
+        let (left, right) = (image(), image());
+        let disparity = |iters| {
+            let net = net.clone().with_test_iters(iters).unwrap();
+            assert_eq!(net.config().update.test_iters, iters);
+            let mut out = net.forward(left.clone(), right.clone(), Mode::Test);
+            out.disparities
+                .remove(0)
+                .into_data()
+                .to_vec::<f32>()
+                .unwrap()
+        };
+        assert_ne!(
+            disparity(1),
+            disparity(3),
+            "more iterations refine the field"
+        );
     }
 
     #[test]
