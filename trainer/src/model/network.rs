@@ -186,7 +186,7 @@ mod tests {
             out.disparities
                 .remove(0)
                 .into_data()
-                .to_vec::<f32>()
+                .try_to_vec_as::<f32>()
                 .unwrap()
         };
         assert_ne!(
