@@ -3,13 +3,13 @@
 //! basic and bottleneck blocks.
 
 use crate::config::{BlockKind, Norm};
-use burn::module::{Module, Param};
+use burn::module::{Module, ModuleMapper, Param};
 use burn::nn::conv::Conv2dConfig;
 use burn::nn::{BatchNorm, BatchNormConfig, InstanceNorm, InstanceNormConfig, PaddingConfig2d};
 use burn::tensor::activation::relu;
 use burn::tensor::module::conv2d;
 use burn::tensor::ops::ConvOptions;
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Distribution, Tensor};
 use std::cell::Cell;
 
 thread_local! {
@@ -68,6 +68,34 @@ pub fn conv(cin: usize, cout: usize, k: usize, stride: usize, bias: bool, device
         weight: c.weight,
         bias: c.bias,
         stride,
+    }
+}
+
+/// RAFT-Stereo's encoder initialisation (architecture §1.1), applied to a built module: every
+/// conv weight Kaiming-normal with fan_out and the ReLU gain, std = √(2 / (out·k·k)); biases
+/// and norm layers keep theirs (norms start at γ 1, β 0). With PyTorch's default instead, the
+/// frozen-BN encoder shrinks activations about 2.5× per conv: the matching features came out
+/// ~30× too small, their correlation was drowned by the motion encoder's biases, and the
+/// network learned a monocular prior instead of matching.
+pub struct KaimingFanOut;
+
+impl ModuleMapper for KaimingFanOut {
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        // Conv weights are the only 4-D parameters of the encoders.
+        if D != 4 {
+            return param;
+        }
+        param.map(|w| {
+            let dims = w.dims();
+            let fan_out = dims[0] * dims[2] * dims[3];
+            let std = (2.0 / fan_out as f64).sqrt();
+            let fresh = Tensor::random(dims, Distribution::Normal(0.0, std), &w.device());
+            // The fresh tensor must stay tracked where the old one was (autodiff devices).
+            match w.is_require_grad() {
+                true => fresh.require_grad(),
+                false => fresh,
+            }
+        })
     }
 }
 

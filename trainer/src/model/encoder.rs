@@ -5,7 +5,7 @@
 
 use crate::config::{ModelConfig, Norm, Task};
 use crate::model::blocks::Conv;
-use crate::model::blocks::{ConvNormRelu, ResidualBlock, conv};
+use crate::model::blocks::{ConvNormRelu, KaimingFanOut, ResidualBlock, conv};
 use burn::module::Module;
 use burn::tensor::activation::{relu, tanh};
 use burn::tensor::{Device, Tensor};
@@ -116,23 +116,30 @@ impl JointEncoder {
             .map(|k| {
                 let cin = if k == 0 { w[2] } else { w[3] };
                 let head = || ContextHead::new(cin, cfg.update.hidden, k < 2, norm, device);
+                // The zqr conv belongs to RAFT-Stereo's top module: PyTorch's default init.
                 ContextLevel {
-                    hidden: head(),
-                    context: head(),
+                    hidden: head().map(&mut KaimingFanOut),
+                    context: head().map(&mut KaimingFanOut),
                     zqr: conv(cfg.update.hidden, 3 * cfg.update.hidden, 3, 1, true, device),
                 }
             })
             .collect();
         Self {
-            stem: ConvNormRelu::new(3, w[0], 7, 1 + usize::from(ds > 2), norm, device),
-            layer1: layer(w[0], w[0], 1, norm, device),
-            layer2: layer(w[0], w[1], 1 + usize::from(ds > 1), norm, device),
-            layer3: layer(w[1], w[2], 2, norm, device),
-            layer4: has_layer4.then(|| layer(w[2], w[3], 2, norm, device)),
-            layer5: (levels >= 3).then(|| layer(w[3], w[3], 2, norm, device)),
-            matching_block: stereo
-                .then(|| ResidualBlock::new(w[2], w[2], e.matching_norm, 1, device)),
-            matching_conv: stereo.then(|| conv(w[2], e.matching_channels, 3, 1, true, device)),
+            stem: ConvNormRelu::new(3, w[0], 7, 1 + usize::from(ds > 2), norm, device)
+                .map(&mut KaimingFanOut),
+            layer1: layer(w[0], w[0], 1, norm, device).map(&mut KaimingFanOut),
+            layer2: layer(w[0], w[1], 1 + usize::from(ds > 1), norm, device)
+                .map(&mut KaimingFanOut),
+            layer3: layer(w[1], w[2], 2, norm, device).map(&mut KaimingFanOut),
+            layer4: has_layer4.then(|| layer(w[2], w[3], 2, norm, device).map(&mut KaimingFanOut)),
+            layer5: (levels >= 3)
+                .then(|| layer(w[3], w[3], 2, norm, device).map(&mut KaimingFanOut)),
+            matching_block: stereo.then(|| {
+                ResidualBlock::new(w[2], w[2], e.matching_norm, 1, device).map(&mut KaimingFanOut)
+            }),
+            matching_conv: stereo.then(|| {
+                conv(w[2], e.matching_channels, 3, 1, true, device).map(&mut KaimingFanOut)
+            }),
             context,
         }
     }
@@ -193,6 +200,42 @@ mod tests {
     use super::*;
     use crate::config::Preset;
     use burn::tensor::Distribution;
+
+    fn std(w: Tensor<4>) -> f64 {
+        let v = w.into_data().try_to_vec_as::<f32>().unwrap();
+        let n = v.len() as f64;
+        let mean = v.iter().map(|&x| f64::from(x)).sum::<f64>() / n;
+        (v.iter()
+            .map(|&x| (f64::from(x) - mean).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt()
+    }
+
+    #[test]
+    fn encoder_convs_start_kaiming_normal_fan_out_and_train() {
+        let device = Device::flex().autodiff();
+        device.seed(4);
+        let encoder = JointEncoder::new(&Preset::Edge.config(19), &device);
+        // 3×3 64→64 (fan_out 576) and the 7×7 stem 3→32 (fan_out 1568).
+        for (w, fan_out) in [
+            (encoder.layer3[1].conv1.weight.val(), 64 * 9),
+            (encoder.stem.conv.weight.val(), 32 * 49),
+        ] {
+            let want = (2.0 / fan_out as f64).sqrt();
+            let got = std(w);
+            assert!((got / want - 1.0).abs() < 0.05, "std {got} vs {want}");
+        }
+        // RAFT-Stereo's zqr convs are not the encoder's: PyTorch's default, std 1/√(3·fan_in).
+        let zqr = encoder.context[0].zqr.weight.val();
+        let want = 1.0 / (3.0 * 64.0 * 9.0f64).sqrt();
+        assert!((std(zqr) / want - 1.0).abs() < 0.05);
+        // The re-drawn weights are still trainable parameters.
+        let x = Tensor::<4>::random([1, 3, 64, 64], Distribution::Uniform(-1.0, 1.0), &device);
+        let out = encoder.forward(x.clone(), x);
+        let grads = out.fmap1.sum().backward();
+        assert!(encoder.layer1[0].conv1.weight.grad(&grads).is_some());
+    }
 
     #[test]
     fn tiny_shapes_at_64x128_for_two_images() {
