@@ -1,8 +1,9 @@
 //! `s3m inspect`, `s3m infer` and `s3m bench` through the real binary, on `tiny` models
 //! exported by the trainer.
 
+use burn::module::{Module, ModuleMapper, Param};
 use burn::store::ModuleSnapshot;
-use burn::tensor::{Device, TensorData};
+use burn::tensor::{Device, Tensor, TensorData};
 use image::RgbImage;
 use s3m_core::classes::{CITYSCAPES_TRAIN, Class, IGNORE, VKITTI2, cityscapes_train_id};
 use s3m_core::net::Outputs;
@@ -35,6 +36,28 @@ fn tiny(classes: usize, seed: u64) -> S3mNet {
     let device = Device::flex();
     device.seed(seed);
     S3mNet::new(&Preset::Tiny.config(classes), &device).unwrap()
+}
+
+/// Lowers the flow head's output bias by `by`: every update iteration then moves the x-flow
+/// down, i.e. the disparity up by `by`·f, so a random network's disparities come out positive.
+struct RaiseDisparity {
+    by: f64,
+    path: Vec<String>,
+}
+
+impl ModuleMapper for RaiseDisparity {
+    fn enter_module(&mut self, name: &str, _: &str) {
+        self.path.push(name.to_string());
+    }
+    fn exit_module(&mut self, _: &str, _: &str) {
+        self.path.pop();
+    }
+    fn map_float<const D: usize>(&mut self, p: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        match self.path.join(".") == "stereo.update.flow_head.conv2.bias" {
+            true => p.map(|b| b.sub_scalar(self.by)),
+            false => p,
+        }
+    }
 }
 
 /// Writes `net` at `precision` with `classes` to `dir/name`.
@@ -421,11 +444,12 @@ fn eval_gives_the_numbers_of_infer_then_score() {
     let samples: Vec<_> = (0..set.len()).map(|i| set.sample(i).unwrap()).collect();
     let file = (0..20)
         .map(|seed| {
-            export(
-                &tiny(CITYSCAPES_TRAIN.len(), 40 + seed),
-                &CITYSCAPES_TRAIN,
-                Precision::F32,
-            )
+            let net = tiny(CITYSCAPES_TRAIN.len(), 40 + seed);
+            let net = net.map(&mut RaiseDisparity {
+                by: 2.0,
+                path: vec![],
+            });
+            export(&net, &CITYSCAPES_TRAIN, Precision::F32)
         })
         .find(|file| {
             samples.iter().all(|smp| {
