@@ -268,8 +268,9 @@ mod tests {
             ]
         );
         let max = out.hidden[0].clone().abs().max().into_scalar::<f32>();
+        // Kaiming-initialised heads saturate some states: exactly ±1 in f32 is still bounded.
         assert!(
-            max > 0.0 && max < 1.0,
+            max > 0.0 && max <= 1.0,
             "hidden states are tanh-bounded, got {max}"
         );
     }
