@@ -73,10 +73,12 @@ pub fn conv(cin: usize, cout: usize, k: usize, stride: usize, bias: bool, device
 
 /// RAFT-Stereo's encoder initialisation (architecture §1.1), applied to a built module: every
 /// conv weight Kaiming-normal with fan_out and the ReLU gain, std = √(2 / (out·k·k)); biases
-/// and norm layers keep theirs (norms start at γ 1, β 0). With PyTorch's default instead, the
-/// frozen-BN encoder shrinks activations about 2.5× per conv: the matching features came out
-/// ~30× too small, their correlation was drowned by the motion encoder's biases, and the
-/// network learned a monocular prior instead of matching.
+/// and norm layers keep theirs (norms start at γ 1, β 0). With PyTorch's default instead, each
+/// conv of the frozen-BN encoder shrinks its activations: the matching features came out ~20×
+/// too small (mean |f| 0.08 against 1.7), the correlation (|c| ≈ 0.09) drowned in the motion
+/// encoder's biases, and `edge` learned a monocular prior instead of matching (it ignored the
+/// right image; with this init it learns a pure-matching task in 300–400 steps, as the
+/// authors' RAFT-Stereo does).
 pub struct KaimingFanOut;
 
 impl ModuleMapper for KaimingFanOut {
