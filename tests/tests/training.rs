@@ -8,6 +8,7 @@ use s3m_trainer::config::Preset;
 use s3m_trainer::data::{self, Format};
 use s3m_trainer::export::Precision;
 use s3m_trainer::loss::LossConfig;
+use s3m_trainer::model::blocks::BatchStatistics;
 use s3m_trainer::train::evaluate::evaluate;
 use s3m_trainer::train::run::{OptimConfig, RunOptions, Start, TrainConfig, load_model, train};
 use std::path::Path;
@@ -38,6 +39,7 @@ fn config(data: &Path, steps: usize, lr: f64) -> TrainConfig {
             lr,
             ..OptimConfig::default()
         },
+        batch_statistics: BatchStatistics::Matching,
         steps,
         batch: 1,
         seed: 7,

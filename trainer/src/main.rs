@@ -5,6 +5,7 @@ use s3m_trainer::config::{Preset, Task};
 use s3m_trainer::data::{self, Format, Summary};
 use s3m_trainer::export::{self as weights, Precision};
 use s3m_trainer::loss::LossConfig;
+use s3m_trainer::model::blocks::BatchStatistics;
 use s3m_trainer::quant::calibrate::RangeMethod;
 use s3m_trainer::quant::export::{Options, WeightClip};
 use s3m_trainer::quant::int8_from_float;
@@ -161,6 +162,10 @@ struct TrainArgs {
     /// Maximum learning rate of the one-cycle schedule.
     #[arg(long, default_value_t = 2e-4)]
     lr: f64,
+    /// Batch norms that learn statistics from each batch: matching (the matching head's) or
+    /// fixed (none: RAFT-Stereo's frozen BN everywhere).
+    #[arg(long, default_value = "matching")]
+    batch_statistics: BatchStatistics,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     #[arg(long, default_value_t = 100)]
@@ -296,6 +301,7 @@ fn run_train(a: &TrainArgs) -> Result<(), Failure> {
             lr: a.lr,
             ..OptimConfig::default()
         },
+        batch_statistics: a.batch_statistics,
         steps: a.steps,
         batch: a.batch,
         seed: a.seed,

@@ -489,6 +489,7 @@ mod tests {
             loss: crate::loss::LossConfig::default(),
             augment: None,
             optim: OptimConfig::default(),
+            batch_statistics: crate::model::blocks::BatchStatistics::Matching,
             steps: 1,
             batch: 1,
             seed: 0,
@@ -499,6 +500,14 @@ mod tests {
             val_frames: 1,
             checkpoint_every: 1,
         };
+        let mut stored = serde_json::to_value(&cfg).unwrap();
+        stored.as_object_mut().unwrap().remove("batch_statistics");
+        let stored: TrainConfig = serde_json::from_value(stored).unwrap();
+        assert_eq!(
+            stored.batch_statistics,
+            crate::model::blocks::BatchStatistics::Fixed,
+            "a run stored before the field resumes the way it trained"
+        );
         fs::create_dir_all(&run).unwrap();
         fs::write(run.join("config.json"), serde_json::to_vec(&cfg).unwrap()).unwrap();
         let model = S3mNet::new(&cfg.model, &Device::flex())

@@ -10,7 +10,10 @@ use burn::tensor::activation::relu;
 use burn::tensor::module::conv2d;
 use burn::tensor::ops::ConvOptions;
 use burn::tensor::{Device, Distribution, Tensor};
+use serde::{Deserialize, Serialize};
 use std::cell::Cell;
+use std::fmt;
+use std::str::FromStr;
 
 thread_local! {
     /// Multiply-accumulates run on this thread while counting is on.
@@ -101,9 +104,50 @@ impl ModuleMapper for KaimingFanOut {
     }
 }
 
+/// Which batch norms learn their statistics from each training batch; the others use their
+/// stored ones (decision 11: RAFT-Stereo's frozen BN, so small batches cannot destabilise it).
+/// Either way inference uses the stored statistics, which is what the int8 exporter folds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BatchStatistics {
+    /// Every batch norm frozen at its stored statistics (decision 11 as written).
+    Fixed,
+    /// Default: the matching head's batch norms (edge and tiny, decision 7) learn statistics,
+    /// as RAFT-Stereo's instance norm there normalises per image; the rest stay frozen. Frozen,
+    /// they are identities at init and Adam shrinks the small conv weights behind them within
+    /// 40–80 steps: the matching features collapse (mean |f| 1.7 → 0.1, correlation 20 → 0.08)
+    /// before they can carry disparity, and the network settles on a monocular prior. With
+    /// them learning, edge learns disparities 1–23 px on pure-matching pairs (EPE 0.9 px after
+    /// 320 steps, where frozen it stays at 7.3).
+    Matching,
+}
+
+impl BatchStatistics {
+    pub const NAMES: &'static str = "fixed or matching";
+}
+
+impl fmt::Display for BatchStatistics {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            BatchStatistics::Fixed => "fixed",
+            BatchStatistics::Matching => "matching",
+        })
+    }
+}
+
+impl FromStr for BatchStatistics {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "fixed" => Ok(BatchStatistics::Fixed),
+            "matching" => Ok(BatchStatistics::Matching),
+            _ => Err(format!("`{s}`: expected {}", Self::NAMES)),
+        }
+    }
+}
+
 /// A normalisation layer. Batch norm uses its stored statistics whenever `fixed_statistics`
-/// is set (decision 11: RAFT-Stereo's frozen BN, so small batches cannot destabilise it and
-/// the int8 exporter can fold it); γ and β still train.
+/// is set (see [`BatchStatistics`]); γ and β train either way.
 #[derive(Module, Debug)]
 pub struct NormLayer {
     pub batch: Option<BatchNorm>,
@@ -217,6 +261,17 @@ impl ResidualBlock {
             conv2: conv(cout, cout, 3, 1, true, device),
             norm2: NormLayer::new(norm, cout, device),
             downsample: Shortcut::needed(cin, cout, stride, norm, true, device),
+        }
+    }
+
+    /// The block's batch norms learn statistics from each training batch.
+    pub fn learn_statistics(&mut self) {
+        let shortcut = self.downsample.as_mut().map(|d| &mut d.norm);
+        for n in [&mut self.norm1, &mut self.norm2]
+            .into_iter()
+            .chain(shortcut)
+        {
+            n.fixed_statistics = false;
         }
     }
 

@@ -3,6 +3,7 @@
 //! paper's single-task baselines (`Task::StereoOnly`, `Task::SegmentationOnly`).
 
 use crate::config::{ConfigError, ModelConfig, PAD_MULTIPLE, Task};
+use crate::model::blocks::BatchStatistics;
 use crate::model::decoder::Decoder;
 use crate::model::encoder::JointEncoder;
 use crate::model::ffa::Ffa;
@@ -85,6 +86,18 @@ impl S3mNet {
         self.config.update.test_iters = iters;
         self.config.validate()?;
         Ok(self)
+    }
+
+    /// The same network with `which` batch norms learning statistics in training (a training
+    /// knob: the record and the exported file do not store it, so set it after loading).
+    pub fn with_batch_statistics(mut self, which: BatchStatistics) -> Self {
+        if which == BatchStatistics::Matching {
+            let encoder = self.stereo.as_mut().map(|s| &mut s.encoder);
+            if let Some(block) = encoder.and_then(|e| e.matching_block.as_mut()) {
+                block.learn_statistics();
+            }
+        }
+        self
     }
 
     /// Runs the network on a rectified pair [B, 3, H, W] in [−1, 1] of any size: the pair is
@@ -194,6 +207,37 @@ mod tests {
             disparity(3),
             "more iterations refine the field"
         );
+    }
+
+    #[test]
+    fn only_the_chosen_batch_norms_learn_statistics_in_training() {
+        let device = Device::flex().autodiff();
+        device.seed(9);
+        let image =
+            || Tensor::<4>::random([1, 3, 32, 64], Distribution::Uniform(-1.0, 1.0), &device);
+        let (left, right) = (image(), image());
+        // (matching head's first BN, stem BN) running means after one training forward.
+        let means = |which| {
+            let net = S3mNet::new(&Preset::Tiny.config(5), &device)
+                .unwrap()
+                .with_batch_statistics(which);
+            net.forward(left.clone(), right.clone(), Mode::Train);
+            let encoder = &net.stereo.as_ref().unwrap().encoder;
+            let block = encoder.matching_block.as_ref().unwrap();
+            let bn = |n: &crate::model::blocks::NormLayer| {
+                let v = n.batch.as_ref().unwrap().running_mean.value_sync();
+                v.abs().sum().into_scalar::<f32>()
+            };
+            (bn(&block.norm1), bn(&encoder.stem.norm))
+        };
+        // Stored statistics start at mean 0; only a learning norm moves them.
+        assert_eq!(means(BatchStatistics::Fixed), (0.0, 0.0));
+        let (matching, stem) = means(BatchStatistics::Matching);
+        assert!(
+            matching > 1e-3,
+            "the matching head tracks its batches: {matching}"
+        );
+        assert_eq!(stem, 0.0, "the rest stays frozen");
     }
 
     #[test]

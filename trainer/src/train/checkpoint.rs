@@ -71,8 +71,10 @@ pub fn save<M: Module>(
     let _ = fs::remove_dir_all(&tmp);
     fs::create_dir_all(&tmp).map_err(io(&tmp))?;
     let model_path = tmp.join("model.bpk");
+    // valid() folds the batch norms' pending running-statistics update into the stored value
+    // first; saved without it, a resumed run would lose one batch's statistics.
     model
-        .clone()
+        .valid()
         .save_file(&model_path)
         .map_err(|e| format_err(&model_path, e))?;
     let optim_path = tmp.join("optim.bpk");

@@ -11,6 +11,7 @@ use crate::augment::{AugmentConfig, augment};
 use crate::config::{ModelConfig, PAD_MULTIPLE, Task};
 use crate::data::{self, Format, Sample, StereoDataset};
 use crate::loss::{LossConfig, scg_loss};
+use crate::model::blocks::BatchStatistics;
 use crate::model::network::{Mode, Output, S3mNet};
 use burn::module::Module;
 use burn::optim::{AdamWConfig, GradientsParams};
@@ -59,6 +60,10 @@ pub struct TrainConfig {
     /// the set must be one size).
     pub augment: Option<AugmentConfig>,
     pub optim: OptimConfig,
+    /// Which batch norms learn statistics while training. Runs stored before this field
+    /// existed trained with fixed statistics and resume that way.
+    #[serde(default = "fixed_statistics")]
+    pub batch_statistics: BatchStatistics,
     pub steps: usize,
     pub batch: usize,
     pub seed: u64,
@@ -122,6 +127,10 @@ pub struct RunOptions {
     /// Stop after this many steps of this call (tests simulate a killed run with it).
     pub stop_after: Option<usize>,
     pub progress: bool,
+}
+
+fn fixed_statistics() -> BatchStatistics {
+    BatchStatistics::Fixed
 }
 
 impl TrainConfig {
@@ -253,8 +262,9 @@ pub fn train(
     }
     device.seed(cfg.seed);
     let train_device = device.clone().autodiff();
-    let mut model =
-        S3mNet::new(&cfg.model, &train_device).map_err(|e| TrainError::Config(e.to_string()))?;
+    let mut model = S3mNet::new(&cfg.model, &train_device)
+        .map_err(|e| TrainError::Config(e.to_string()))?
+        .with_batch_statistics(cfg.batch_statistics);
     let mut optim = AdamWConfig::new()
         .with_epsilon(cfg.optim.epsilon)
         .with_weight_decay(cfg.optim.weight_decay)
