@@ -36,7 +36,8 @@ pub struct AugmentConfig {
     pub photometric: Option<Photometric>,
     /// Probability of erasing 1–2 rectangles of the right image (occlusion robustness).
     pub eraser_prob: f64,
-    /// Side range of an erased rectangle (px).
+    /// Side range of an erased rectangle (px); [`AugmentConfig::for_crop`] scales it with the
+    /// crop height.
     pub eraser_size: [u32; 2],
     /// Largest vertical offset of the right crop (imperfect rectification).
     pub y_jitter: i64,
@@ -59,6 +60,29 @@ impl Default for AugmentConfig {
             eraser_prob: 0.5,
             eraser_size: [50, 100],
             y_jitter: 2,
+        }
+    }
+}
+
+/// RAFT-Stereo's crop height, at which its eraser sides of 50–100 px were chosen.
+const ERASER_REFERENCE_HEIGHT: u32 = 320;
+
+impl AugmentConfig {
+    /// The default recipe at `crop` (H×W), with the eraser's sides scaled by crop height / 320.
+    /// RAFT-Stereo's 50–100 px boxes hide up to 10 % of its 320×720 crops, but half of a
+    /// 128×320 one and all of a 64×128 one; erased like that, edge learned pure matching
+    /// (scripts/matching-check.sh, 64×128) far slower: training EPE 6.4 px after 400 steps
+    /// against 3.2 px without the eraser.
+    pub fn for_crop(crop: [usize; 2]) -> Self {
+        let d = Self::default();
+        let scale = |side: u32| {
+            let scaled = u64::from(side) * crop[0] as u64 / u64::from(ERASER_REFERENCE_HEIGHT);
+            u32::try_from(scaled).unwrap_or(u32::MAX).max(1)
+        };
+        Self {
+            crop,
+            eraser_size: d.eraser_size.map(scale),
+            ..d
         }
     }
 }
@@ -322,6 +346,17 @@ mod tests {
                 }),
             },
         }
+    }
+
+    #[test]
+    fn the_eraser_scales_with_the_crop_height() {
+        assert_eq!(
+            AugmentConfig::for_crop([320, 640]),
+            AugmentConfig::default()
+        );
+        assert_eq!(AugmentConfig::for_crop([128, 320]).eraser_size, [20, 40]);
+        assert_eq!(AugmentConfig::for_crop([64, 128]).eraser_size, [10, 20]);
+        assert_eq!(AugmentConfig::for_crop([1, 32]).eraser_size, [1, 1]);
     }
 
     #[test]

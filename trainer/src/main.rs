@@ -293,10 +293,7 @@ fn run_train(a: &TrainArgs) -> Result<(), Failure> {
             alpha: a.alpha,
             ..LossConfig::default()
         },
-        augment: Some(s3m_trainer::augment::AugmentConfig {
-            crop: a.crop,
-            ..Default::default()
-        }),
+        augment: Some(s3m_trainer::augment::AugmentConfig::for_crop(a.crop)),
         optim: OptimConfig {
             lr: a.lr,
             ..OptimConfig::default()
