@@ -40,6 +40,7 @@ fn config(data: &Path, steps: usize, lr: f64) -> TrainConfig {
             ..OptimConfig::default()
         },
         batch_statistics: BatchStatistics::Matching,
+        init: None,
         steps,
         batch: 1,
         seed: 7,
@@ -246,4 +247,87 @@ fn bad_configurations_fail_before_training() {
         !dir.path().join("r1").join("log.jsonl").exists(),
         "nothing was trained"
     );
+}
+
+#[test]
+fn a_run_can_start_from_another_runs_weights() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    synth_set(dir.path(), 2, (64, 32));
+    let data = dir.path().join("training");
+    let device = Device::flex();
+    let mut pre = config(&data, 3, 1e-3);
+    pre.checkpoint_every = 3;
+    let a = dir.path().join("pre");
+    train(Start::New(&pre), &a, &RunOptions::default(), &device).unwrap();
+    // A step so small that it moves no weight visibly, with frozen statistics: what the
+    // started run holds after it is what it started from.
+    let mut next = config(&data, 1, 1e-12);
+    next.checkpoint_every = 1;
+    next.seed = 99;
+    next.batch_statistics = BatchStatistics::Fixed;
+    next.init = Some(a.clone());
+    let b = dir.path().join("next");
+    train(Start::New(&next), &b, &RunOptions::default(), &device).unwrap();
+    let mut fresh = next.clone();
+    fresh.init = None;
+    let c = dir.path().join("fresh");
+    train(Start::New(&fresh), &c, &RunOptions::default(), &device).unwrap();
+    let image = || {
+        burn::tensor::Tensor::<4>::random(
+            [1, 3, 32, 64],
+            burn::tensor::Distribution::Uniform(-1.0, 1.0),
+            &device,
+        )
+    };
+    let (left, right) = (image(), image());
+    let disparity = |run: &Path| {
+        let (model, _) = load_model(run, &device).unwrap();
+        let out = model.forward(
+            left.clone(),
+            right.clone(),
+            s3m_trainer::model::network::Mode::Test,
+        );
+        out.disparities[0]
+            .clone()
+            .into_data()
+            .to_vec::<f32>()
+            .unwrap()
+    };
+    let max_diff = |x: &[f32], y: &[f32]| {
+        x.iter()
+            .zip(y)
+            .map(|(p, q)| (p - q).abs())
+            .fold(0.0, f32::max)
+    };
+    let (pa, pb, pc) = (disparity(&a), disparity(&b), disparity(&c));
+    assert!(
+        max_diff(&pa, &pb) < 1e-3,
+        "started from the weights: {}",
+        max_diff(&pa, &pb)
+    );
+    assert!(
+        max_diff(&pa, &pc) > 0.1,
+        "a fresh run differs: {}",
+        max_diff(&pa, &pc)
+    );
+    let stored: TrainConfig =
+        serde_json::from_str(&std::fs::read_to_string(b.join("config.json")).unwrap()).unwrap();
+    assert_eq!(
+        stored.init.as_deref(),
+        Some(a.join("checkpoints").join("step_00000003").as_path()),
+        "the run records the checkpoint it started from, not the moving `latest`"
+    );
+    // Another network is refused before anything is written.
+    let mut other = next.clone();
+    other.model.update.train_iters += 1;
+    let d = dir.path().join("other");
+    let e = train(Start::New(&other), &d, &RunOptions::default(), &device)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("step_00000003") && e.contains("not this run's"),
+        "{e}"
+    );
+    assert!(!d.join("config.json").exists());
 }

@@ -151,7 +151,7 @@ struct TrainArgs {
     #[arg(long, required_unless_present = "resume")]
     out: Option<PathBuf>,
     /// Continue the run in this folder from its latest checkpoint (its stored config is used).
-    #[arg(long, conflicts_with_all = ["preset", "data", "format", "out"])]
+    #[arg(long, conflicts_with_all = ["preset", "data", "format", "out", "init"])]
     resume: Option<PathBuf>,
     /// joint, stereo-only or segmentation-only (the paper's comparisons).
     #[arg(long, default_value = "joint")]
@@ -166,6 +166,10 @@ struct TrainArgs {
     /// fixed (none: RAFT-Stereo's frozen BN everywhere).
     #[arg(long, default_value = "matching")]
     batch_statistics: BatchStatistics,
+    /// Start from these weights (a run folder's latest checkpoint or a checkpoint folder) with
+    /// a fresh optimiser and schedule, e.g. a model pre-trained on scripts/shift-set.py pairs.
+    #[arg(long)]
+    init: Option<PathBuf>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     #[arg(long, default_value_t = 100)]
@@ -299,6 +303,7 @@ fn run_train(a: &TrainArgs) -> Result<(), Failure> {
             ..OptimConfig::default()
         },
         batch_statistics: a.batch_statistics,
+        init: a.init.clone(),
         steps: a.steps,
         batch: a.batch,
         seed: a.seed,

@@ -490,6 +490,7 @@ mod tests {
             augment: None,
             optim: OptimConfig::default(),
             batch_statistics: crate::model::blocks::BatchStatistics::Matching,
+            init: None,
             steps: 1,
             batch: 1,
             seed: 0,

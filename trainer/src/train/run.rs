@@ -64,6 +64,12 @@ pub struct TrainConfig {
     /// existed trained with fixed statistics and resume that way.
     #[serde(default = "fixed_statistics")]
     pub batch_statistics: BatchStatistics,
+    /// Start from the weights of this checkpoint folder (for example a model pre-trained on a
+    /// pure-matching set, as RAFT-Stereo starts KITTI from SceneFlow); the optimiser and the
+    /// schedule start fresh. Its network must equal `model`. A run folder given on the command
+    /// line is stored as its latest checkpoint, so the run stays reproducible.
+    #[serde(default)]
+    pub init: Option<PathBuf>,
     pub steps: usize,
     pub batch: usize,
     pub seed: u64,
@@ -242,10 +248,13 @@ pub fn train(
     device: &Device,
 ) -> Result<Vec<StepLog>, TrainError> {
     let resume = matches!(start, Start::Resume);
-    let cfg = match start {
+    let mut cfg = match start {
         Start::New(cfg) => cfg.clone(),
         Start::Resume => read_config(out)?,
     };
+    if let (Some(init), false) = (&cfg.init, resume) {
+        cfg.init = Some(same_network(init, &cfg.model)?);
+    }
     let set = data::open(cfg.format, &cfg.data)?;
     cfg.check(set.as_ref())?;
     if !resume {
@@ -273,6 +282,8 @@ pub fn train(
     if let Some(dir) = checkpoint::latest(out)?.filter(|_| resume) {
         let (m, o, state) = checkpoint::load(&dir, model, optim)?;
         (model, optim, start) = (m, o, state.step);
+    } else if let Some(init) = &cfg.init {
+        model = load_weights(model, init)?;
     }
     let log_path = out.join("log.jsonl");
     truncate_log(&log_path, start)?;
@@ -430,26 +441,51 @@ fn progress_bar(show: bool, start: usize, steps: usize) -> Option<indicatif::Pro
     })
 }
 
-/// Loads the weights of a run's latest checkpoint (or a checkpoint folder) for evaluation.
-pub fn load_model(path: &Path, device: &Device) -> Result<(S3mNet, TrainConfig), TrainError> {
-    let (run, dir) = if path.join("config.json").is_file() {
+/// A run folder (its latest checkpoint) or a checkpoint folder, as (run, checkpoint).
+pub fn checkpoint_of(path: &Path) -> Result<(PathBuf, PathBuf), TrainError> {
+    if path.join("config.json").is_file() {
         let dir = checkpoint::latest(path)?.ok_or_else(|| {
             TrainError::Config(format!("{}: the run has no checkpoint yet", path.display()))
         })?;
-        (path.to_path_buf(), dir)
-    } else {
-        let run = path
-            .parent()
-            .and_then(Path::parent)
-            .map(Path::to_path_buf)
-            .unwrap_or_default();
-        (run, path.to_path_buf())
-    };
+        return Ok((path.to_path_buf(), dir));
+    }
+    let run = path
+        .parent()
+        .and_then(Path::parent)
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
+    Ok((run, path.to_path_buf()))
+}
+
+/// The checkpoint that `path` names, if its run built the network `cfg`.
+fn same_network(path: &Path, cfg: &ModelConfig) -> Result<PathBuf, TrainError> {
+    let (run, dir) = checkpoint_of(path)?;
+    let theirs = read_config(&run)?.model;
+    if &theirs != cfg {
+        return Err(TrainError::Config(format!(
+            "{}: its network ({} {}) is not this run's ({} {}); a start needs the same preset, task, classes and knobs",
+            dir.display(),
+            theirs.preset,
+            theirs.task,
+            cfg.preset,
+            cfg.task
+        )));
+    }
+    Ok(dir)
+}
+
+/// `model` with the weights of checkpoint folder `dir`.
+fn load_weights(model: S3mNet, dir: &Path) -> Result<S3mNet, TrainError> {
+    let model_path = dir.join("model.bpk");
+    model
+        .try_load_file(&model_path)
+        .map_err(|e| TrainError::Config(format!("{}: {e}", model_path.display())))
+}
+
+/// Loads the weights of a run's latest checkpoint (or a checkpoint folder) for evaluation.
+pub fn load_model(path: &Path, device: &Device) -> Result<(S3mNet, TrainConfig), TrainError> {
+    let (run, dir) = checkpoint_of(path)?;
     let cfg = read_config(&run)?;
     let model = S3mNet::new(&cfg.model, device).map_err(|e| TrainError::Config(e.to_string()))?;
-    let model_path = dir.join("model.bpk");
-    let model = model
-        .try_load_file(&model_path)
-        .map_err(|e| TrainError::Config(format!("{}: {e}", model_path.display())))?;
-    Ok((model, cfg))
+    Ok((load_weights(model, &dir)?, cfg))
 }
