@@ -291,7 +291,7 @@ fn a_run_can_start_from_another_runs_weights() {
         out.disparities[0]
             .clone()
             .into_data()
-            .to_vec::<f32>()
+            .try_to_vec::<f32>()
             .unwrap()
     };
     let max_diff = |x: &[f32], y: &[f32]| {
