@@ -442,7 +442,7 @@ fn progress_bar(show: bool, start: usize, steps: usize) -> Option<indicatif::Pro
 }
 
 /// A run folder (its latest checkpoint) or a checkpoint folder, as (run, checkpoint).
-pub fn checkpoint_of(path: &Path) -> Result<(PathBuf, PathBuf), TrainError> {
+fn checkpoint_of(path: &Path) -> Result<(PathBuf, PathBuf), TrainError> {
     if path.join("config.json").is_file() {
         let dir = checkpoint::latest(path)?.ok_or_else(|| {
             TrainError::Config(format!("{}: the run has no checkpoint yet", path.display()))
