@@ -201,47 +201,37 @@ fn resumed_run_continues_the_uninterrupted_loss_sequence() {
     assert!(whole.windows(2).any(|w| w[0].loss != w[1].loss));
 }
 
+/// The error a new run of `cfg` into `out` ends with.
+fn refusal(cfg: &TrainConfig, out: &Path) -> String {
+    train(
+        Start::New(cfg),
+        out,
+        &RunOptions::default(),
+        &Device::flex(),
+    )
+    .unwrap_err()
+    .to_string()
+}
+
 #[test]
 fn bad_configurations_fail_before_training() {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
     synth_set(dir.path(), 1, (64, 32));
     let data = dir.path().join("training");
-    let device = Device::flex();
     let mut cfg = config(&data, 1, 1e-3);
     cfg.augment = Some(s3m_trainer::augment::AugmentConfig {
         crop: [320, 1000],
         ..Default::default()
     });
-    let e = train(
-        Start::New(&cfg),
-        &dir.path().join("r1"),
-        &RunOptions::default(),
-        &device,
-    )
-    .unwrap_err()
-    .to_string();
+    let e = refusal(&cfg, &dir.path().join("r1"));
     assert!(e.contains("1000") && e.contains("320x1024"), "{e}");
     let mut cfg = config(&data, 1, 1e-3);
     cfg.model = Preset::Tiny.config(15);
-    let e = train(
-        Start::New(&cfg),
-        &dir.path().join("r2"),
-        &RunOptions::default(),
-        &device,
-    )
-    .unwrap_err()
-    .to_string();
+    let e = refusal(&cfg, &dir.path().join("r2"));
     assert!(e.contains("15 classes") && e.contains("19"), "{e}");
     let cfg = config(&dir.path().join("nowhere"), 1, 1e-3);
-    let e = train(
-        Start::New(&cfg),
-        &dir.path().join("r3"),
-        &RunOptions::default(),
-        &device,
-    )
-    .unwrap_err()
-    .to_string();
+    let e = refusal(&cfg, &dir.path().join("r3"));
     assert!(e.contains("nowhere"), "{e}");
     assert!(
         !dir.path().join("r1").join("log.jsonl").exists(),
@@ -322,9 +312,7 @@ fn a_run_can_start_from_another_runs_weights() {
     let mut other = next.clone();
     other.model.update.train_iters += 1;
     let d = dir.path().join("other");
-    let e = train(Start::New(&other), &d, &RunOptions::default(), &device)
-        .unwrap_err()
-        .to_string();
+    let e = refusal(&other, &d);
     assert!(
         e.contains("step_00000003") && e.contains("not this run's"),
         "{e}"
