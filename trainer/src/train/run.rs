@@ -441,26 +441,27 @@ fn progress_bar(show: bool, start: usize, steps: usize) -> Option<indicatif::Pro
     })
 }
 
-/// A run folder (its latest checkpoint) or a checkpoint folder, as (run, checkpoint).
-fn checkpoint_of(path: &Path) -> Result<(PathBuf, PathBuf), TrainError> {
+/// A run folder (its latest checkpoint) or a checkpoint folder: the checkpoint and its run's
+/// config.
+fn checkpoint_of(path: &Path) -> Result<(PathBuf, TrainConfig), TrainError> {
     if path.join("config.json").is_file() {
         let dir = checkpoint::latest(path)?.ok_or_else(|| {
             TrainError::Config(format!("{}: the run has no checkpoint yet", path.display()))
         })?;
-        return Ok((path.to_path_buf(), dir));
+        return Ok((dir, read_config(path)?));
     }
     let run = path
         .parent()
         .and_then(Path::parent)
         .map(Path::to_path_buf)
         .unwrap_or_default();
-    Ok((run, path.to_path_buf()))
+    Ok((path.to_path_buf(), read_config(&run)?))
 }
 
 /// The checkpoint that `path` names, if its run built the network `cfg`.
 fn same_network(path: &Path, cfg: &ModelConfig) -> Result<PathBuf, TrainError> {
-    let (run, dir) = checkpoint_of(path)?;
-    let theirs = read_config(&run)?.model;
+    let (dir, theirs) = checkpoint_of(path)?;
+    let theirs = theirs.model;
     if &theirs != cfg {
         return Err(TrainError::Config(format!(
             "{}: its network ({} {}) is not this run's ({} {}); a start needs the same preset, task, classes and knobs",
@@ -484,8 +485,7 @@ fn load_weights(model: S3mNet, dir: &Path) -> Result<S3mNet, TrainError> {
 
 /// Loads the weights of a run's latest checkpoint (or a checkpoint folder) for evaluation.
 pub fn load_model(path: &Path, device: &Device) -> Result<(S3mNet, TrainConfig), TrainError> {
-    let (run, dir) = checkpoint_of(path)?;
-    let cfg = read_config(&run)?;
+    let (dir, cfg) = checkpoint_of(path)?;
     let model = S3mNet::new(&cfg.model, device).map_err(|e| TrainError::Config(e.to_string()))?;
     Ok((load_weights(model, &dir)?, cfg))
 }
