@@ -1,31 +1,46 @@
 #!/usr/bin/env bash
 # The bundled default model (issue 7): edge, joint, trained on synthetic street scenes, then
-# exported as f16 and int8 (calibrated on training frames) into models/, and evaluated on
-# held-out scenes next to OpenCV SGBM. Resumable: rerun it after an interruption and the
+# exported as f16 and int8 (calibrated on training frames) into models/ (and f32 into OUT), and
+# measured by scripts/results.sh (docs/results.md). Resumable: rerun it after an interruption and the
 # training continues from its last checkpoint.
-# Env: OUT (default out/bundle), STEPS (default 3000), THREADS (default 1).
+# Env: OUT (default out/bundle), STEPS (default 3000), PRETRAIN_STEPS (600), THREADS (default 2: burn-flex uses both
+# cores; about 3 s per step at 128x320 on this 2-core machine: 2 h 30 min). lr 2e-4 (RAFT-Stereo's):
+# the rate at which edge learned scripts/matching-check.sh's pure-matching task.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/bundle}
 STEPS=${STEPS:-3000}
-THREADS=${THREADS:-1}
+PRETRAIN_STEPS=${PRETRAIN_STEPS:-600}
+THREADS=${THREADS:-2}
 SIZE=640x192
 bin=target/release
 cargo build -q --release -p s3m-tools -p s3m-trainer
 [ -d "$OUT/train/training" ] || $bin/s3m synth --out "$OUT/train" --frames 1000 --seed 1 --size $SIZE --variation all
 [ -d "$OUT/test/training" ] || $bin/s3m synth --out "$OUT/test" --frames 40 --seed 1000 --size $SIZE --variation all
+# Stage 1: matching. On street scenes alone edge settles on a monocular prior (400 steps: the
+# right image moves its disparity by 0.3 px; scripts/right-image-check.sh), so it first learns to
+# match on pure-matching pairs (scripts/shift-set.py, disparities 1-47 px), as RAFT-Stereo starts
+# from SceneFlow.
+pre="$OUT/pretrain"
+[ -d "$OUT/shift/training" ] || python3 scripts/shift-set.py "$OUT/shift" --frames 1000 --size 256x96 --max-disparity 47 --seed 2
+if [ -f "$pre/latest" ]; then
+  RAYON_NUM_THREADS=$THREADS $bin/s3m-train train --resume "$pre"
+else
+  RAYON_NUM_THREADS=$THREADS $bin/s3m-train train --preset edge --data "$OUT/shift/training" --format kitti2015 \
+    --steps "$PRETRAIN_STEPS" --crop 64x192 --lr 2e-4 --task joint --out "$pre" --val-every 0 --checkpoint-every 100
+fi
+# Stage 2: street scenes, from the stage-1 weights.
 run="$OUT/run"
 if [ -f "$run/latest" ]; then
   RAYON_NUM_THREADS=$THREADS $bin/s3m-train train --resume "$run"
 else
   RAYON_NUM_THREADS=$THREADS $bin/s3m-train train --preset edge --data "$OUT/train/training" --format kitti2015 \
-    --steps "$STEPS" --crop 160x320 --lr 1e-3 --task joint --alpha 0.1 --out "$run" \
-    --val-fraction 0.04 --val-every 250 --val-frames 10 --checkpoint-every 100
+    --steps "$STEPS" --crop 128x320 --lr 2e-4 --task joint --alpha 0.1 --out "$run" --init "$pre" \
+    --val-fraction 0.04 --val-every 500 --val-frames 10 --checkpoint-every 100
 fi
 mkdir -p models
+$bin/s3m-train export --checkpoint "$run" --precision f32 --out "$OUT/edge-synthetic-f32.safetensors"
 $bin/s3m-train export --checkpoint "$run" --precision f16 --out models/edge-synthetic-f16.safetensors
-$bin/s3m-train export --checkpoint "$run" --precision int8 --calib "$OUT/train" --calib-frames 32 \
+$bin/s3m-train export --checkpoint "$run" --precision int8 --calib "$OUT/train/training" --calib-frames 32 \
   --out models/edge-synthetic-int8.safetensors
-$bin/s3m eval --model models/edge-synthetic-int8.safetensors --data "$OUT/test/training" | tee "$OUT/eval-int8.txt"
-python3 scripts/sgbm.py "$OUT/test/training" "$OUT/sgbm-test" >/dev/null
-$bin/s3m score --pred "$OUT/sgbm-test" --gt "$OUT/test/training" | tee "$OUT/sgbm.txt"
+OUT=$OUT bash scripts/results.sh
