@@ -1,6 +1,7 @@
 //! The int8 network: the core's integer path equals the trainer's integer reference on every
 //! tap and output, bit for bit (int8.md "Testing parity"), for `tiny` (every task and knob)
-//! and `edge`, on textured synthetic pairs, the shared real KITTI frame and adversarial inputs.
+//! and `edge`, on textured synthetic pairs, the shared real KITTI frame and adversarial inputs,
+//! and for the bundled model (models/) on the README's pair.
 
 use burn::tensor::Device;
 use image::RgbImage;
@@ -51,6 +52,20 @@ fn edge_is_bit_exact() {
     cfg.task = Task::Joint;
     let q = quantised(&float_file(&cfg, 70), &calib(64, 128));
     assert_bit_exact("edge 64x128", &q, &stereo_pair(64, 128, 4, 8));
+}
+
+/// The file the vehicle runs: the committed int8 model on the README's pair (samples/street).
+#[test]
+fn bundled_model_is_bit_exact_on_the_sample_pair() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let png = |side: &str| {
+        image::open(root.join(format!("samples/street/{side}.png")))
+            .unwrap_or_else(|e| panic!("samples/street/{side}.png: {e}"))
+            .to_rgb8()
+    };
+    let file = std::fs::read(root.join("models/edge-synthetic-int8.safetensors")).unwrap();
+    let taps = assert_bit_exact("bundled int8", &file, &(png("left"), png("right")));
+    assert!(taps > 100, "only {taps} taps compared");
 }
 
 #[test]
