@@ -5,10 +5,15 @@ pub mod parity;
 
 use std::path::PathBuf;
 
+/// The repository's root (models/, samples/, docs/ are read from it).
+pub fn repo_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
 /// The shared real-data folder (`../shared/data` next to the repository), or `None` with a
 /// visible note on stderr when it is absent (a user's fresh clone).
 pub fn shared_data() -> Option<PathBuf> {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data");
+    let root = repo_root().join("../shared/data");
     if root.join("README.md").is_file() {
         Some(root)
     } else {

@@ -57,7 +57,7 @@ fn edge_is_bit_exact() {
 /// The file the vehicle runs: the committed int8 model on the README's pair (samples/street).
 #[test]
 fn bundled_model_is_bit_exact_on_the_sample_pair() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let root = s3m_tests::repo_root();
     let png = |side: &str| {
         image::open(root.join(format!("samples/street/{side}.png")))
             .unwrap_or_else(|e| panic!("samples/street/{side}.png: {e}"))

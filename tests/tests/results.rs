@@ -5,19 +5,16 @@
 //! beats OpenCV SGBM's on the same scenes. The int8 network is integer arithmetic end to end,
 //! so the figures are the same on every machine.
 
+use s3m_tests::repo_root;
 use s3m_tools::eval::{EvalArgs, evaluate};
 use s3m_tools::score::Tables;
 use s3m_tools::synth::{Layout, SynthArgs};
 use s3m_trainer::data::Format;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// OpenCV SGBM on these 40 frames (`scripts/sgbm.py` + `s3m score`, docs/results.md): EPE px,
 /// PEP>3 %.
 const SGBM: (f64, f64) = (2.903, 26.18);
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
 
 fn held_out_scenes(out: &Path) {
     s3m_tools::synth::run(&SynthArgs {
@@ -45,7 +42,7 @@ fn results_md_quotes_what_eval_prints_for_the_bundled_model() {
     let dir = tempfile::tempdir().unwrap();
     held_out_scenes(dir.path());
     let (scores, _) = evaluate(&EvalArgs {
-        model: root().join("models/edge-synthetic-int8.safetensors"),
+        model: repo_root().join("models/edge-synthetic-int8.safetensors"),
         data: dir.path().join("training"),
         format: Format::Kitti2015,
         max_disparity: 192.0,
@@ -56,7 +53,8 @@ fn results_md_quotes_what_eval_prints_for_the_bundled_model() {
     .unwrap();
     // The README's pair is frame 6 of these scenes (samples/README.md).
     for (sample, rendered) in [("left", "image_2"), ("right", "image_3")] {
-        let bundled = std::fs::read(root().join(format!("samples/street/{sample}.png"))).unwrap();
+        let bundled =
+            std::fs::read(repo_root().join(format!("samples/street/{sample}.png"))).unwrap();
         let path = dir
             .path()
             .join(format!("training/{rendered}/000006_10.png"));
@@ -66,7 +64,7 @@ fn results_md_quotes_what_eval_prints_for_the_bundled_model() {
         );
     }
     let text = Tables(&scores).to_string();
-    let results = std::fs::read_to_string(root().join("docs/results.md")).unwrap();
+    let results = std::fs::read_to_string(repo_root().join("docs/results.md")).unwrap();
     assert!(
         results.contains(&text),
         "docs/results.md does not quote what s3m eval prints for the bundled int8 model:\n{text}"
