@@ -17,18 +17,9 @@ bin=target/release
 cargo build -q --release -p s3m-tools -p s3m-trainer
 [ -d "$OUT/train/training" ] || $bin/s3m synth --out "$OUT/train" --frames 1000 --seed 1 --size $SIZE --variation all
 [ -d "$OUT/test/training" ] || $bin/s3m synth --out "$OUT/test" --frames 40 --seed 1000 --size $SIZE --variation all
-# Stage 1: matching. On street scenes alone edge settles on a monocular prior (400 steps: the
-# right image moves its disparity by 0.3 px; scripts/right-image-check.sh), so it first learns to
-# match on pure-matching pairs (scripts/shift-set.py, disparities 1-47 px), as RAFT-Stereo starts
-# from SceneFlow.
+# Stage 1: matching (scripts/matching-pretrain.sh says why).
+PRETRAIN_STEPS=$PRETRAIN_STEPS THREADS=$THREADS bash scripts/matching-pretrain.sh "$OUT"
 pre="$OUT/pretrain"
-[ -d "$OUT/shift/training" ] || python3 scripts/shift-set.py "$OUT/shift" --frames 1000 --size 256x96 --max-disparity 47 --seed 2
-if [ -f "$pre/latest" ]; then
-  RAYON_NUM_THREADS=$THREADS $bin/s3m-train train --resume "$pre"
-else
-  RAYON_NUM_THREADS=$THREADS $bin/s3m-train train --preset edge --data "$OUT/shift/training" --format kitti2015 \
-    --steps "$PRETRAIN_STEPS" --crop 64x192 --lr 2e-4 --task joint --out "$pre" --val-every 0 --checkpoint-every 100
-fi
 # Stage 2: street scenes, from the stage-1 weights.
 run="$OUT/run"
 if [ -f "$run/latest" ]; then
