@@ -27,7 +27,7 @@ for v in joint stereo-only segmentation-only joint-no-scg; do
   [ -f "$run/latest" ] || { echo "SKIPPED: $run has no checkpoint yet" | tee -a "$report"; continue; }
   model="$OUT/models/edge-$v.safetensors"
   $bin/s3m-train export --checkpoint "$run" --precision f32 --out "$model" >/dev/null
-  { echo "== edge $v, core f32 (held-out synthetic set)"; $bin/s3m eval --model "$model" --data "$OUT/test/training" --format kitti2015; } | tee -a "$report"
+  { echo "== edge $v, core f32 (held-out synthetic set)"; $bin/s3m eval --model "$model" --data "$OUT/test/training" --format kitti2015 --jobs 2; } | tee -a "$report"
   if [ -d "$real" ]; then
     { echo "== edge $v, core f32 (real KITTI 2015 000000_10)"; $bin/s3m eval --model "$model" --data "$real" --format kitti2015; } | tee -a "$report"
   fi
