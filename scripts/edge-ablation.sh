@@ -5,14 +5,15 @@
 # starting from a stage-1 matching pretrain of their own network (segmentation-only has nothing
 # to match and starts from scratch). Each variant gets the same CPU budget (BUDGET_S CPU seconds): steps =
 # budget / that variant's CPU seconds per step, so the cheaper single-task branches get more
-# steps. The per-step costs are the one-thread costs measured at 160x320 (2026-12-14, this 2-core
-# machine: joint 4.56 s, stereo-only 2.72 s, segmentation-only 2.96 s) scaled by the crop's
-# pixels (0.8); cpu-time.txt records what each run really used. Two variants run at a time, one
+# steps. The per-step costs are user CPU seconds per step (validations included) of one-thread
+# runs of this recipe, two at a time on this 2-core machine (2026-12-15): joint 3.19 s (548
+# steps: 1746 s), stereo-only 1.40 s and segmentation-only 1.50 s (their first 250 steps);
+# cpu-time.txt records what each run really used. Two variants run at a time, one
 # thread each. scripts/edge-ablation-report.sh evaluates them. Env: BUDGET_S, OUT.
 # A killed run continues from its last checkpoint when the script is started again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-BUDGET_S=${BUDGET_S:-2400}
+BUDGET_S=${BUDGET_S:-1750}
 SIZE=640x192
 OUT=${OUT:-out/edge-ablation}
 cargo build -q --release -p s3m-tools -p s3m-trainer
@@ -24,7 +25,7 @@ export RAYON_NUM_THREADS=1
 declare -A init=([joint]="--init $OUT/pretrain" [joint-no-scg]="--init $OUT/pretrain" [stereo-only]="--init $OUT/pretrain-stereo-only" [segmentation-only]=)
 declare -A task=([joint]=joint [stereo-only]=stereo-only [segmentation-only]=segmentation-only [joint-no-scg]=joint)
 declare -A alpha=([joint]=0.1 [stereo-only]=0.1 [segmentation-only]=0.1 [joint-no-scg]=0)
-declare -A step_s=([joint]=3.65 [stereo-only]=2.18 [segmentation-only]=2.37)
+declare -A step_s=([joint]=3.19 [stereo-only]=1.40 [segmentation-only]=1.50)
 steps_for() { # variant → steps filling the budget
   python3 -c "import math; print(math.ceil($BUDGET_S / ${step_s[${task[$1]}]}))"
 }
