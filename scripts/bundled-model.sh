@@ -3,14 +3,14 @@
 # exported as f16 and int8 (calibrated on training frames) into models/ (and f32 into OUT), and
 # measured by scripts/results.sh (docs/results.md). Resumable: rerun it after an interruption and the
 # training continues from its last checkpoint.
-# Env: OUT (default out/bundle), STEPS (default 3000), PRETRAIN_STEPS (600), THREADS (default 2: burn-flex uses both
-# cores; about 3 s per step at 128x320 on this 2-core machine: 2 h 30 min). lr 2e-4 (RAFT-Stereo's):
-# the rate at which edge learned scripts/matching-check.sh's pure-matching task.
+# Env: OUT (default out/bundle), STEPS (default 3000), PRETRAIN_STEPS (stage 1's, see
+# scripts/matching-pretrain.sh), THREADS (default 2: burn-flex uses both cores; about 3 s per
+# step at 128x320 on this 2-core machine: 2 h 30 min). lr 2e-4 (RAFT-Stereo's): the rate at
+# which edge learned scripts/matching-check.sh's pure-matching task.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/bundle}
 STEPS=${STEPS:-3000}
-PRETRAIN_STEPS=${PRETRAIN_STEPS:-600}
 THREADS=${THREADS:-2}
 SIZE=640x192
 bin=target/release
@@ -18,7 +18,7 @@ cargo build -q --release -p s3m-tools -p s3m-trainer
 [ -d "$OUT/train/training" ] || $bin/s3m synth --out "$OUT/train" --frames 1000 --seed 1 --size $SIZE --variation all
 [ -d "$OUT/test/training" ] || $bin/s3m synth --out "$OUT/test" --frames 40 --seed 1000 --size $SIZE --variation all
 # Stage 1: matching (scripts/matching-pretrain.sh says why).
-PRETRAIN_STEPS=$PRETRAIN_STEPS THREADS=$THREADS bash scripts/matching-pretrain.sh "$OUT"
+THREADS=$THREADS bash scripts/matching-pretrain.sh "$OUT"
 pre="$OUT/pretrain"
 # Stage 2: street scenes, from the stage-1 weights.
 run="$OUT/run"

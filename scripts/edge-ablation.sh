@@ -3,12 +3,12 @@
 # joint without SCG (α = 0), with the bundled model's recipe (scripts/bundled-model.sh): the same
 # 1000 street scenes, 128x320 crops, lr 2e-4, the joint variants' and stereo-only's stage 2
 # starting from a stage-1 matching pretrain of their own network (segmentation-only has nothing
-# to match and starts from scratch). Each variant gets the same CPU budget (BUDGET_S CPU seconds): steps =
-# budget / that variant's CPU seconds per step, so the cheaper single-task branches get more
-# steps. The per-step costs are user CPU seconds per step (validations included) of one-thread
-# runs of this recipe, two at a time on this 2-core machine (2026-12-15): joint 3.19 s (548
-# steps: 1746 s), stereo-only 1.40 s and segmentation-only 1.50 s (their first 250 steps);
-# cpu-time.txt records what each run really used. Two variants run at a time, one
+# to match and starts from scratch). Each variant gets the same CPU budget (BUDGET_S CPU
+# seconds): steps = budget / that variant's CPU seconds per step, so the cheaper single-task
+# branches get more steps. The per-step costs are user CPU seconds per step (validations
+# included) of one-thread runs of this recipe, two at a time on this 2-core machine (2026-12-15):
+# joint 3.19 s (548 steps: 1746 s), stereo-only 1.40 s and segmentation-only 1.50 s (their first
+# 250 steps); cpu-time.txt records what each run really used. Two variants run at a time, one
 # thread each. scripts/edge-ablation-report.sh evaluates them. Env: BUDGET_S, OUT.
 # A killed run continues from its last checkpoint when the script is started again.
 set -euo pipefail

@@ -5,9 +5,9 @@ cd "$(dirname "$0")/.."
 . scripts/main-crates.sh
 # A cold run writes about 2.2 GB under target/. When the disk fills, the linker dies with SIGBUS
 # and an LLVM "IO failure"; say why beforehand instead.
-free_mb=$(df -Pm . | awk 'NR == 2 { print $4 }')
+read -r free_mb mount < <(df -Pm . | awk 'NR == 2 { print $4, $6 }')
 if [ "${free_mb:-0}" -lt 4096 ]; then
-    echo "warning: only ${free_mb} MB free on $(df -P . | awk 'NR == 2 { print $6 }'); a cold test run writes about 2.2 GB under target/" >&2
+    echo "warning: only ${free_mb} MB free on ${mount}; a cold test run writes about 2.2 GB under target/" >&2
 fi
 cargo fmt --all -- --check
 # firmware-sim (the no_std image's logic) and its host build first: the ECU tests of
