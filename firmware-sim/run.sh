@@ -33,12 +33,12 @@ echo "== building the host tools (dev profile, the test build's selection: nothi
 . scripts/main-crates.sh
 cargo test -q "${MAIN_CRATES[@]}" --no-run
 CARGO_TARGET_DIR=target/ecu-host cargo test -q "${ECU_CRATES[@]}" --no-run
-s3m=target/debug/s3m tool=target/debug/s3m-ecu-tool
+s3m=target/debug/s3m tool=target/debug/s3m-ecu-tool train=target/debug/s3m-train
 ecu_host=target/ecu-host/debug/s3m-ecu-host ecu_log=target/ecu-host/debug/s3m-ecu-log
 
 if [ -z "$model" ]; then
   model="$work/tiny-int8.safetensors"
-  "$tool" tiny --int8 --seed 1 --out "$model"
+  "$train" random --preset tiny --int8 --seed 1 --out "$model"
 fi
 if [ -z "$pairs" ]; then
   pairs="$work/pairs"

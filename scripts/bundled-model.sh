@@ -14,7 +14,7 @@ STEPS=${STEPS:-3000}
 THREADS=${THREADS:-2}
 SIZE=640x192
 bin=target/release
-cargo build -q --release -p s3m-tools -p s3m-trainer
+cargo build -q --release -p s3m -p s3m-trainer
 [ -d "$OUT/train/training" ] || $bin/s3m synth --out "$OUT/train" --frames 1000 --seed 1 --size $SIZE --variation all
 [ -d "$OUT/test/training" ] || $bin/s3m synth --out "$OUT/test" --frames 40 --seed 1000 --size $SIZE --variation all
 # Stage 1: matching (scripts/matching-pretrain.sh says why).

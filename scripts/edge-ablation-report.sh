@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/edge-ablation}
 bin=target/release
-cargo build -q --release -p s3m-tools -p s3m-trainer
+cargo build -q --release -p s3m -p s3m-trainer
 real=../shared/data/kitti2015/training
 mkdir -p "$OUT/models"
 report="$OUT/report.txt"

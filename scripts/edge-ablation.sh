@@ -16,7 +16,7 @@ cd "$(dirname "$0")/.."
 BUDGET_S=${BUDGET_S:-1750}
 SIZE=640x192
 OUT=${OUT:-out/edge-ablation}
-cargo build -q --release -p s3m-tools -p s3m-trainer
+cargo build -q --release -p s3m -p s3m-trainer
 bin=target/release
 [ -d "$OUT/train/training" ] || $bin/s3m synth --out "$OUT/train" --frames 1000 --seed 1 --size $SIZE --variation all
 [ -d "$OUT/test/training" ] || $bin/s3m synth --out "$OUT/test" --frames 40 --seed 1000 --size $SIZE --variation all

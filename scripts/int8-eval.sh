@@ -11,7 +11,7 @@ FLOAT=${FLOAT:-$OUT/models/edge-joint.safetensors}
 FRAMES=${FRAMES:-16}
 SIZE=${SIZE:-640x192}
 bin=target/release
-cargo build -q --release -p s3m-tools -p s3m-trainer
+cargo build -q --release -p s3m -p s3m-trainer
 [ -f "$FLOAT" ] || { echo "no float model at $FLOAT (run scripts/edge-ablation.sh first)"; exit 1; }
 [ -d "$OUT/calib/training" ] || $bin/s3m synth --out "$OUT/calib" --frames 32 --seed 1 --size 640x192 --variation all
 [ -d "$OUT/test/training" ] || $bin/s3m synth --out "$OUT/test" --frames 40 --seed 1000 --size 640x192 --variation all
@@ -25,4 +25,4 @@ for choice in "minmax max" "percentile:99.99 max" "minmax mse"; do
   $bin/s3m parity --float "$FLOAT" --quant "$q" --data "$OUT/test/training" --layer-frames 2 \
     --jobs 2 | tee "$OUT/int8/parity-$name.txt"
 done
-$bin/s3m bench --model "$FLOAT" --quant "$q" --size "$SIZE" --skip-burn --runs 3 | tee "$OUT/int8/bench.txt"
+$bin/s3m bench --model "$FLOAT" --quant "$q" --size "$SIZE" --runs 3 | tee "$OUT/int8/bench.txt"

@@ -13,7 +13,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/matching-check} STEPS=${STEPS:-400} LR=${LR:-2e-4} PRESET=${PRESET:-edge} CELL=${CELL:-8}
 bin=target/release
-cargo build -q --release -p s3m-tools -p s3m-trainer
+cargo build -q --release -p s3m -p s3m-trainer
 python3 scripts/shift-set.py "$OUT/train" --frames 200 --seed 0 --cell "$CELL" >/dev/null
 python3 scripts/shift-set.py "$OUT/test" --frames 5 --seed 1 --cell "$CELL" >/dev/null
 rm -rf "$OUT/run"

@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 OUT=${OUT:-out/bundle}
 RUNS=${RUNS:-3}
 bin=target/release
-cargo build -q --release -p s3m-tools
+cargo build -q --release -p s3m
 res="$OUT/results"
 mkdir -p "$res"
 test_set="$OUT/test/training"
@@ -34,4 +34,4 @@ else
 fi
 $bin/s3m infer --model "$int8" --left samples/street/left.png --right samples/street/right.png \
   --out "$OUT/infer" | tee "$res/infer.txt"
-$bin/s3m bench --model "$f32" --quant "$int8" --skip-burn --runs "$RUNS" | tee "$res/bench.txt"
+$bin/s3m bench --model "$f32" --quant "$int8" --runs "$RUNS" | tee "$res/bench.txt"

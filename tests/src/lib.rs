@@ -4,10 +4,41 @@ pub mod int8;
 pub mod parity;
 
 use std::path::PathBuf;
+use std::process::Command;
+use std::sync::OnceLock;
 
 /// The repository's root (models/, samples/, docs/ are read from it).
 pub fn repo_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// The `s3m` command line, built by cargo once per test binary into the target folder this
+/// test runs from (cargo gives a test binary the paths of its own package's binaries only).
+pub fn s3m_bin() -> &'static PathBuf {
+    static BIN: OnceLock<PathBuf> = OnceLock::new();
+    BIN.get_or_init(|| {
+        // target/<profile>/deps/<this test>
+        let exe = std::env::current_exe().expect("the test binary's path");
+        let profile_dir = exe
+            .parent()
+            .and_then(|deps| deps.parent())
+            .expect("a test binary lies in target/<profile>/deps");
+        let target = profile_dir.parent().expect("target/<profile>");
+        let profile = match profile_dir.file_name().and_then(|n| n.to_str()) {
+            Some("debug") => "dev",
+            Some(other) => other,
+            None => "dev",
+        };
+        let status = Command::new(env!("CARGO"))
+            .current_dir(repo_root())
+            .env("CARGO_TARGET_DIR", target)
+            .args(["build", "--locked", "-q", "-p", "s3m", "--bin", "s3m"])
+            .args(["--profile", profile])
+            .status()
+            .expect("cargo runs");
+        assert!(status.success(), "building the s3m binary failed");
+        profile_dir.join("s3m")
+    })
 }
 
 /// The shared real-data folder (`../shared/data` next to the repository), or `None` with a

@@ -32,7 +32,7 @@ impl Divergence {
 /// A textured pair of `h` × `w` whose right image is the left shifted by `shift` pixels, so the
 /// correlation has a true match (`s3m bench`'s pair).
 pub fn stereo_pair(h: u32, w: u32, shift: u32, seed: u64) -> (RgbImage, RgbImage) {
-    s3m_tools::bench::synthetic_pair(w, h, shift, seed)
+    s3m_synth::synthetic_pair(w, h, shift, seed)
 }
 
 /// The core's view of an image.

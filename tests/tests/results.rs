@@ -5,11 +5,11 @@
 //! beats OpenCV SGBM's on the same scenes. The int8 network is integer arithmetic end to end,
 //! so the figures are the same on every machine.
 
+use s3m::eval::{EvalArgs, evaluate};
+use s3m::score::Tables;
+use s3m_data::Format;
+use s3m_synth::{Layout, SynthArgs};
 use s3m_tests::repo_root;
-use s3m_tools::eval::{EvalArgs, evaluate};
-use s3m_tools::score::Tables;
-use s3m_tools::synth::{Layout, SynthArgs};
-use s3m_trainer::data::Format;
 use std::path::Path;
 
 /// OpenCV SGBM on these 40 frames (`scripts/sgbm.py` + `s3m score`, docs/results.md): EPE px,
@@ -17,7 +17,7 @@ use std::path::Path;
 const SGBM: (f64, f64) = (2.903, 26.18);
 
 fn held_out_scenes(out: &Path) {
-    s3m_tools::synth::run(&SynthArgs {
+    s3m_synth::run(&SynthArgs {
         out: out.to_path_buf(),
         seed: 1000,
         frames: 40,

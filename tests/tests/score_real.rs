@@ -1,7 +1,7 @@
 //! `s3m score` on the shared real KITTI 2015 frame.
 
-use s3m_tools::score::{ScoreArgs, score};
-use s3m_trainer::data::{Format, read_kitti_disparity};
+use s3m::score::{ScoreArgs, score};
+use s3m_data::{Format, read_kitti_disparity};
 
 /// Prediction = 1.1 × GT on the sparse LiDAR pixels (stored to 1/256 px): the error is
 /// 10 % of the GT everywhere, so D1 (> 3 px and > 5 %) counts the GT above 30 px and PEP>1 the

@@ -1,8 +1,8 @@
 //! `s3m synth` output through the trainer's readers of the real formats.
 
 use s3m_core::classes::{IGNORE, cityscapes_train_id};
-use s3m_tools::synth::{Layout, Rig, Variation, render_frame, write_frame};
-use s3m_trainer::data::{self, Format};
+use s3m_data::{self as data, Format};
+use s3m_synth::{Layout, Rig, Variation, render_frame, write_frame};
 
 fn small_rig() -> Rig {
     // Half the vKITTI2 resolution keeps the test quick; intrinsics scaled to the same view.

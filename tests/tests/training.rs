@@ -2,10 +2,10 @@
 //! run resumed from its checkpoint continues exactly as the uninterrupted run.
 
 use burn::tensor::Device;
+use s3m_data::{self as data, Format};
+use s3m_synth::{Layout, Rig, Variation, render_frame, write_frame};
 use s3m_tests::parity::{compare, stereo_pair};
-use s3m_tools::synth::{Layout, Rig, Variation, render_frame, write_frame};
 use s3m_trainer::config::Preset;
-use s3m_trainer::data::{self, Format};
 use s3m_trainer::export::Precision;
 use s3m_trainer::loss::LossConfig;
 use s3m_trainer::model::blocks::BatchStatistics;

@@ -1,22 +1,22 @@
 //! `s3m bench`: inference speed of a weight file on one thread — frames per second, latency
-//! p50/p99 — with its MACs, model bytes and scratch bytes: the core's forward against the
-//! trainer's Burn forward with the same weights and, with `--quant`, the core's int8 path, on
-//! a synthetic textured pair at each `--size` (default 1248×384 and 640×192).
+//! p50/p99 — with its model bytes and scratch bytes: the core's forward and, with `--quant`,
+//! the core's int8 path, on a synthetic textured pair at each `--size` (default 1248×384 and
+//! 640×192).
 //!
 //! Every implementation is an [`Engine`]; one row of the table per engine and size. The first
 //! engine is the reference: the others' ratio and max |disparity difference| are relative to
-//! it. A new precision (int8) or implementation is one more `Engine` in [`engines`].
+//! it. Another crate adds engines and a line per size through [`Extra`] and [`run_with`]:
+//! `s3m-train bench --forward` adds the trainer's Burn forward and the MACs, so that this
+//! command needs no Burn.
 
 use crate::CliError;
 use crate::infer::predict;
 use crate::inspect::{self, bytes_and_mib, parse_size};
-use crate::load::load_weights;
-use burn::tensor::{Device, Tensor, TensorData};
 use clap::Args;
 use image::RgbImage;
 use s3m_core::Model;
-use s3m_trainer::model::network::{Mode, S3mNet};
-use s3m_trainer::train::batch::normalise;
+use s3m_data::weights::Header;
+use s3m_synth::synthetic_pair;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -31,9 +31,6 @@ pub struct BenchArgs {
     /// Timed runs per engine and size, after one warm-up run.
     #[arg(long, default_value_t = 3)]
     pub runs: usize,
-    /// Time the core only (Burn is far slower on large inputs).
-    #[arg(long)]
-    pub skip_burn: bool,
     /// An int8 file of the same network: one more row, the core's integer path.
     #[arg(long)]
     pub quant: Option<PathBuf>,
@@ -64,50 +61,19 @@ impl Engine for Core<'_, '_> {
     }
 }
 
-/// The trainer's Burn forward (test mode), inside a one-thread rayon pool: burn-flex sizes
-/// its parallel work by `rayon::current_num_threads()`, which is 1 there.
-pub struct BurnF32 {
-    pub net: S3mNet,
-    pub device: Device,
-    pub pool: rayon::ThreadPool,
+/// What another crate adds to the table: engines after the core's f32 row, and a line printed
+/// before each size's table (`WxH` → text).
+pub struct Extra<'e> {
+    pub engines: Vec<Box<dyn Engine + 'e>>,
+    pub size_note: Box<dyn Fn(usize, usize) -> Result<String, CliError> + 'e>,
 }
 
-impl BurnF32 {
-    /// The network of the file's config with the file's weights.
-    pub fn new(bytes: &[u8], header: &inspect::Header) -> Result<Self, CliError> {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
-        let device = s3m_trainer::cpu_device();
-        let cfg = header.model_config()?;
-        let net = pool.install(|| -> Result<S3mNet, CliError> {
-            let net = S3mNet::new(&cfg, &device).map_err(|e| e.to_string())?;
-            Ok(load_weights(net, bytes)?)
-        })?;
-        Ok(Self { net, device, pool })
-    }
-}
-
-impl Engine for BurnF32 {
-    fn name(&self) -> String {
-        "burn f32".into()
-    }
-
-    fn run(&mut self, left: &RgbImage, right: &RgbImage) -> Result<Option<Vec<f32>>, CliError> {
-        let (w, h) = (left.width() as usize, left.height() as usize);
-        let (net, device) = (&self.net, &self.device);
-        self.pool.install(|| {
-            let tensor = |img: &RgbImage| {
-                Tensor::<4>::from_data(TensorData::new(normalise(img), [1, 3, h, w]), device)
-            };
-            let out = net.forward(tensor(left), tensor(right), Mode::Test);
-            out.disparity()
-                .map(|d| {
-                    d.clone()
-                        .into_data()
-                        .try_to_vec::<f32>()
-                        .map_err(|e| format!("burn: {e:?}").into())
-                })
-                .transpose()
-        })
+impl Extra<'_> {
+    pub fn none() -> Self {
+        Extra {
+            engines: Vec::new(),
+            size_note: Box::new(|_, _| Ok(String::new())),
+        }
     }
 }
 
@@ -115,10 +81,8 @@ impl Engine for BurnF32 {
 fn engines<'m, 'a>(
     model: &'m Model<'a>,
     quant: Option<&'m Model<'a>>,
-    bytes: &[u8],
-    header: &inspect::Header,
-    args: &BenchArgs,
-) -> Result<Vec<Box<dyn Engine + 'm>>, CliError> {
+    extra: Vec<Box<dyn Engine + 'm>>,
+) -> Vec<Box<dyn Engine + 'm>> {
     let core = |model| -> Box<dyn Engine + 'm> {
         Box::new(Core {
             model,
@@ -126,11 +90,9 @@ fn engines<'m, 'a>(
         })
     };
     let mut list = vec![core(model)];
-    if !args.skip_burn {
-        list.push(Box::new(BurnF32::new(bytes, header)?));
-    }
+    list.extend(extra);
     list.extend(quant.map(core));
-    Ok(list)
+    list
 }
 
 /// One engine at one size.
@@ -185,10 +147,6 @@ pub fn measure(
     })
 }
 
-/// A textured `w` × `h` pair whose right view is the left shifted by `shift` px (so matching
-/// has a true answer), from a `seed`: the trainer's golden-vector pair. The parity tests use it.
-pub use s3m_trainer::golden::synthetic_pair;
-
 /// max |a − b| over the pixels.
 pub fn max_abs_difference(a: &[f32], b: &[f32]) -> f32 {
     a.iter()
@@ -202,6 +160,15 @@ fn ms(d: Duration) -> f64 {
 }
 
 pub fn run(args: &BenchArgs) -> Result<(), CliError> {
+    run_with(args, |_, _| Ok(Extra::none()))
+}
+
+/// `s3m bench` with the engines and per-size lines `extra` makes from the file's bytes and
+/// header.
+pub fn run_with<'e>(
+    args: &BenchArgs,
+    extra: impl FnOnce(&[u8], &Header) -> Result<Extra<'e>, CliError>,
+) -> Result<(), CliError> {
     let path = &args.model;
     let bytes = inspect::read_file(path)?;
     let model = inspect::load_model(path, &bytes)?;
@@ -228,8 +195,8 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
                 .map(|(q, m)| (*q, m, qbytes.as_ref().map_or(0, Vec::len))),
         )
         .collect();
-    let mut engines =
-        engines(&model, quant.as_ref().map(|q| &q.1), &bytes, &header, args).map_err(named)?;
+    let extra = extra(&bytes, &header).map_err(named)?;
+    let mut engines = engines(&model, quant.as_ref().map(|q| &q.1), extra.engines);
     for (p, m, len) in &models {
         println!(
             "{}: {} {}, model {}",
@@ -240,16 +207,11 @@ pub fn run(args: &BenchArgs) -> Result<(), CliError> {
         );
     }
     println!("1 thread, {} runs after 1 warm-up", args.runs);
-    let device = s3m_trainer::cpu_device();
-    let cfg = header.model_config()?;
     for &(w, h) in &args.sizes {
-        let macs = s3m_trainer::inspect::macs(&cfg, h, w, &device)
-            .map_err(|e| format!("{}: MACs at {w}x{h}: {e}", path.display()))?;
-        println!(
-            "size {w}x{h}: {:.2} GMAC per frame ({:.2} G per GRU iteration)",
-            macs.total as f64 / 1e9,
-            macs.per_iteration as f64 / 1e9
-        );
+        let note = (extra.size_note)(w, h).map_err(named)?;
+        if !note.is_empty() {
+            println!("size {w}x{h}: {note}");
+        }
         for (p, m, _) in &models {
             let scratch = m
                 .scratch_bytes(h, w)

@@ -16,7 +16,7 @@ use crate::score::{Accumulators, Scores, label_space, print_scores};
 use clap::Args;
 use s3m_core::classes::Class;
 use s3m_core::metrics::MAX_DISPARITY;
-use s3m_trainer::data::{self, Format};
+use s3m_data::{self as data, Format};
 use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]

@@ -14,15 +14,17 @@
 //! gets no `semantic/` (a warning says so), as its ids would mean other classes.
 
 use crate::CliError;
-use crate::inspect::{self, Header, bytes_and_mib};
-use crate::pictures::{disparity_picture, label_picture, overlay};
+use crate::inspect::{self, bytes_and_mib};
 use crate::score::{fold_frames, label_space, result_name};
 use clap::Args;
-use image::{GrayImage, ImageBuffer, Luma, RgbImage};
+use image::{GrayImage, ImageBuffer, RgbImage};
 use s3m_core::classes::{Class, cityscapes_label_id};
 use s3m_core::net::Outputs;
 use s3m_core::{Image, Model, Observer, Stage};
-use s3m_trainer::data::{self, Format, Sample, StereoDataset};
+use s3m_data::pictures::{disparity_picture, label_picture, overlay};
+use s3m_data::results::kitti_disparity_image;
+use s3m_data::weights::Header;
+use s3m_data::{self as data, Format, Sample, StereoDataset};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -52,27 +54,6 @@ pub struct InferArgs {
     /// Disparity (px) drawn at the warm end of disparity_color.png; default: the pair's maximum.
     #[arg(long)]
     pub disparity_max: Option<f32>,
-}
-
-/// The KITTI PNG16 value of disparity `d` px: round(d·256) within 1..=65535 where d > 0 (so a
-/// positive prediction never reads back as "no value"), 0 otherwise (NaN included). The
-/// inverse of `s3m_trainer::data::read_kitti_disparity`.
-pub fn kitti_disparity_u16(d: f32) -> u16 {
-    if d > 0.0 {
-        (d * 256.0).round().clamp(1.0, 65535.0) as u16
-    } else {
-        0
-    }
-}
-
-/// A disparity map as a KITTI PNG16 image.
-pub fn kitti_disparity_image(
-    width: u32,
-    height: u32,
-    disparity: &[f32],
-) -> ImageBuffer<Luma<u16>, Vec<u16>> {
-    let raw = disparity.iter().map(|&d| kitti_disparity_u16(d)).collect();
-    ImageBuffer::from_raw(width, height, raw).expect("one value per pixel")
 }
 
 /// Times the core's stages: the instant each starts.
@@ -445,18 +426,6 @@ fn run_set(args: &InferArgs, model: &Model, header: &Header, root: &Path) -> Res
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn kitti_values_invert_the_reader() {
-        assert_eq!(kitti_disparity_u16(0.0), 0);
-        assert_eq!(kitti_disparity_u16(-3.0), 0);
-        assert_eq!(kitti_disparity_u16(f32::NAN), 0);
-        assert_eq!(kitti_disparity_u16(1e-6), 1);
-        assert_eq!(kitti_disparity_u16(1.0), 256);
-        assert_eq!(kitti_disparity_u16(10.5 / 256.0), 11);
-        assert_eq!(kitti_disparity_u16(300.0), 65535);
-        assert_eq!(kitti_disparity_u16(f32::INFINITY), 65535);
-    }
 
     #[test]
     fn semantic_ids_follow_the_label_space() {

@@ -3,15 +3,13 @@
 //! tensors (per component or one by one) and the core's scratch size at an input size.
 //!
 //! The core validates the file ([`Model::new`]); the metadata values it hands out are still
-//! JSON-escaped, so this module also reads the header with serde_json ([`Header`]), which
-//! `s3m infer` and `s3m bench` reuse for the class colours and the config.
+//! JSON-escaped, so this module also reads the header on the host side ([`Header`], the
+//! `safetensors` crate), which `s3m infer` reuses for the class colours.
 
 use crate::CliError;
 use clap::Args;
 use s3m_core::Model;
-use s3m_core::classes::Class;
-use s3m_trainer::config::ModelConfig;
-use std::collections::BTreeMap;
+use s3m_data::weights::Header;
 use std::path::{Path, PathBuf};
 
 #[derive(Args, Debug)]
@@ -46,137 +44,9 @@ pub fn load_model<'a>(path: &Path, bytes: &'a [u8]) -> Result<Model<'a>, CliErro
     Model::new(bytes).map_err(|e| format!("{}: {e}", path.display()).into())
 }
 
-/// One tensor entry of a safetensors header.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct TensorEntry {
-    pub name: String,
-    pub dtype: String,
-    pub shape: Vec<usize>,
-    /// `[begin, end)` relative to the data section.
-    pub offsets: [usize; 2],
-}
-
-impl TensorEntry {
-    pub fn bytes(&self) -> usize {
-        self.offsets[1].saturating_sub(self.offsets[0])
-    }
-}
-
-/// A safetensors header read with serde_json: the metadata unescaped and the tensors in
-/// data-offset order.
-#[derive(Debug, Clone)]
-pub struct Header {
-    /// N: the header's length; the data section starts at 8 + N.
-    pub len: usize,
-    pub metadata: BTreeMap<String, String>,
-    pub tensors: Vec<TensorEntry>,
-}
-
-impl Header {
-    /// Reads the 8-byte length and the header JSON of `bytes`.
-    pub fn parse(bytes: &[u8]) -> Result<Header, String> {
-        let prefix = bytes
-            .first_chunk::<8>()
-            .ok_or("shorter than the 8-byte header length")?;
-        let len = usize::try_from(u64::from_le_bytes(*prefix))
-            .map_err(|_| "header length does not fit in memory")?;
-        let json = bytes
-            .get(8..8usize.saturating_add(len))
-            .ok_or("the file ends inside its header")?;
-        let object: serde_json::Map<String, serde_json::Value> =
-            serde_json::from_slice(json).map_err(|e| format!("header JSON: {e}"))?;
-        let mut metadata = BTreeMap::new();
-        let mut tensors = Vec::new();
-        for (key, value) in object {
-            if key == "__metadata__" {
-                let map = value.as_object().ok_or("__metadata__ is not an object")?;
-                for (k, v) in map {
-                    let v = v
-                        .as_str()
-                        .ok_or_else(|| format!("metadata `{k}` is not a string"))?;
-                    metadata.insert(k.clone(), v.to_string());
-                }
-                continue;
-            }
-            let bad = || format!("tensor `{key}`: malformed header entry");
-            let dtype = value["dtype"].as_str().ok_or_else(bad)?.to_string();
-            let numbers = |field: &str| {
-                value[field]
-                    .as_array()
-                    .and_then(|a| a.iter().map(|d| d.as_u64().map(|d| d as usize)).collect())
-                    .ok_or_else(bad)
-            };
-            let shape: Vec<usize> = numbers("shape")?;
-            let offsets: Vec<usize> = numbers("data_offsets")?;
-            let [begin, end] = offsets[..] else {
-                return Err(bad());
-            };
-            tensors.push(TensorEntry {
-                name: key,
-                dtype,
-                shape,
-                offsets: [begin, end],
-            });
-        }
-        tensors.sort_by(|a, b| a.offsets.cmp(&b.offsets).then(a.name.cmp(&b.name)));
-        Ok(Header {
-            len,
-            metadata,
-            tensors,
-        })
-    }
-
-    /// Metadata value `key` (unescaped).
-    pub fn meta(&self, key: &str) -> Result<&str, String> {
-        self.metadata
-            .get(key)
-            .map(String::as_str)
-            .ok_or_else(|| format!("__metadata__ has no `{key}` entry"))
-    }
-
-    /// Metadata value `key` parsed as JSON.
-    pub fn meta_json<T: serde::de::DeserializeOwned>(&self, key: &str) -> Result<T, String> {
-        serde_json::from_str(self.meta(key)?).map_err(|e| format!("__metadata__ `{key}`: {e}"))
-    }
-
-    /// The trainer's `ModelConfig` (preset + the core's config).
-    pub fn model_config(&self) -> Result<ModelConfig, String> {
-        self.meta_json("config")
-    }
-
-    /// The class names and colours, in logit order.
-    pub fn classes(&self) -> Result<Vec<(String, [u8; 3])>, String> {
-        let names: Vec<String> = self.meta_json("classes")?;
-        let colors: Vec<[u8; 3]> = self.meta_json("class_colors")?;
-        if names.len() != colors.len() {
-            return Err(format!(
-                "{} class names but {} class colours",
-                names.len(),
-                colors.len()
-            ));
-        }
-        Ok(names.into_iter().zip(colors).collect())
-    }
-
-    /// The class colours as a table for [`crate::pictures::label_picture`] (names empty).
-    pub fn color_table(&self) -> Result<Vec<Class>, String> {
-        Ok(self
-            .classes()?
-            .into_iter()
-            .map(|(_, color)| Class { name: "", color })
-            .collect())
-    }
-
-    /// The bytes of tensor `t` inside `file`.
-    pub fn data<'f>(&self, file: &'f [u8], t: &TensorEntry) -> Option<&'f [u8]> {
-        let start = 8usize.checked_add(self.len)?;
-        file.get(start.checked_add(t.offsets[0])?..start.checked_add(t.offsets[1])?)
-    }
-}
-
 /// Parses the header of a file the core has accepted; the error names the file.
 pub fn header(path: &Path, bytes: &[u8]) -> Result<Header, CliError> {
-    Header::parse(bytes).map_err(|e| format!("{}: {e}", path.display()).into())
+    Ok(Header::read(path, bytes)?)
 }
 
 const MIB: f64 = 1024.0 * 1024.0;
@@ -227,17 +97,18 @@ pub fn run(args: &InspectArgs) -> Result<(), CliError> {
         norm.offset.abs()
     );
 
-    // The config with the trainer's field order; a config the trainer does not know (the
-    // core accepted it, so this is unlikely) is still shown, with sorted keys.
-    let config = match header.model_config() {
-        Ok(c) => serde_json::to_string_pretty(&c),
-        Err(_) => serde_json::to_string_pretty(
-            &header
-                .meta_json::<serde_json::Value>("config")
-                .map_err(name)?,
-        ),
+    // The config as the core read it, in its field order, with the preset it started from.
+    #[derive(serde::Serialize)]
+    struct Shown<'c> {
+        preset: String,
+        #[serde(flatten)]
+        net: &'c s3m_core::config::Config,
     }
-    .map_err(|e| name(e.to_string()))?;
+    let shown = Shown {
+        preset: header.preset().map_err(name)?,
+        net: model.config(),
+    };
+    let config = serde_json::to_string_pretty(&shown).map_err(|e| name(e.to_string()))?;
     println!("config:");
     for line in config.lines() {
         println!("  {line}");

@@ -4,11 +4,8 @@ pub mod bench;
 pub mod eval;
 pub mod infer;
 pub mod inspect;
-pub mod load;
 pub mod parity;
-pub mod pictures;
 pub mod score;
-pub mod synth;
 
 /// Error of any `s3m` command: a message that names the file and the problem.
 pub type CliError = Box<dyn std::error::Error + Send + Sync>;

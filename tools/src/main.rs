@@ -17,30 +17,30 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Render synthetic stereo street scenes in the vKITTI2 or KITTI 2015 layout.
-    Synth(s3m_tools::synth::SynthArgs),
+    Synth(s3m_synth::SynthArgs),
     /// Score predictions in KITTI's result layout against a ground-truth set.
-    Score(s3m_tools::score::ScoreArgs),
+    Score(s3m::score::ScoreArgs),
     /// Run the core over a dataset and score it against its ground truth (the tables of score).
-    Eval(s3m_tools::eval::EvalArgs),
+    Eval(s3m::eval::EvalArgs),
     /// Show a weight file: format, checksum, config, classes, tensors, scratch size.
-    Inspect(s3m_tools::inspect::InspectArgs),
+    Inspect(s3m::inspect::InspectArgs),
     /// Run the core on a stereo pair (pictures) or a dataset (KITTI's result layout).
-    Infer(s3m_tools::infer::InferArgs),
-    /// Time the core's inference against the trainer's Burn forward on one thread.
-    Bench(s3m_tools::bench::BenchArgs),
+    Infer(s3m::infer::InferArgs),
+    /// Time the core's inference (f32, int8) on one thread.
+    Bench(s3m::bench::BenchArgs),
     /// Float vs int8, per layer (max/mean error, SQNR) and in end metrics over a set.
-    Parity(s3m_tools::parity::ParityArgs),
+    Parity(s3m::parity::ParityArgs),
 }
 
 fn main() -> ExitCode {
     let result = match Cli::parse().command {
-        Command::Synth(args) => s3m_tools::synth::run(&args),
-        Command::Score(args) => s3m_tools::score::run(&args),
-        Command::Eval(args) => s3m_tools::eval::run(&args),
-        Command::Inspect(args) => s3m_tools::inspect::run(&args),
-        Command::Infer(args) => s3m_tools::infer::run(&args),
-        Command::Bench(args) => s3m_tools::bench::run(&args),
-        Command::Parity(args) => s3m_tools::parity::run(&args),
+        Command::Synth(args) => s3m_synth::run(&args),
+        Command::Score(args) => s3m::score::run(&args),
+        Command::Eval(args) => s3m::eval::run(&args),
+        Command::Inspect(args) => s3m::inspect::run(&args),
+        Command::Infer(args) => s3m::infer::run(&args),
+        Command::Bench(args) => s3m::bench::run(&args),
+        Command::Parity(args) => s3m::parity::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

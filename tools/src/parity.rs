@@ -9,7 +9,7 @@ use crate::inspect;
 use crate::score::{Scores, Tables, to_json};
 use clap::Args;
 use s3m_core::{Image, Model, Observer, Outputs, Stage, TapData};
-use s3m_trainer::data::{self, Format};
+use s3m_data::{self as data, Format};
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
 use std::path::PathBuf;

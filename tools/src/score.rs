@@ -15,7 +15,7 @@ use s3m_core::classes::{Class, cityscapes_train_id};
 use s3m_core::metrics::{
     ClassIou, ConfusionMatrix, MAX_DISPARITY, SegmentationMetrics, StereoAccumulator, StereoMetrics,
 };
-use s3m_trainer::data::{self, Disparity, Format, Labels, StereoDataset};
+use s3m_data::{self as data, Disparity, Format, Labels, StereoDataset};
 use std::fmt::Display;
 use std::path::{Path, PathBuf};
 

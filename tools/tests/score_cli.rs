@@ -188,7 +188,7 @@ fn vkitti2_labels_scored_against_themselves() {
         "160x64",
     ];
     assert!(s3m(&args).0);
-    let set = s3m_trainer::data::open(s3m_trainer::data::Format::Vkitti2, &gt).unwrap();
+    let set = s3m_data::open(s3m_data::Format::Vkitti2, &gt).unwrap();
     let pred = dir.path().join("pred/semantic");
     std::fs::create_dir_all(&pred).unwrap();
     for i in 0..set.len() {

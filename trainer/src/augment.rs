@@ -3,9 +3,9 @@
 //! the right crop, labels resized nearest-neighbour, disparity resized without ever mixing in
 //! its invalid pixels, and the valid mask following the data.
 
-use crate::data::{Disparity, GroundTruth, Labels, Sample};
 use image::{Rgb, RgbImage};
 use rand::Rng;
+use s3m_data::{Disparity, GroundTruth, Labels, Sample};
 use serde::{Deserialize, Serialize};
 
 /// Photometric jitter (RAFT-Stereo's colour jitter).

@@ -64,34 +64,6 @@ pub enum GoldenError {
     },
 }
 
-/// A deterministic textured pair of `w` × `h`: the right image is the left shifted by
-/// `shift` pixels (a constant disparity), over noise and diagonal stripes, so that matching
-/// and segmentation both see structure (the idea of tools' `synthetic_pair`).
-pub fn synthetic_pair(w: u32, h: u32, shift: u32, seed: u64) -> (RgbImage, RgbImage) {
-    let mut state = seed
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    let wide = w + shift;
-    let mut base = RgbImage::new(wide, h);
-    for y in 0..h {
-        for x in 0..wide {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            let noise = (state >> 56) as u8;
-            let stripe = ((x / 6 + y / 4) % 2) as u8 * 110;
-            let blob = if (x / 16 + y / 16) % 3 == 0 { 60 } else { 0 };
-            base.put_pixel(
-                x,
-                y,
-                image::Rgb([noise / 2 + stripe, noise / 3 + blob, 250 - stripe]),
-            );
-        }
-    }
-    let view = |x0: u32| RgbImage::from_fn(w, h, |x, y| *base.get_pixel(x + x0, y));
-    (view(shift), view(0))
-}
-
 /// The golden file of one run: `<index, 5 digits>:<tap>` per tap ([c, h, w], I8/I16/I32),
 /// `output:disparity` (I32 [H, W]) and `output:labels` (U8 [H, W]) where the task has them,
 /// metadata `model` = `model_name`.
@@ -197,7 +169,7 @@ pub fn write(args: &GoldenArgs) -> Result<Written, GoldenError> {
             }
             (left, right)
         }
-        _ => synthetic_pair(SYNTHETIC[1], SYNTHETIC[0], 6, 1),
+        _ => s3m_synth::synthetic_pair(SYNTHETIC[1], SYNTHETIC[0], 6, 1),
     };
     let (w, h) = left.dimensions();
     let out = reference.run(left.as_raw(), right.as_raw(), h as usize, w as usize);

@@ -1,10 +1,11 @@
-//! The training side of s3m: datasets in their real formats, the S3M-Net network in Burn
-//! (and, in later issues, the SCG loss, training, calibration and export).
+//! The training side of s3m: the S3M-Net network in Burn, augmentation, the SCG loss, training
+//! and checkpoints, export (f32/f16), int8 calibration and export, and the independent integer
+//! reference. Datasets are read by `s3m-data`.
 
 pub mod augment;
 pub mod config;
-pub mod data;
 pub mod export;
+pub mod forward;
 pub mod golden;
 pub mod inspect;
 pub mod loss;

@@ -1,8 +1,8 @@
 //! `s3m-train`: the training side's command line.
 
 use clap::{Args, Parser, Subcommand};
+use s3m_data::{self as data, Format, Summary};
 use s3m_trainer::config::{Preset, Task};
-use s3m_trainer::data::{self, Format, Summary};
 use s3m_trainer::export::{self as weights, Precision};
 use s3m_trainer::loss::LossConfig;
 use s3m_trainer::model::blocks::BatchStatistics;
@@ -35,8 +35,12 @@ enum Command {
     Eval(EvalArgs),
     /// Parameters per component of a preset.
     Inspect(InspectArgs),
-    /// Training throughput of a preset at a crop (steps/s, pixels/s).
+    /// Training throughput of a preset at a crop (steps/s, pixels/s); with --forward, `s3m
+    /// bench`'s inference table with the trainer's Burn forward next to the core.
     Bench(BenchArgs),
+    /// A randomly initialised preset as a weight file (f32, or int8 calibrated on synthetic
+    /// pairs): models for tests that need no training.
+    Random(RandomArgs),
     /// Write a checkpoint as an s3m weight file (safetensors, docs/weights-format.md).
     Export(ExportArgs),
     /// The integer reference's golden vectors of an int8 file (docs/int8-scheme.md).
@@ -99,9 +103,40 @@ impl std::str::FromStr for FilePrecision {
 }
 
 #[derive(Args)]
-struct BenchArgs {
-    #[arg(long)]
+struct RandomArgs {
+    #[arg(long, default_value = "tiny")]
     preset: Preset,
+    /// The seed of the weights (and of the int8 calibration pairs).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Quantise to int8 (min/max ranges on two synthetic pairs, max weight clip).
+    #[arg(long)]
+    int8: bool,
+    /// The weight file to write.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// Inference instead of training: the core's forward (f32/f16 --model, int8 --quant)
+    /// against the trainer's Burn forward with the same weights, and MACs per size.
+    #[arg(long, requires = "model", conflicts_with_all = ["preset", "crop", "batch", "steps", "task"])]
+    forward: bool,
+    /// --forward: the float weight file.
+    #[arg(long, requires = "forward")]
+    model: Option<PathBuf>,
+    /// --forward: input size WxH; repeat for several sizes.
+    #[arg(long = "size", requires = "forward", value_parser = s3m::inspect::parse_size, default_values = ["1248x384", "640x192"])]
+    sizes: Vec<(usize, usize)>,
+    /// --forward: timed runs per engine and size, after one warm-up run.
+    #[arg(long, requires = "forward", default_value_t = 3)]
+    runs: usize,
+    /// --forward: an int8 file of the same network (one more row, the core's integer path).
+    #[arg(long, requires = "forward")]
+    quant: Option<PathBuf>,
+    #[arg(long, required_unless_present = "forward")]
+    preset: Option<Preset>,
     #[arg(long, value_parser = parse_size, default_value = "320x640")]
     crop: [usize; 2],
     #[arg(long, default_value_t = 1)]
@@ -230,8 +265,18 @@ fn main() -> ExitCode {
         Command::Inspect(args) => report(run_inspect(&args)),
         Command::Export(args) => report(run_export(&args)),
         Command::Golden(args) => report(s3m_trainer::golden::run(&args)),
-        Command::Bench(args) => {
-            let mut cfg = args.preset.config(args.classes);
+        Command::Random(args) => report(run_random(&args)),
+        Command::Bench(args) if args.forward => report(run_forward_bench(&args)),
+        Command::Bench(BenchArgs { preset: None, .. }) => report(Err(
+            "bench: --preset (training) or --forward --model (inference)".into(),
+        )),
+        Command::Bench(
+            args @ BenchArgs {
+                preset: Some(preset),
+                ..
+            },
+        ) => {
+            let mut cfg = preset.config(args.classes);
             cfg.task = args.task;
             let t = s3m_trainer::train::bench::train_throughput(
                 &cfg,
@@ -242,7 +287,7 @@ fn main() -> ExitCode {
             );
             println!(
                 "{} {} training at {}x{}, batch {}, {} threads: {:.3} s/step, {:.3} steps/s, {:.0} pixels/s\n  forward {:.3} s, loss {:.3} s, backward+clip {:.3} s, AdamW {:.3} s",
-                args.preset,
+                preset,
                 args.task,
                 args.crop[0],
                 args.crop[1],
@@ -271,6 +316,26 @@ fn report(result: Result<(), Failure>) -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn run_random(a: &RandomArgs) -> Result<(), Failure> {
+    let bytes = weights::random_model(a.preset, a.seed, a.int8)?;
+    std::fs::write(&a.out, &bytes).map_err(|e| format!("{}: {e}", a.out.display()))?;
+    println!("wrote {} ({} bytes)", a.out.display(), bytes.len());
+    Ok(())
+}
+
+fn run_forward_bench(a: &BenchArgs) -> Result<(), Failure> {
+    let Some(model) = a.model.clone() else {
+        return Err("bench --forward needs --model".into());
+    };
+    let args = s3m::bench::BenchArgs {
+        model,
+        sizes: a.sizes.clone(),
+        runs: a.runs,
+        quant: a.quant.clone(),
+    };
+    s3m::bench::run_with(&args, s3m_trainer::forward::bench_extra).map_err(|e| -> Failure { e })
 }
 
 fn run_train(a: &TrainArgs) -> Result<(), Failure> {

@@ -5,10 +5,10 @@
 //! dependencies.
 
 use image::{GrayImage, ImageBuffer, RgbImage};
+use s3m_data::pictures::{disparity_picture, label_picture, overlay};
+use s3m_data::results::kitti_disparity_image;
+use s3m_data::weights::Header;
 use s3m_firmware_sim::frame::{FrameHeader, HAS_DISPARITY, ResultRecord, records};
-use s3m_tools::infer::kitti_disparity_image;
-use s3m_tools::inspect;
-use s3m_tools::pictures::{disparity_picture, label_picture, overlay};
 use std::fs;
 use std::path::{Path, PathBuf};
 
@@ -99,9 +99,8 @@ pub fn prepare(pairs: &[Pair], size: Option<(u32, u32)>, out: &Path) -> Result<V
     let mut done = Vec::new();
     for (i, p) in pairs.iter().enumerate() {
         let id = i as u32;
-        let read = |path: &Path| {
-            s3m_trainer::data::read_rgb(path).map_err(|e| format!("{}: {e}", path.display()))
-        };
+        let read =
+            |path: &Path| s3m_data::read_rgb(path).map_err(|e| format!("{}: {e}", path.display()));
         let (mut l, mut r) = (read(&p.left)?, read(&p.right)?);
         if let Some((w, h)) = size {
             (l, r) = (crop(&l, w, h), crop(&r, w, h));
@@ -157,7 +156,7 @@ pub fn read_results(stream: &[u8]) -> Result<Vec<ResultRecord<'_>>> {
 }
 
 /// Writes the files `s3m infer --left L --right R --out DIR` writes for this result, with the
-/// same code (`s3m_tools::infer` and `pictures`): disparity.png, disparity_color.png,
+/// same code (`s3m infer` and `s3m_data::pictures`): disparity.png, disparity_color.png,
 /// labels.png, labels_color.png, overlay.png. Returns the files written.
 pub fn render(
     rec: &ResultRecord,
@@ -165,7 +164,7 @@ pub fn render(
     left: &RgbImage,
     out: &Path,
 ) -> Result<Vec<PathBuf>> {
-    let header = inspect::header(Path::new("model"), model_bytes).map_err(|e| e.to_string())?;
+    let header = Header::parse(model_bytes)?;
     let colors = header.color_table()?;
     let (w, h) = (rec.header.width, rec.header.height);
     io(out, fs::create_dir_all(out))?;
@@ -262,45 +261,6 @@ pub fn divergence(a: &ResultRecord, b: &ResultRecord) -> Divergence {
         _ => 0.0,
     };
     Divergence { disparity, labels }
-}
-
-/// A random tiny joint model (the trainer's `tiny` preset, vKITTI2 classes) as an f32 file,
-/// and, with `int8`, quantised by the exporter (min/max ranges calibrated on two synthetic
-/// pairs, max weight clip): small models for tests that need no file outside git.
-pub fn tiny_model(seed: u64, int8: bool) -> Result<Vec<u8>> {
-    use burn::tensor::Device;
-    use s3m_core::classes::VKITTI2;
-    use s3m_trainer::config::Preset;
-    use s3m_trainer::export::{Precision, export};
-    use s3m_trainer::model::network::S3mNet;
-    use s3m_trainer::quant::calibrate::{RangeMethod, Ranges};
-    use s3m_trainer::quant::export::{Options, WeightClip, quantise};
-
-    let device = Device::flex();
-    device.seed(seed);
-    let cfg = Preset::Tiny.config(VKITTI2.len());
-    let net = S3mNet::new(&cfg, &device).map_err(|e| format!("tiny config: {e}"))?;
-    let float = export(&net, &VKITTI2, Precision::F32);
-    if !int8 {
-        return Ok(float);
-    }
-    let model = s3m_core::Model::new(&float).map_err(|e| format!("tiny f32 file: {e}"))?;
-    let mut ranges = Ranges::default();
-    let mut scratch = Vec::new();
-    for (i, shift) in [2u32, 5].into_iter().enumerate() {
-        let (l, r) = s3m_tools::bench::synthetic_pair(96, 64, shift, seed + 100 + i as u64);
-        ranges
-            .run(&model, &mut scratch, (l.as_raw(), r.as_raw()), (64, 96))
-            .map_err(|e| format!("calibration: {e}"))?;
-    }
-    let opts = Options {
-        ranges: RangeMethod::MinMax,
-        weights: WeightClip::Max,
-        source: format!("s3m-ecu-tool tiny seed {seed}"),
-    };
-    quantise(&float, &ranges, &opts)
-        .map(|q| q.bytes)
-        .map_err(|e| format!("quantise: {e}"))
 }
 
 /// Where `needle` first occurs in `hay`.

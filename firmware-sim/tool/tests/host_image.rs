@@ -10,6 +10,8 @@
 use image::RgbImage;
 use s3m_ecu_tool as tool;
 use s3m_firmware_sim::frame::{FRAME_HEADER, FrameHeader};
+use s3m_trainer::config::Preset;
+use s3m_trainer::export::random_model;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
@@ -48,8 +50,8 @@ fn model(int8: bool) -> &'static [u8] {
     static M: OnceLock<(Vec<u8>, Vec<u8>)> = OnceLock::new();
     let m = M.get_or_init(|| {
         (
-            tool::tiny_model(7, true).expect("tiny int8"),
-            tool::tiny_model(7, false).expect("tiny f32"),
+            random_model(Preset::Tiny, 7, true).expect("tiny int8"),
+            random_model(Preset::Tiny, 7, false).expect("tiny f32"),
         )
     });
     if int8 { &m.0 } else { &m.1 }
@@ -75,7 +77,7 @@ impl Work {
             std::fs::create_dir_all(pairs.join(d)).expect("mkdir");
         }
         for i in 0..n {
-            let (l, r) = s3m_tools::bench::synthetic_pair(W, H, 3 + i, 40 + u64::from(i));
+            let (l, r) = s3m_synth::synthetic_pair(W, H, 3 + i, 40 + u64::from(i));
             tool::save(&l, &pairs.join(format!("left/p{i}.png"))).expect("png");
             tool::save(&r, &pairs.join(format!("right/p{i}.png"))).expect("png");
         }
@@ -128,7 +130,7 @@ impl Work {
     /// `s3m infer` (in process, its own `run`) on frame `i`'s pair: its output folder.
     fn infer(&self, i: usize) -> PathBuf {
         let out = self.path(&format!("infer/{i:06}"));
-        let args = s3m_tools::infer::InferArgs {
+        let args = s3m::infer::InferArgs {
             model: self.model.clone(),
             left: Some(self.frames[i].left.clone()),
             right: Some(self.frames[i].right.clone()),
@@ -138,7 +140,7 @@ impl Work {
             jobs: None,
             disparity_max: None,
         };
-        s3m_tools::infer::run(&args).expect("s3m infer runs");
+        s3m::infer::run(&args).expect("s3m infer runs");
         out
     }
 
@@ -152,7 +154,7 @@ fn model_bytes(int8: bool) -> &'static [u8] {
 }
 
 fn left(w: &Work, i: usize) -> RgbImage {
-    s3m_trainer::data::read_rgb(&w.frames[i].left).expect("left png")
+    s3m_data::read_rgb(&w.frames[i].left).expect("left png")
 }
 
 /// Runs the image over two pairs and compares every frame's files with `s3m infer`'s.
@@ -178,11 +180,8 @@ fn against_s3m_infer(int8: bool) {
             assert!(same, "frame {i} {name}: not byte-identical to s3m infer");
         }
         // The values too (the pictures quantise them): against the core run directly.
-        let (l, r) = (
-            left(&w, i),
-            s3m_trainer::data::read_rgb(&w.frames[i].right).unwrap(),
-        );
-        let pred = s3m_tools::infer::predict(&model, &l, &r, &mut Vec::new(), &mut ()).unwrap();
+        let (l, r) = (left(&w, i), s3m_data::read_rgb(&w.frames[i].right).unwrap());
+        let pred = s3m::infer::predict(&model, &l, &r, &mut Vec::new(), &mut ()).unwrap();
         let d = tool::disparity(rec).unwrap();
         let dmax = d
             .iter()

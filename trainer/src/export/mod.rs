@@ -5,18 +5,21 @@
 //! - [`class_table`] picks the class names and colours from the run's dataset format.
 //! - [`round_to_f16`] rounds a model's parameters and buffers through f16, so the trainer can
 //!   run exactly the weights an f16 file holds (parity tests against the core).
+//! - [`random_model`] writes a randomly initialised preset (test models).
 
+mod random;
 mod weights;
 
+pub use random::random_model;
 pub(crate) use weights::{CHECKSUM_PLACEHOLDER, FileTensor, assemble};
 pub use weights::{Exported, FORMAT_VERSION, export, export_with_summary};
 
 use crate::config::ModelConfig;
-use crate::data::Format;
 use crate::model::network::S3mNet;
 use burn::module::{Module, ModuleMapper, Param};
 use burn::tensor::{Tensor, TensorData};
 use s3m_core::classes::{CITYSCAPES_TRAIN, Class, VKITTI2};
+use s3m_data::Format;
 use std::fmt;
 use std::fs;
 use std::io::Write;

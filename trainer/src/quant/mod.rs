@@ -11,10 +11,10 @@ pub mod export;
 pub mod plan;
 pub mod reference;
 
-use crate::data::{DataError, StereoDataset};
 use crate::export::Exported;
 use calibrate::Ranges;
 use export::{Options, QuantError};
+use s3m_data::{DataError, StereoDataset};
 
 #[derive(Debug, thiserror::Error)]
 pub enum CalibrationError {

@@ -1,10 +1,10 @@
 //! Samples to tensors: images normalised to [−1, 1] (2·I/255 − 1, architecture §0),
 //! disparity with its validity, labels with 255 = ignore.
 
-use crate::data::Sample;
 use crate::loss::{StereoTarget, Targets};
 use burn::tensor::{Bool, Device, Int, Tensor, TensorData};
 use s3m_core::classes::IGNORE;
+use s3m_data::Sample;
 
 /// A batch of equally sized samples on a device.
 pub struct Batch {

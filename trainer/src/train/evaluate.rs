@@ -2,11 +2,11 @@
 //! training validation, `s3m-train eval` and `s3m eval` count the same way).
 
 use super::batch::Batch;
-use crate::data::{DataError, Sample, StereoDataset};
 use crate::model::network::{Mode, Output, S3mNet};
 use burn::tensor::Device;
 use s3m_core::classes::IGNORE;
 use s3m_core::metrics::{ConfusionMatrix, SegmentationMetrics, StereoAccumulator, StereoMetrics};
+use s3m_data::{DataError, Sample, StereoDataset};
 
 /// The tables of one evaluation.
 #[derive(Debug, Clone)]

@@ -18,15 +18,6 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Write a random tiny joint model (f32, or int8 quantised by the exporter).
-    Tiny {
-        #[arg(long)]
-        out: PathBuf,
-        #[arg(long)]
-        int8: bool,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-    },
     /// Frame files, cropped PNGs and frames.txt from a directory of stereo pairs.
     Prepare {
         #[arg(long)]
@@ -88,11 +79,6 @@ fn read(p: &Path) -> host::Result<Vec<u8>> {
 
 fn run(cmd: Command) -> host::Result<bool> {
     match cmd {
-        Command::Tiny { out, int8, seed } => {
-            let bytes = host::tiny_model(seed, int8)?;
-            std::fs::write(&out, &bytes).map_err(|e| format!("{}: {e}", out.display()))?;
-            println!("wrote {} ({} bytes)", out.display(), bytes.len());
-        }
         Command::Prepare {
             pairs,
             out,
@@ -116,8 +102,8 @@ fn run(cmd: Command) -> host::Result<bool> {
             for rec in host::read_results(&stream)? {
                 let id = rec.header.id;
                 let left = frames.join(format!("{id:06}_left.png"));
-                let left = s3m_trainer::data::read_rgb(&left)
-                    .map_err(|e| format!("{}: {e}", left.display()))?;
+                let left =
+                    s3m_data::read_rgb(&left).map_err(|e| format!("{}: {e}", left.display()))?;
                 let dir = out.join(format!("{id:06}"));
                 let n = host::render(&rec, &model, &left, &dir)?.len();
                 println!("frame {id:06}: {n} files in {}", dir.display());

@@ -496,7 +496,7 @@ fn tiny(task: Task) -> ModelConfig {
 }
 
 fn pair() -> (Vec<u8>, Vec<u8>) {
-    let (l, r) = crate::golden::synthetic_pair(128, 64, 6, 1);
+    let (l, r) = s3m_synth::synthetic_pair(128, 64, 6, 1);
     (l.into_raw(), r.into_raw())
 }
 
@@ -578,7 +578,7 @@ fn smoke(cfg: &ModelConfig, seed: u64) -> RefOutput {
         assert_eq!(out.taps.last().unwrap().name, "stereo.upsample");
     }
     // A size that pads: outputs come back cropped.
-    let (l, rr) = crate::golden::synthetic_pair(70, 40, 3, 2);
+    let (l, rr) = s3m_synth::synthetic_pair(70, 40, 3, 2);
     let small = r.run(l.as_raw(), rr.as_raw(), 40, 70);
     assert_eq!(
         small.disparity.map(|d| d.len()),

@@ -4,7 +4,7 @@
 
 use crate::fixtures::shared_data;
 use s3m_core::classes::IGNORE;
-use s3m_trainer::data::{self, DataError, Format, Labels};
+use s3m_data::{DataError, Format, Labels};
 
 /// Pixels per label id, ignore included.
 fn histogram(labels: &Labels) -> Vec<(u8, usize)> {
@@ -18,7 +18,7 @@ fn kitti2015_frame_disparity_and_train_ids() {
     let Some(shared) = shared_data("kitti2015_frame_disparity_and_train_ids") else {
         return;
     };
-    let set = data::open(Format::Kitti2015, &shared.join("kitti2015/training")).unwrap();
+    let set = s3m_data::open(Format::Kitti2015, &shared.join("kitti2015/training")).unwrap();
     assert_eq!(set.len(), 1);
     assert_eq!(set.id(0), "000000_10");
     let s = set.sample(0).unwrap();
@@ -57,7 +57,7 @@ fn kitti2012_frame_disparity() {
         return;
     };
     // The root may be the parent of `training/`.
-    let set = data::open(Format::Kitti2012, &shared.join("kitti2012")).unwrap();
+    let set = s3m_data::open(Format::Kitti2012, &shared.join("kitti2012")).unwrap();
     assert_eq!(set.id(0), "000000_10");
     let s = set.sample(0).unwrap();
     assert_eq!(s.left.dimensions(), (1226, 370));
@@ -74,7 +74,7 @@ fn flyingthings3d_dense_pfm_disparity() {
     let Some(shared) = shared_data("flyingthings3d_dense_pfm_disparity") else {
         return;
     };
-    let set = data::open(Format::FlyingThings3d, &shared.join("flyingthings3d")).unwrap();
+    let set = s3m_data::open(Format::FlyingThings3d, &shared.join("flyingthings3d")).unwrap();
     assert_eq!(
         (set.len(), set.id(0), set.id(1)),
         (2, "TRAIN/A/0000/0006", "TRAIN/B/0749/0015")
@@ -126,7 +126,7 @@ fn vkitti2_labels_through_the_colour_table() {
     let Some(shared) = shared_data("vkitti2_labels_through_the_colour_table") else {
         return;
     };
-    let set = data::open(Format::Vkitti2, &shared.join("vkitti2")).unwrap();
+    let set = s3m_data::open(Format::Vkitti2, &shared.join("vkitti2")).unwrap();
     assert_eq!((set.len(), set.id(0)), (1, "Scene01/15-deg-left/00000"));
     let s = set.sample(0).unwrap();
     assert_eq!(s.left.dimensions(), (1242, 375));
@@ -149,7 +149,7 @@ fn vkitti2_labels_through_the_colour_table() {
     );
 
     // One variation folder as the root names the sample the same way.
-    let one = data::open(Format::Vkitti2, &shared.join("vkitti2/Scene01/15-deg-left")).unwrap();
+    let one = s3m_data::open(Format::Vkitti2, &shared.join("vkitti2/Scene01/15-deg-left")).unwrap();
     assert_eq!(one.id(0), "Scene01/15-deg-left/00000");
 }
 
@@ -159,7 +159,7 @@ fn kitti_semantics_folder_has_no_stereo_pairs() {
         return;
     };
     let root = shared.join("kitti_semantics");
-    let Err(err) = data::open(Format::Kitti2015, &root) else {
+    let Err(err) = s3m_data::open(Format::Kitti2015, &root) else {
         panic!("left images only must not open")
     };
     assert!(matches!(err, DataError::Empty { .. }), "{err:?}");

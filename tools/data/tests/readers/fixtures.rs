@@ -1,12 +1,19 @@
 //! Files for the tests: the shared real samples, and small images, PFMs and text files.
 
-use s3m_trainer::data::DataError;
+use s3m_data::DataError;
 use std::path::{Path, PathBuf};
 
 /// `shared/data` next to the checkout, or `None` after printing why the test is skipped (a
 /// fresh clone has no real samples).
 pub fn shared_data(test: &str) -> Option<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data");
+    // The workspace root (the folder with Cargo.lock) is a different number of levels up from
+    // each crate that includes this file.
+    let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = crate_dir
+        .ancestors()
+        .find(|d| d.join("Cargo.lock").is_file())
+        .unwrap_or(crate_dir);
+    let dir = root.join("../shared/data");
     if dir.is_dir() {
         Some(dir)
     } else {

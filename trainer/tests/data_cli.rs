@@ -1,6 +1,11 @@
 //! `s3m-train data` on the real KITTI 2015 frame, and on a folder it cannot read.
 
-use crate::fixtures::{rgb, shared_data};
+// The dataset readers' fixtures, shared rather than copied; this test uses two of them.
+#[allow(dead_code)]
+#[path = "../../tools/data/tests/readers/fixtures.rs"]
+mod fixtures;
+
+use fixtures::{rgb, shared_data};
 use std::process::Command;
 
 fn s3m_train(args: &[&str]) -> (bool, String, String) {

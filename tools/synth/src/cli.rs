@@ -5,7 +5,7 @@ use super::light::Variation;
 use super::preview::write_preview;
 use super::rig::Rig;
 use super::write::{Layout, write_frame, write_vkitti2_text};
-use crate::CliError;
+use crate::Error as CliError;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use std::path::PathBuf;

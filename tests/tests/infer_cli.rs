@@ -1,23 +1,22 @@
-//! `s3m inspect`, `s3m infer` and `s3m bench` through the real binary, on `tiny` models
+//! `s3m inspect`, `s3m infer` and `s3m eval` through the real binary, on `tiny` models
 //! exported by the trainer.
 
 use burn::module::{Module, ModuleMapper, Param};
-use burn::store::ModuleSnapshot;
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::{Device, Tensor};
 use image::RgbImage;
 use s3m_core::classes::{CITYSCAPES_TRAIN, Class, IGNORE, VKITTI2, cityscapes_train_id};
 use s3m_core::net::Outputs;
 use s3m_core::{Image, Model};
-use s3m_tools::bench::synthetic_pair;
+use s3m_data as data;
+use s3m_synth::synthetic_pair;
 use s3m_trainer::config::Preset;
-use s3m_trainer::data;
-use s3m_trainer::export::{Precision, export, round_to_f16, tensor_names};
+use s3m_trainer::export::{Precision, export, tensor_names};
 use s3m_trainer::model::network::S3mNet;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn s3m(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_s3m"))
+    let out = Command::new(s3m_tests::s3m_bin())
         .args(args)
         .output()
         .expect("run s3m");
@@ -369,67 +368,6 @@ fn infer_on_a_set_writes_what_score_reads() {
     let (ok, _, err) = infer_set(&vk, &training, &pred2, &[]);
     assert!(!ok);
     assert!(err.contains("image_3/000001_10.png"), "{err}");
-}
-
-/// The loader puts exactly the file's weights (f16 ones widened) into a fresh network, and
-/// `s3m bench` finds the core and Burn within the parity contract.
-#[test]
-fn bench_loads_the_weights_into_burn_and_compares() {
-    let dir = tempfile::tempdir().unwrap();
-    let net = round_to_f16(tiny(VKITTI2.len(), 15));
-    let file = export(&net, &VKITTI2, Precision::F16);
-    let loaded = s3m_tools::load::load_weights(tiny(VKITTI2.len(), 99), &file).unwrap();
-    let values = |m: &S3mNet| {
-        let mut v: Vec<(String, Vec<f32>)> = m
-            .collect(None, None, false)
-            .into_iter()
-            .map(|t| {
-                let (name, dtype, shape, _, bytes) = t.into_parts().unwrap();
-                let data = TensorData::from_bytes(bytes, shape, dtype);
-                (name, data.try_into_vec_as::<f32>().unwrap())
-            })
-            .collect();
-        v.sort_by(|a, b| a.0.cmp(&b.0));
-        v
-    };
-    assert!(
-        values(&loaded) == values(&net),
-        "loaded weights differ from the file's"
-    );
-
-    // A file of another network is refused, naming what does not fit.
-    let mut other = Preset::Tiny.config(VKITTI2.len());
-    other.encoder.matching_channels = 8;
-    let e = s3m_tools::load::load_weights(S3mNet::new(&other, &Device::flex()).unwrap(), &file)
-        .expect_err("a mismatched network");
-    assert!(e.contains("does not fit"), "{e}");
-
-    let model = dir.path().join("tiny.safetensors");
-    std::fs::write(&model, &file).unwrap();
-    let (ok, out, err) = s3m(&[
-        "bench",
-        "--model",
-        s(&model),
-        "--size",
-        "64x40",
-        "--runs",
-        "1",
-    ]);
-    assert!(ok, "bench failed: {err}");
-    println!("$ s3m bench --model tiny.safetensors --size 64x40 --runs 1\n{out}");
-    assert!(out.contains("size 64x40: f16 scratch "), "{out}");
-    assert!(out.contains("size 64x40: 0.11 GMAC per frame"), "{out}");
-    assert!(out.contains("fps") && out.contains("p99 ms"), "{out}");
-    let burn = out
-        .lines()
-        .find(|l| l.trim_start().starts_with("burn f32"))
-        .unwrap_or_else(|| panic!("no burn row: {out}"));
-    let diff: f32 = burn.split_whitespace().last().unwrap().parse().unwrap();
-    assert!(diff <= 1e-3, "core vs Burn: {diff} px\n{out}");
-    assert!(
-        out.lines().any(|l| l.trim_start().starts_with("core f16")),
-        "{out}"
-    );
 }
 
 /// `s3m eval` scores the core's outputs as `s3m infer --data` then `s3m score` do, but for the

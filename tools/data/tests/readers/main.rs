@@ -2,7 +2,6 @@
 //! ground truth, every layout, and the errors bad input gives.
 
 mod bad_input;
-mod cli;
 mod fixtures;
 mod layouts;
 mod pfm;

@@ -3,8 +3,8 @@
 //! Ids are indices into [`VKITTI2`] looked up by class *name*, so they stay the same whatever
 //! order a copy's `colors.txt` lists the classes in; `Undefined` becomes [`IGNORE`].
 
-use crate::data::text::{data_lines, field, read_text};
-use crate::data::{DataError, Labels, read_rgb};
+use crate::text::{data_lines, field, read_text};
+use crate::{DataError, Labels, read_rgb};
 use s3m_core::classes::{IGNORE, VKITTI2, VKITTI2_UNDEFINED};
 use std::path::Path;
 

@@ -1,7 +1,7 @@
 //! Broken files give the specific error, naming the file; nothing panics.
 
 use crate::fixtures::{names, png_gray, png_u16, raw_file, rgb, rgb_pixels};
-use s3m_trainer::data::{self, DataError, Format, read_kitti_disparity, read_png_u16, read_rgb};
+use s3m_data::{DataError, Format, read_kitti_disparity, read_png_u16, read_rgb};
 use std::path::Path;
 
 #[test]
@@ -80,7 +80,7 @@ fn kitti(root: &Path, right: (u32, u32), disparity: (u32, u32)) {
 fn left_right_size_mismatch_names_the_right_image() {
     let dir = tempfile::tempdir().unwrap();
     kitti(dir.path(), (4, 2), (4, 3));
-    let set = data::open(Format::Kitti2015, dir.path()).unwrap();
+    let set = s3m_data::open(Format::Kitti2015, dir.path()).unwrap();
     let err = set.sample(0).unwrap_err();
     let DataError::SizeMismatch {
         path,
@@ -108,7 +108,7 @@ fn left_right_size_mismatch_names_the_right_image() {
 fn disparity_size_mismatch_names_the_disparity_map() {
     let dir = tempfile::tempdir().unwrap();
     kitti(dir.path(), (4, 3), (5, 3));
-    let set = data::open(Format::Kitti2015, dir.path()).unwrap();
+    let set = s3m_data::open(Format::Kitti2015, dir.path()).unwrap();
     let err = set.sample(0).unwrap_err();
     let DataError::SizeMismatch {
         path,
@@ -122,7 +122,7 @@ fn disparity_size_mismatch_names_the_disparity_map() {
     assert!(path.ends_with("disp_occ_0/000000_10.png"));
     // Labels that disagree with the disparity are caught without reading the images too.
     png_gray(&dir.path().join("semantic/000000_10.png"), 4, 3, &[7; 12]);
-    let set = data::open(Format::Kitti2015, dir.path()).unwrap(); // files are found when opening
+    let set = s3m_data::open(Format::Kitti2015, dir.path()).unwrap(); // files are found when opening
     let err = set.ground_truth(0).unwrap_err();
     assert!(
         matches!(
@@ -143,7 +143,7 @@ fn missing_right_image_fails_when_opening() {
     let dir = tempfile::tempdir().unwrap();
     kitti(dir.path(), (4, 3), (4, 3));
     rgb(&dir.path().join("image_2/000001_10.png"), 4, 3);
-    let err = data::open(Format::Kitti2015, dir.path()).err().unwrap();
+    let err = s3m_data::open(Format::Kitti2015, dir.path()).err().unwrap();
     assert!(
         matches!(
             err,
@@ -161,11 +161,11 @@ fn missing_right_image_fails_when_opening() {
 fn empty_folder_says_what_was_looked_for() {
     let dir = tempfile::tempdir().unwrap();
     for format in Format::ALL.into_iter().filter(|&f| f != Format::List) {
-        let err = data::open(format, dir.path()).err().unwrap();
+        let err = s3m_data::open(format, dir.path()).err().unwrap();
         assert!(matches!(err, DataError::Empty { .. }), "{format}: {err:?}");
         names(&err, dir.path());
     }
-    let err = data::open(Format::Kitti2015, dir.path())
+    let err = s3m_data::open(Format::Kitti2015, dir.path())
         .err()
         .unwrap()
         .to_string();
@@ -187,7 +187,7 @@ fn unknown_vkitti2_colour_names_pixel_and_colour() {
     let (sky, road) = ([90, 200, 255], [100, 60, 100]);
     let path = v.join("classSegmentation/Camera_0/classgt_00000.png");
     rgb_pixels(&path, 3, 2, &[sky, sky, sky, road, road, [1, 2, 3]]);
-    let set = data::open(Format::Vkitti2, dir.path()).unwrap();
+    let set = s3m_data::open(Format::Vkitti2, dir.path()).unwrap();
     let err = set.sample(0).unwrap_err();
     assert!(matches!(err, DataError::Format { .. }), "{err:?}");
     let message = names(&err, &path);
@@ -224,7 +224,7 @@ fn malformed_list_lines_name_the_list_and_the_line() {
         ),
     ] {
         raw_file(&list, text.as_bytes());
-        let err = data::open(Format::List, &list).err().unwrap();
+        let err = s3m_data::open(Format::List, &list).err().unwrap();
         assert!(matches!(err, DataError::Format { .. }), "{text:?}: {err:?}");
         let message = names(&err, &list);
         assert!(
@@ -234,7 +234,7 @@ fn malformed_list_lines_name_the_list_and_the_line() {
     }
     raw_file(&list, b"# nothing\n\n");
     assert!(matches!(
-        data::open(Format::List, &list).err().unwrap(),
+        s3m_data::open(Format::List, &list).err().unwrap(),
         DataError::Empty { .. }
     ));
 }
@@ -281,7 +281,7 @@ fn bad_vkitti2_text_files_name_file_and_line() {
     ] {
         let path = v.join(file);
         raw_file(&path, text.as_bytes());
-        let err = data::open(Format::Vkitti2, dir.path()).err().unwrap();
+        let err = s3m_data::open(Format::Vkitti2, dir.path()).err().unwrap();
         assert!(matches!(err, DataError::Format { .. }), "{text:?}: {err:?}");
         assert!(names(&err, &path).contains(complaint), "{err}");
         std::fs::remove_file(&path).unwrap();

@@ -1,5 +1,6 @@
-//! Stereo datasets in their real on-disk formats: vKITTI2, KITTI 2015/2012, FlyingThings3D,
-//! Middlebury and list files.
+//! The files s3m reads and writes on the host. Stereo datasets in their real on-disk formats:
+//! vKITTI2, KITTI 2015/2012, FlyingThings3D, Middlebury and list files (this page); weight-file
+//! headers ([`weights`]); results in KITTI's layout ([`results`]) and pictures ([`pictures`]).
 //!
 //! [`open`] scans a dataset folder once into a fixed, sorted list of samples; [`StereoDataset`]
 //! then decodes one sample (or only its ground truth) at a time. Ground truth is returned in
@@ -17,10 +18,13 @@ mod list;
 mod middlebury;
 mod paths;
 mod pfm;
+pub mod pictures;
+pub mod results;
 mod sample;
 mod summary;
 mod text;
 mod vkitti2;
+pub mod weights;
 
 pub use error::DataError;
 pub use files::FileSet;

@@ -2,10 +2,10 @@
 
 use super::frame::Frame;
 use super::write::save;
-use crate::CliError;
-use crate::pictures::{disparity_picture, label_picture};
+use crate::Error as CliError;
 use image::{GenericImage, ImageFormat, RgbImage};
 use s3m_core::classes::VKITTI2;
+use s3m_data::pictures::{disparity_picture, label_picture};
 use std::io::Cursor;
 use std::path::Path;
 

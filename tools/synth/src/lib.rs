@@ -16,6 +16,7 @@ mod ground;
 mod kind;
 mod light;
 mod objects;
+mod pair;
 mod preview;
 mod primitives;
 mod random;
@@ -31,8 +32,13 @@ mod write;
 pub use cli::{SynthArgs, run};
 pub use frame::{Frame, render_frame};
 pub use light::Variation;
+pub use pair::synthetic_pair;
 pub use rig::Rig;
 pub use write::{Layout, write_frame, write_vkitti2_text};
+
+/// Error of the renderer's writers and of `s3m synth`: a message that names the file and the
+/// problem.
+pub type Error = Box<dyn std::error::Error + Send + Sync>;
 
 #[cfg(test)]
 mod tests;

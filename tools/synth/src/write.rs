@@ -5,7 +5,7 @@
 use super::frame::Frame;
 use super::light::Variation;
 use super::rig::Rig;
-use crate::CliError;
+use crate::Error as CliError;
 use image::codecs::jpeg::JpegEncoder;
 use image::{GrayImage, ImageBuffer, ImageFormat, Luma, RgbImage};
 use s3m_core::classes::VKITTI2;

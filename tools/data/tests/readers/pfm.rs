@@ -1,7 +1,7 @@
 //! PFM variants: byte order, channel count, row order, header spacing; and broken files.
 
 use crate::fixtures::{names, pfm_bytes, raw_file};
-use s3m_trainer::data::{DataError, read_pfm, read_pfm_disparity};
+use s3m_data::{DataError, read_pfm, read_pfm_disparity};
 
 #[test]
 fn byte_order_follows_the_sign_of_the_scale_and_rows_are_flipped() {

@@ -3,9 +3,7 @@
 
 use crate::fixtures::{pfm, png_gray, png_u16, raw_file, rgb, rgb_pixels};
 use s3m_core::classes::IGNORE;
-use s3m_trainer::data::{
-    self, DisparityMap, FlyingThings3d, Format, Kitti2015, Pass, StereoDataset,
-};
+use s3m_data::{self, DisparityMap, FlyingThings3d, Format, Kitti2015, Pass, StereoDataset};
 use std::path::Path;
 
 /// A vKITTI2 frame of 4×2 pixels: both RGB images and, where given, the depth map.
@@ -31,7 +29,7 @@ fn vkitti2_depth_to_disparity_with_the_published_calibration() {
         "00000",
         Some(&[1, 100, 1000, 5234, 65534, 65535, 0, 1000]),
     );
-    let set = data::open(Format::Vkitti2, dir.path()).unwrap();
+    let set = s3m_data::open(Format::Vkitti2, dir.path()).unwrap();
     assert_eq!(set.id(0), "Scene02/clone/00000");
     let s = set.sample(0).unwrap();
     assert_eq!(s.gt.labels, None, "no classSegmentation folder");
@@ -88,7 +86,7 @@ fn vkitti2_calibration_and_colours_come_from_the_text_files() {
         &[road, sky, undefined, car, road, road, road, road],
     );
 
-    let set = data::open(Format::Vkitti2, &scene).unwrap();
+    let set = s3m_data::open(Format::Vkitti2, &scene).unwrap();
     assert_eq!(
         (set.len(), set.id(0), set.id(1)),
         (2, "Scene06/clone/00000", "Scene06/fog/00003")
@@ -162,7 +160,7 @@ fn kitti2015_options_and_optional_ground_truth() {
             .valid_count(),
         1
     );
-    let noc = data::open_kitti2015_noc(&t).unwrap();
+    let noc = s3m_data::open_kitti2015_noc(&t).unwrap();
     assert_eq!(
         noc.sample(0).unwrap().gt.disparity.unwrap().valid_count(),
         1
@@ -175,7 +173,7 @@ fn kitti2012_pairs_without_semantics() {
     rgb(&dir.path().join("colored_0/000003_10.png"), 4, 3);
     rgb(&dir.path().join("colored_1/000003_10.png"), 4, 3);
     png_gray(&dir.path().join("semantic/000003_10.png"), 4, 3, &[7; 12]);
-    let set = data::open(Format::Kitti2012, dir.path()).unwrap();
+    let set = s3m_data::open(Format::Kitti2012, dir.path()).unwrap();
     assert_eq!(set.id(0), "000003_10");
     assert_eq!(
         set.ground_truth(0).unwrap(),
@@ -198,7 +196,7 @@ fn flyingthings3d_final_pass_and_missing_disparity() {
         2,
         &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
     );
-    let set = data::open(Format::FlyingThings3d, dir.path()).unwrap();
+    let set = s3m_data::open(Format::FlyingThings3d, dir.path()).unwrap();
     assert_eq!(
         (set.len(), set.id(0), set.id(1)),
         (2, "TEST/C/0101/0006", "TEST/C/0101/0007")
@@ -231,7 +229,7 @@ fn middlebury_scenes_at_depth_two_with_inf_as_unknown() {
         2,
         &[f32::INFINITY, 12.5, 13.0, 14.0],
     );
-    let set = data::open(Format::Middlebury, dir.path()).unwrap();
+    let set = s3m_data::open(Format::Middlebury, dir.path()).unwrap();
     let ids: Vec<_> = (0..set.len()).map(|i| set.id(i)).collect();
     assert_eq!(
         ids,
@@ -252,7 +250,7 @@ fn middlebury_scenes_at_depth_two_with_inf_as_unknown() {
         "test scenes have no GT"
     );
     // The root may also be a scene folder itself.
-    let one = data::open(Format::Middlebury, &dir.path().join("trainingQ/Adirondack")).unwrap();
+    let one = s3m_data::open(Format::Middlebury, &dir.path().join("trainingQ/Adirondack")).unwrap();
     assert_eq!((one.len(), one.id(0)), (1, "Adirondack"));
 }
 
@@ -275,7 +273,7 @@ fn list_file_with_comments_commas_and_relative_paths() {
           ../data/b_l.png ../data/b_r.png ../data/b_disp.png ../data/b_lab.png\n\
           ../data/b_l.png\t../data/b_r.png - ../data/b_lab.png\n",
     );
-    let set = data::open(Format::List, &list).unwrap();
+    let set = s3m_data::open(Format::List, &list).unwrap();
     assert_eq!(
         (set.len(), set.id(0), set.root()),
         (3, "../data/a_l.png", list.as_path())
@@ -302,7 +300,7 @@ fn eight_bit_gray_and_rgba_images_are_read_as_rgb() {
     let gray = dir.path().join("gray.png");
     png_gray(&gray, 2, 1, &[10, 200]);
     assert_eq!(
-        data::read_rgb(&gray).unwrap().into_raw(),
+        s3m_data::read_rgb(&gray).unwrap().into_raw(),
         [10, 10, 10, 200, 200, 200]
     );
     let rgba = dir.path().join("rgba.png");
@@ -311,7 +309,7 @@ fn eight_bit_gray_and_rgba_images_are_read_as_rgb() {
         .save(&rgba)
         .unwrap();
     assert_eq!(
-        data::read_rgb(&rgba).unwrap().into_raw(),
+        s3m_data::read_rgb(&rgba).unwrap().into_raw(),
         [1, 2, 3],
         "alpha is dropped"
     );
