@@ -1,7 +1,10 @@
 //! The network's geometry (architecture §9, decisions 1–8): every value the forward pass needs
 //! to know that the weights' shapes do not say. The trainer's presets are built from these
-//! types (with the `serde` feature) and stored, as JSON, inside every exported weight file, so
-//! the trainer and the core read one definition.
+//! types and stored, as JSON, inside every exported weight file; their serde `Deserialize`
+//! derives are the one schema of that JSON, read by the trainer (serde_json) and by the core
+//! (serde-json-core, `file::metadata`). Structs refuse unknown fields: a key the core does not
+//! know could change what the network computes. `Serialize` comes with the `serde` feature
+//! (the trainer's), so the ECU build carries no serializer it never calls.
 
 use core::fmt;
 
@@ -20,8 +23,9 @@ pub const MAX_CLASSES: usize = crate::metrics::MAX_CLASSES;
 
 /// Normalisation after a convolution inside a residual block.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
+#[derive(serde::Deserialize)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[serde(rename_all = "lowercase")]
 pub enum Norm {
     /// BatchNorm with fixed statistics during training (decision 11), foldable for int8.
     Batch,
@@ -32,8 +36,9 @@ pub enum Norm {
 
 /// How the correlation lookup is computed (decision 8); both give the same result.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
+#[derive(serde::Deserialize)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[serde(rename_all = "lowercase")]
 pub enum CorrImpl {
     /// Precomputed all-pairs volume and pyramid: O(h·w·w) memory.
     Reg,
@@ -43,8 +48,9 @@ pub enum CorrImpl {
 
 /// How the FFA module joins the semantic features with the disparity encoder's (decision 2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
+#[derive(serde::Deserialize)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[serde(rename_all = "lowercase")]
 pub enum Fusion {
     /// Element-wise addition (the paper's ⊕).
     Add,
@@ -55,8 +61,9 @@ pub enum Fusion {
 /// Which branches of S3M-Net are built: the joint network or the paper's single-task
 /// baselines, all from the same code.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
+#[derive(serde::Deserialize)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[serde(rename_all = "lowercase")]
 pub enum Task {
     Joint,
     /// The RAFT-Stereo branch alone (no FFA, no decoder).
@@ -116,8 +123,9 @@ impl core::error::Error for UnknownName {}
 
 /// Residual block kind of the disparity encoder E^D (ResNet basic or bottleneck).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
+#[derive(serde::Deserialize)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[serde(rename_all = "lowercase")]
 pub enum BlockKind {
     Basic,
     Bottleneck,
@@ -135,7 +143,9 @@ impl BlockKind {
 
 /// The joint (shared) encoder of both images (architecture §1).
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[derive(serde::Deserialize)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[serde(deny_unknown_fields)]
 pub struct EncoderConfig {
     /// Channels of stem/layer1, layer2, layer3 and of the left-only layers 4–5.
     pub widths: [usize; 4],
@@ -151,7 +161,9 @@ pub struct EncoderConfig {
 
 /// The correlation pyramid and its lookup (architecture §2).
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[derive(serde::Deserialize)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[serde(deny_unknown_fields)]
 pub struct CorrConfig {
     pub levels: usize,
     pub radius: usize,
@@ -167,7 +179,9 @@ impl CorrConfig {
 
 /// The multi-level GRU update operator (architecture §3).
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[derive(serde::Deserialize)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[serde(deny_unknown_fields)]
 pub struct UpdateConfig {
     /// Number of GRU levels (1–3); level k runs at 1/2^(n_downsample+k).
     pub gru_levels: usize,
@@ -193,7 +207,9 @@ impl UpdateConfig {
 
 /// The disparity encoder E^D of the FFA module (decision 3).
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[derive(serde::Deserialize)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[serde(deny_unknown_fields)]
 pub struct DisparityEncoderConfig {
     pub block: BlockKind,
     /// Blocks per stage (ResNet-18: [2,2,2,2], -152: [3,8,36,3]).
@@ -206,7 +222,9 @@ pub struct DisparityEncoderConfig {
 
 /// The FFA module: remap R, semantic encoding E and fusion (decision 2).
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[derive(serde::Deserialize)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[serde(deny_unknown_fields)]
 pub struct FfaConfig {
     pub disparity_encoder: DisparityEncoderConfig,
     /// Shared-encoder map (1 = layer1 … 5 = layer5) remapped into fused levels 1–3; each
@@ -220,7 +238,9 @@ pub struct FfaConfig {
 
 /// The whole network's geometry.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[derive(serde::Deserialize)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[serde(deny_unknown_fields)]
 pub struct Config {
     pub task: Task,
     pub encoder: EncoderConfig,

@@ -1,10 +1,14 @@
 //! A minimal JSON pull lexer for the safetensors header: no allocation, no recursion (the
 //! callers follow the format's fixed schema), strings handed out as their raw text.
 //!
-//! The nested mode reads a JSON document that is itself the content of a JSON string (the
-//! `config` and `input_normalisation` metadata): `\"` is its quote, `\n`, `\r`, `\t` are
-//! whitespace, and its strings may hold no escapes (they are keys and enum names), so every
-//! token is still one contiguous slice of the file.
+//! The metadata's own documents (`config`, `input_normalisation`) are read with
+//! serde-json-core (`metadata`); the header around them stays with this lexer, because:
+//! - its errors name the byte of the file ([`Error::HeaderSyntax`](crate::Error) `offset`,
+//!   tested), and serde-json-core reports no position;
+//! - the header is a map of up to 2048 tensor names, each kept as a span of the header (the
+//!   table stores offsets, not strings), and checked for length, escapes and order as it is
+//!   read, with errors deferred until the checksum is verified: a streaming walk, not one
+//!   deserialized value.
 
 /// Deepest nesting of objects and arrays accepted; the format needs 4.
 pub const MAX_DEPTH: u8 = 8;
@@ -22,7 +26,6 @@ pub struct Lexer<'a> {
     text: &'a str,
     pos: usize,
     base: usize,
-    nested: bool,
     depth: u8,
 }
 
@@ -33,16 +36,7 @@ impl<'a> Lexer<'a> {
             text,
             pos: 0,
             base,
-            nested: false,
             depth: 0,
-        }
-    }
-
-    /// A lexer over JSON that sits, escaped, inside a JSON string (`text` is its raw content).
-    pub fn nested(text: &'a str, base: usize) -> Self {
-        Self {
-            nested: true,
-            ..Self::new(text, base)
         }
     }
 
@@ -66,30 +60,23 @@ impl<'a> Lexer<'a> {
     }
 
     fn skip_ws(&mut self) {
-        loop {
-            match (self.at(0), self.at(1)) {
-                (Some(b' ' | b'\n' | b'\r' | b'\t'), _) => self.advance(1),
-                (Some(b'\\'), Some(b'n' | b'r' | b't')) if self.nested => self.advance(2),
-                _ => return,
-            }
+        while let Some(b' ' | b'\n' | b'\r' | b'\t') = self.at(0) {
+            self.advance(1);
         }
     }
 
-    /// The next token's first byte after whitespace (`"` for the nested mode's `\"`).
+    /// The next token's first byte after whitespace.
     pub fn peek(&mut self) -> Option<u8> {
         self.skip_ws();
-        match (self.at(0)?, self.at(1)) {
-            (b'\\', Some(b'"')) if self.nested => Some(b'"'),
-            (b, _) => Some(b),
-        }
+        self.at(0)
     }
 
-    /// Consumes the structural byte `c` (a quote is two bytes in the nested mode).
+    /// Consumes the structural byte `c`.
     fn eat(&mut self, c: u8) -> Result<()> {
         if self.peek() != Some(c) {
             return self.error();
         }
-        self.advance(if c == b'"' && self.nested { 2 } else { 1 });
+        self.advance(1);
         Ok(())
     }
 
@@ -146,18 +133,17 @@ impl<'a> Lexer<'a> {
         self.eat(b'"')?;
         let start = self.pos;
         loop {
-            match (self.at(0), self.at(1)) {
-                (Some(b'\\'), Some(b'"')) if self.nested => break,
-                (Some(b'"'), _) if !self.nested => break,
-                (Some(b'\\'), _) if !self.nested => self.escape()?,
-                (Some(b'"' | b'\\' | 0..=0x1f) | None, _) => return self.error(),
+            match self.at(0) {
+                Some(b'"') => break,
+                Some(b'\\') => self.escape()?,
+                Some(0..=0x1f) | None => return self.error(),
                 _ => self.advance(1),
             }
         }
         let Some(text) = self.text.get(start..self.pos) else {
             return self.error();
         };
-        self.advance(if self.nested { 2 } else { 1 });
+        self.advance(1);
         Ok((text, self.base.saturating_add(start)))
     }
 
@@ -231,18 +217,6 @@ impl<'a> Lexer<'a> {
         }
     }
 
-    pub fn boolean(&mut self) -> Result<bool> {
-        self.skip_ws();
-        let rest = self.text.as_bytes().get(self.pos..).unwrap_or(&[]);
-        for (word, value) in [(&b"true"[..], true), (&b"false"[..], false)] {
-            if rest.starts_with(word) {
-                self.advance(word.len());
-                return Ok(value);
-            }
-        }
-        self.error()
-    }
-
     /// Checks that only whitespace remains.
     pub fn finish(&mut self) -> Result<()> {
         self.skip_ws();
@@ -260,7 +234,7 @@ mod tests {
 
     #[test]
     fn reads_objects_arrays_and_scalars() {
-        let text = r#" {"a": [1, 20], "b\n": "x\"y", "c": -1.5e3, "d": true} "#;
+        let text = r#" {"a": [1, 20], "b\n": "x\"y", "c": -1.5e3} "#;
         let mut lx = Lexer::new(text, 100);
         lx.begin_object().unwrap();
         let mut first = true;
@@ -276,27 +250,8 @@ mod tests {
         assert_eq!(lx.string().unwrap().0, "x\\\"y");
         assert_eq!(lx.next_key(&mut first).unwrap().unwrap().0, "c");
         assert_eq!(lx.number().unwrap(), "-1.5e3");
-        assert_eq!(lx.next_key(&mut first).unwrap().unwrap().0, "d");
-        assert!(lx.boolean().unwrap());
         assert_eq!(lx.next_key(&mut first).unwrap(), None);
         lx.finish().unwrap();
-    }
-
-    #[test]
-    fn nested_mode_unescapes_quotes_and_rejects_other_escapes() {
-        let mut lx = Lexer::nested(r#"{\"k\":\n[1.0]}"#, 0);
-        lx.begin_object().unwrap();
-        let mut first = true;
-        assert_eq!(lx.next_key(&mut first).unwrap(), Some(("k", 3)));
-        lx.begin_array().unwrap();
-        let mut f = true;
-        assert!(lx.next_item(&mut f).unwrap());
-        assert_eq!(lx.number().unwrap(), "1.0");
-        assert!(!lx.next_item(&mut f).unwrap());
-        assert_eq!(lx.next_key(&mut first).unwrap(), None);
-        lx.finish().unwrap();
-        assert!(Lexer::nested(r#"\"a\\\"b\""#, 0).string().is_err());
-        assert!(Lexer::nested(r#"\"a\u0041\""#, 0).string().is_err());
     }
 
     #[test]

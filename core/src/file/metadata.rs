@@ -1,15 +1,25 @@
-//! The `__metadata__` values the core reads. `config` and `input_normalisation` are JSON
-//! documents stored as JSON strings; they are read in place by the nested lexer, strictly:
-//! every field once, no unknown keys (a key the core does not know could change what the
-//! network computes).
+//! The `__metadata__` values the core reads.
+//!
+//! `config` and `input_normalisation` are JSON documents stored as JSON strings. They are read
+//! with `serde-json-core` (no allocation) into the serde `Deserialize` derives of
+//! [`crate::config`]: the one schema the trainer writes with serde_json. Strictly: every
+//! field once, none missing, no unknown keys (a key the core does not know could change what
+//! the network computes), so a file is refused with [`Error::BadMetadata`] naming the key.
+//!
+//! Two small steps stay hand-written, because serde-json-core cannot do them:
+//! - The document is the *content* of a JSON string: `\"` is its quote. serde-json-core
+//!   unescapes a string into a string, not into a document it then parses, so [`unescape`]
+//!   writes the document into a fixed stack buffer of [`MAX_DOCUMENT`] bytes, accepting only
+//!   the escapes a serialised document needs (`\"`, and `\n` `\r` `\t` as whitespace).
+//! - serde-json-core is more lenient than JSON, and so than this format: it reads floats with
+//!   `f32::from_str` (`+1`, `.5`, `1.`, `01.5` pass), reads `null` as a NaN float and a unit
+//!   enum variant from `{"name": null}`, and lets control characters through inside strings.
+//!   [`check_tokens`] first holds the document to JSON's grammar for its literals and strings.
 
-use super::json::Lexer;
 use super::{Normalisation, Precision};
 use crate::Error;
-use crate::config::{
-    BlockKind, Config, CorrConfig, CorrImpl, DisparityEncoderConfig, EncoderConfig, FfaConfig,
-    Fusion, Norm, Task, UpdateConfig,
-};
+use crate::config::{Config, CorrConfig, EncoderConfig, FfaConfig, Task, UpdateConfig};
+use serde::Deserialize;
 
 /// Every `__metadata__` key of the format, all required; others are rejected.
 pub const KEYS: [&str; 10] = [
@@ -32,6 +42,11 @@ pub const HOST_KEYS: [&str; 1] = ["quantisation"];
 
 /// The length of the checksum value's `crc32:` prefix.
 pub const CHECKSUM_PREFIX: usize = 6;
+
+/// Longest unescaped `config` or `input_normalisation` document (the trainer's compact JSON
+/// of the largest preset is about 600 bytes). The buffer lives on the stack only while one
+/// value is read; a longer document is [`Error::BadMetadata`].
+pub const MAX_DOCUMENT: usize = 4096;
 
 /// `format_version`: decimal digits only.
 pub fn version(text: &str) -> Result<u32, Error> {
@@ -72,247 +87,190 @@ pub fn epsilon(text: &str) -> Result<f32, Error> {
         })
 }
 
+/// `input_normalisation` as stored.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StoredNormalisation {
+    layout: Layout,
+    scale: f32,
+    offset: f32,
+}
+
+/// The one input layout of format version 1.
+#[derive(Deserialize)]
+enum Layout {
+    #[serde(rename = "rgb8")]
+    Rgb8,
+}
+
 /// `input_normalisation`: `{"layout": "rgb8", "scale": s, "offset": o}`, finite s and o.
-pub fn normalisation(text: &str, base: usize) -> Result<Normalisation, Error> {
-    let mut lx = Lexer::nested(text, base);
-    let (mut layout, mut scale, mut offset) = (None, None, None);
-    let read = object(&mut lx, |lx, key| match key {
-        "layout" => set(&mut layout, choice(lx, &[("rgb8", ())])?),
-        "scale" => set(&mut scale, float(lx)?),
-        "offset" => set(&mut offset, float(lx)?),
-        _ => None,
-    });
-    let n = read.and_then(|()| {
-        lx.finish().ok()?;
-        layout?;
-        Some(Normalisation {
-            scale: scale.filter(|s: &f32| s.is_finite())?,
-            offset: offset.filter(|o: &f32| o.is_finite())?,
-        })
+/// `raw` is the value's text between its quotes, still escaped.
+pub fn normalisation(raw: &str) -> Result<Normalisation, Error> {
+    let mut buf = [0; MAX_DOCUMENT];
+    let n = read::<StoredNormalisation>(raw, &mut buf).and_then(|stored| {
+        let StoredNormalisation {
+            layout: Layout::Rgb8,
+            scale,
+            offset,
+        } = stored;
+        (scale.is_finite() && offset.is_finite()).then_some(Normalisation { scale, offset })
     });
     n.ok_or(Error::BadMetadata {
         key: "input_normalisation",
     })
 }
 
-/// `config`: the trainer's `ModelConfig` as serde writes it (`preset` and the core's
-/// [`Config`] flattened; enums as lowercase variant names). Not yet validated.
-pub fn config(text: &str, base: usize) -> Result<Config, Error> {
-    let mut lx = Lexer::nested(text, base);
-    let c = read_config(&mut lx).filter(|_| lx.finish().is_ok());
+/// `config` as stored: the trainer's `ModelConfig`, which is `preset` and the core's
+/// [`Config`] flattened. serde's `flatten` needs an allocator, so the top level is spelled
+/// out here; every field has [`Config`]'s type and derive, and the struct literal in
+/// [`config`] fails to compile if [`Config`] gains a field this list lacks.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StoredConfig<'a> {
+    /// The preset the trainer started from, for people: required, never interpreted.
+    #[expect(dead_code, reason = "required by the format, never read by the core")]
+    preset: &'a str,
+    task: Task,
+    encoder: EncoderConfig,
+    corr: CorrConfig,
+    update: UpdateConfig,
+    ffa: FfaConfig,
+    classes: usize,
+    max_disparity: f32,
+}
+
+/// `config`: the trainer's `ModelConfig` as serde writes it (enums as lowercase variant
+/// names). Not yet validated. `raw` is the value's text between its quotes, still escaped.
+pub fn config(raw: &str) -> Result<Config, Error> {
+    let mut buf = [0; MAX_DOCUMENT];
+    let c = read::<StoredConfig<'_>>(raw, &mut buf).map(|stored| {
+        let StoredConfig {
+            preset: _,
+            task,
+            encoder,
+            corr,
+            update,
+            ffa,
+            classes,
+            max_disparity,
+        } = stored;
+        Config {
+            task,
+            encoder,
+            corr,
+            update,
+            ffa,
+            classes,
+            max_disparity,
+        }
+    });
     c.ok_or(Error::BadMetadata { key: "config" })
 }
 
-fn read_config(lx: &mut Lexer<'_>) -> Option<Config> {
-    let (mut preset, mut task, mut encoder, mut corr) = (None, None, None, None);
-    let (mut update, mut ffa, mut classes, mut max_disparity) = (None, None, None, None);
-    object(lx, |lx, key| match key {
-        "preset" => set(&mut preset, lx.string().ok()?),
-        "task" => set(
-            &mut task,
-            choice(
-                lx,
-                &[
-                    ("joint", Task::Joint),
-                    ("stereoonly", Task::StereoOnly),
-                    ("segmentationonly", Task::SegmentationOnly),
-                ],
-            )?,
-        ),
-        "encoder" => set(&mut encoder, read_encoder(lx)?),
-        "corr" => set(&mut corr, read_corr(lx)?),
-        "update" => set(&mut update, read_update(lx)?),
-        "ffa" => set(&mut ffa, read_ffa(lx)?),
-        "classes" => set(&mut classes, int(lx)?),
-        "max_disparity" => set(&mut max_disparity, float(lx)?),
-        _ => None,
-    })?;
-    preset?;
-    Some(Config {
-        task: task?,
-        encoder: encoder?,
-        corr: corr?,
-        update: update?,
-        ffa: ffa?,
-        classes: classes?,
-        max_disparity: max_disparity?,
-    })
+/// Unescapes `raw` into `buf`, checks its tokens and deserializes the whole document.
+fn read<'b, T: Deserialize<'b>>(raw: &str, buf: &'b mut [u8; MAX_DOCUMENT]) -> Option<T> {
+    let doc = unescape(raw, buf)?;
+    check_tokens(doc)?;
+    serde_json_core::from_slice::<T>(doc).ok().map(|(v, _)| v)
 }
 
-fn read_encoder(lx: &mut Lexer<'_>) -> Option<EncoderConfig> {
-    let (mut widths, mut n_downsample, mut norm_) = (None, None, None);
-    let (mut matching_norm, mut matching_channels) = (None, None);
-    object(lx, |lx, key| match key {
-        "widths" => set(&mut widths, ints(lx)?),
-        "n_downsample" => set(&mut n_downsample, int(lx)?),
-        "norm" => set(&mut norm_, norm(lx)?),
-        "matching_norm" => set(&mut matching_norm, norm(lx)?),
-        "matching_channels" => set(&mut matching_channels, int(lx)?),
-        _ => None,
-    })?;
-    Some(EncoderConfig {
-        widths: widths?,
-        n_downsample: n_downsample?,
-        norm: norm_?,
-        matching_norm: matching_norm?,
-        matching_channels: matching_channels?,
-    })
+/// The JSON document whose escaped text is `raw`, written into `buf`. Only the escapes a
+/// serialised document needs are accepted: `\"` (its quotes) and `\n`, `\r`, `\t` (whitespace
+/// between tokens; [`check_tokens`] refuses them inside strings). A document's own strings
+/// are keys and enum names and hold no escapes, so `\\` and every other escape is refused.
+fn unescape<'b>(raw: &str, buf: &'b mut [u8; MAX_DOCUMENT]) -> Option<&'b [u8]> {
+    let mut n = 0;
+    let mut bytes = raw.bytes();
+    while let Some(b) = bytes.next() {
+        let b = match b {
+            b'\\' => match bytes.next()? {
+                b'"' => b'"',
+                b'n' => b'\n',
+                b'r' => b'\r',
+                b't' => b'\t',
+                _ => return None,
+            },
+            b => b,
+        };
+        *buf.get_mut(n)? = b;
+        n += 1;
+    }
+    buf.get(..n)
 }
 
-fn read_corr(lx: &mut Lexer<'_>) -> Option<CorrConfig> {
-    let (mut levels, mut radius, mut implementation) = (None, None, None);
-    object(lx, |lx, key| match key {
-        "levels" => set(&mut levels, int(lx)?),
-        "radius" => set(&mut radius, int(lx)?),
-        "implementation" => set(
-            &mut implementation,
-            choice(lx, &[("reg", CorrImpl::Reg), ("alt", CorrImpl::Alt)])?,
-        ),
-        _ => None,
-    })?;
-    Some(CorrConfig {
-        levels: levels?,
-        radius: radius?,
-        implementation: implementation?,
-    })
-}
-
-fn read_update(lx: &mut Lexer<'_>) -> Option<UpdateConfig> {
-    let (mut gru_levels, mut hidden, mut motion, mut head_hidden) = (None, None, None, None);
-    let (mut slow_fast, mut train_iters, mut test_iters) = (None, None, None);
-    object(lx, |lx, key| match key {
-        "gru_levels" => set(&mut gru_levels, int(lx)?),
-        "hidden" => set(&mut hidden, int(lx)?),
-        "motion" => set(&mut motion, ints(lx)?),
-        "head_hidden" => set(&mut head_hidden, int(lx)?),
-        "slow_fast" => set(&mut slow_fast, lx.boolean().ok()?),
-        "train_iters" => set(&mut train_iters, int(lx)?),
-        "test_iters" => set(&mut test_iters, int(lx)?),
-        _ => None,
-    })?;
-    Some(UpdateConfig {
-        gru_levels: gru_levels?,
-        hidden: hidden?,
-        motion: motion?,
-        head_hidden: head_hidden?,
-        slow_fast: slow_fast?,
-        train_iters: train_iters?,
-        test_iters: test_iters?,
-    })
-}
-
-fn read_ffa(lx: &mut Lexer<'_>) -> Option<FfaConfig> {
-    let (mut disparity_encoder, mut taps, mut fusion, mut detach) = (None, None, None, None);
-    object(lx, |lx, key| match key {
-        "disparity_encoder" => set(&mut disparity_encoder, read_disparity_encoder(lx)?),
-        "taps" => set(&mut taps, ints(lx)?),
-        "fusion" => set(
-            &mut fusion,
-            choice(lx, &[("add", Fusion::Add), ("concat", Fusion::Concat)])?,
-        ),
-        "detach_disparity" => set(&mut detach, lx.boolean().ok()?),
-        _ => None,
-    })?;
-    Some(FfaConfig {
-        disparity_encoder: disparity_encoder?,
-        taps: taps?,
-        fusion: fusion?,
-        detach_disparity: detach?,
-    })
-}
-
-fn read_disparity_encoder(lx: &mut Lexer<'_>) -> Option<DisparityEncoderConfig> {
-    let (mut block, mut blocks, mut stem, mut widths) = (None, None, None, None);
-    object(lx, |lx, key| match key {
-        "block" => set(
-            &mut block,
-            choice(
-                lx,
-                &[
-                    ("basic", BlockKind::Basic),
-                    ("bottleneck", BlockKind::Bottleneck),
-                ],
-            )?,
-        ),
-        "blocks" => set(&mut blocks, ints(lx)?),
-        "stem" => set(&mut stem, int(lx)?),
-        "widths" => set(&mut widths, ints(lx)?),
-        _ => None,
-    })?;
-    Some(DisparityEncoderConfig {
-        block: block?,
-        blocks: blocks?,
-        stem: stem?,
-        widths: widths?,
-    })
-}
-
-/// Reads one object, calling `member` for each key with the cursor on its value; `None`
-/// (an unknown key, a bad value, a repeated key) ends the read.
-fn object<'a>(
-    lx: &mut Lexer<'a>,
-    mut member: impl FnMut(&mut Lexer<'a>, &str) -> Option<()>,
-) -> Option<()> {
-    lx.begin_object().ok()?;
-    let mut first = true;
-    while let Some((key, _)) = lx.next_key(&mut first).ok()? {
-        member(lx, key)?;
+/// Holds `doc` to JSON's grammar where serde-json-core is lenient: outside strings, every
+/// token but punctuation and whitespace is `true`, `false` or a JSON number (no `null`, no
+/// `+1`, `.5`, `1.` or leading zeros); strings hold no escapes and no control characters.
+/// The structure (nesting, commas, colons, types) is left to serde-json-core.
+fn check_tokens(doc: &[u8]) -> Option<()> {
+    let delimiter = |b: u8| matches!(b, b'{' | b'}' | b'[' | b']' | b':' | b',' | b'"');
+    let space = |b: u8| matches!(b, b' ' | b'\n' | b'\r' | b'\t');
+    let mut rest = doc;
+    while let Some((&b, tail)) = rest.split_first() {
+        rest = if b == b'"' {
+            let end = tail.iter().position(|&c| c == b'"' || c == b'\\' || c < 0x20)?;
+            (tail.get(end) == Some(&b'"')).then_some(())?;
+            tail.get(end + 1..)?
+        } else if delimiter(b) || space(b) {
+            tail
+        } else {
+            let end = rest
+                .iter()
+                .position(|&c| delimiter(c) || space(c))
+                .unwrap_or(rest.len());
+            let (token, after) = rest.split_at_checked(end)?;
+            (token == b"true" || token == b"false" || is_number(token)).then_some(())?;
+            after
+        };
     }
     Some(())
 }
 
-/// Fills `slot` once; a second value for the same key is an error.
-fn set<T>(slot: &mut Option<T>, value: T) -> Option<()> {
-    slot.is_none().then(|| *slot = Some(value))
-}
-
-fn int(lx: &mut Lexer<'_>) -> Option<usize> {
-    lx.number().ok()?.parse().ok()
-}
-
-fn float(lx: &mut Lexer<'_>) -> Option<f32> {
-    lx.number().ok()?.parse().ok()
-}
-
-/// An array of exactly `N` integers.
-fn ints<const N: usize>(lx: &mut Lexer<'_>) -> Option<[usize; N]> {
-    let mut out = [0; N];
-    lx.begin_array().ok()?;
-    let mut first = true;
-    for v in &mut out {
-        lx.next_item(&mut first).ok()?.then_some(())?;
-        *v = int(lx)?;
+/// Whether `t` is a JSON number: `-? (0 | [1-9][0-9]*) (. [0-9]+)? ([eE] [+-]? [0-9]+)?`.
+fn is_number(t: &[u8]) -> bool {
+    fn digits(t: &[u8]) -> Option<&[u8]> {
+        let n = t.iter().take_while(|b| b.is_ascii_digit()).count();
+        (n > 0).then(|| t.get(n..)).flatten()
     }
-    (!lx.next_item(&mut first).ok()?).then_some(out)
-}
-
-/// A string that is one of `names`.
-fn choice<T: Copy>(lx: &mut Lexer<'_>, names: &[(&str, T)]) -> Option<T> {
-    let (text, _) = lx.string().ok()?;
-    names.iter().find(|(n, _)| *n == text).map(|&(_, v)| v)
-}
-
-fn norm(lx: &mut Lexer<'_>) -> Option<Norm> {
-    choice(
-        lx,
-        &[
-            ("batch", Norm::Batch),
-            ("instance", Norm::Instance),
-            ("none", Norm::None),
-        ],
-    )
+    let t = t.strip_prefix(b"-").unwrap_or(t);
+    let Some(rest) = t.strip_prefix(b"0").or_else(|| {
+        t.first()
+            .is_some_and(|&b| b != b'0')
+            .then(|| digits(t))
+            .flatten()
+    }) else {
+        return false;
+    };
+    let rest = match rest.strip_prefix(b".") {
+        Some(frac) => digits(frac),
+        None => Some(rest),
+    };
+    let rest = rest.and_then(|r| match r.strip_prefix(b"e").or_else(|| r.strip_prefix(b"E")) {
+        Some(exp) => {
+            let exp = exp
+                .strip_prefix(b"+")
+                .or_else(|| exp.strip_prefix(b"-"))
+                .unwrap_or(exp);
+            digits(exp)
+        }
+        None => Some(r),
+    });
+    rest.is_some_and(<[u8]>::is_empty)
 }
 
 #[cfg(test)]
 pub(crate) mod tests {
+    extern crate std;
+
     use super::*;
+    use crate::config::{CorrImpl, Norm};
 
     /// What serde_json writes for the `edge` preset, escaped as a metadata string.
     pub(crate) const EDGE: &str = r#"{\"preset\":\"edge\",\"task\":\"joint\",\"encoder\":{\"widths\":[32,48,64,64],\"n_downsample\":3,\"norm\":\"batch\",\"matching_norm\":\"batch\",\"matching_channels\":128},\"corr\":{\"levels\":4,\"radius\":4,\"implementation\":\"reg\"},\"update\":{\"gru_levels\":2,\"hidden\":64,\"motion\":[32,32,32,32],\"head_hidden\":128,\"slow_fast\":true,\"train_iters\":7,\"test_iters\":7},\"ffa\":{\"disparity_encoder\":{\"block\":\"basic\",\"blocks\":[2,2,2,2],\"stem\":32,\"widths\":[32,64,128,256]},\"taps\":[1,2,3],\"fusion\":\"add\",\"detach_disparity\":false},\"classes\":19,\"max_disparity\":192.0}"#;
 
     #[test]
     fn reads_the_edge_config() {
-        let c = config(EDGE, 0).unwrap();
+        let c = config(EDGE).unwrap();
         assert_eq!(c.task, Task::Joint);
         assert_eq!(c.encoder.widths, [32, 48, 64, 64]);
         assert_eq!(c.encoder.matching_norm, Norm::Batch);
@@ -343,17 +301,84 @@ pub(crate) mod tests {
         for (from, to) in edits {
             let mut buf = [0u8; 1024];
             let text = replace(EDGE, from, to, &mut buf);
-            assert_eq!(config(text, 0), bad, "{text}");
+            assert_eq!(config(text), bad, "{text}");
         }
-        assert_eq!(config(&EDGE[..EDGE.len() - 1], 0), bad);
+        assert_eq!(config(&EDGE[..EDGE.len() - 1]), bad);
+    }
+
+    /// What serde-json-core alone would let through, and the hand-checked escapes.
+    #[test]
+    fn holds_the_document_to_json_and_the_format() {
+        let bad = Err(Error::BadMetadata { key: "config" });
+        let edits: [(&str, &str); 17] = [
+            // Numbers outside JSON's grammar (serde-json-core reads floats with from_str).
+            (r#"192.0"#, r#"+192.0"#),
+            (r#"192.0"#, r#"192."#),
+            (r#"192.0"#, r#"0192.0"#),
+            (r#"192.0"#, r#"1e"#),
+            (r#"192.0"#, r#"null"#),
+            (r#"\"classes\":19"#, r#"\"classes\":019"#),
+            // `{"variant": null}`, which serde reads as a unit variant.
+            (r#"\"joint\""#, r#"{\"joint\":null}"#),
+            // Escapes and control characters inside the document's strings.
+            (r#"\"edge\""#, r#"\"ed\nge\""#),
+            (r#"\"edge\""#, r#"\"ed\tge\""#),
+            (r#"\"edge\""#, r#"\"ed\u0041ge\""#),
+            (r#"\"edge\""#, r#"\"ed\/ge\""#),
+            (r#"\"edge\""#, r#"\"edge\\\"\""#),
+            // Escaped structure other than the quote, and bare words.
+            (r#"\"classes\":19"#, r#"\"classes\"\u003a19"#),
+            (r#"\"slow_fast\":true"#, r#"\"slow_fast\":True"#),
+            (r#"\"slow_fast\":true"#, r#"\"slow_fast\":truex"#),
+            // Trailing data and a second document.
+            (r#"192.0}"#, r#"192.0},"#),
+            (r#"192.0}"#, r#"192.0}{}"#),
+        ];
+        for (from, to) in edits {
+            let mut buf = [0u8; 1024];
+            let text = replace(EDGE, from, to, &mut buf);
+            assert_eq!(config(text), bad, "{text}");
+        }
+        // Whitespace escapes between tokens, JSON's number forms and a long document pass.
+        for (from, to) in [
+            (r#"\"classes\":19"#, "\\n\\t\\\"classes\\\" :\\r\\n 19 "),
+            (r#"192.0"#, r#"1.92E+2"#),
+            (r#"192.0"#, r#"19200e-2"#),
+            (r#"192.0"#, r#"192"#),
+        ] {
+            let mut buf = [0u8; 1024];
+            let text = replace(EDGE, from, to, &mut buf);
+            assert_eq!(config(text).map(|c| c.max_disparity), Ok(192.0), "{text}");
+        }
+        // Exactly MAX_DOCUMENT bytes once unescaped (each `\"` is one byte), then one more.
+        let unescaped = EDGE.len() - EDGE.matches('\\').count();
+        let mut long = std::string::String::from(EDGE);
+        long.insert_str(1, &" ".repeat(MAX_DOCUMENT - unescaped));
+        assert!(config(&long).is_ok());
+        long.insert(1, ' ');
+        assert_eq!(config(&long), bad);
+    }
+
+    #[test]
+    fn unescapes_only_quotes_and_whitespace() {
+        let mut buf = [0; MAX_DOCUMENT];
+        let doc = unescape(r#"{\"k\":\n[1.0]}"#, &mut buf);
+        assert_eq!(doc, Some(&b"{\"k\":\n[1.0]}"[..]));
+        assert_eq!(check_tokens(doc.unwrap()), Some(()));
+        assert_eq!(unescape(r#"\"a\\\"b\""#, &mut buf), None);
+        assert_eq!(unescape(r#"\"a\u0041\""#, &mut buf), None);
+        assert_eq!(unescape(r#"\"a\"#, &mut buf), None);
+        for ok in ["0", "-0", "1.5", "-0.25e-3", "10E5", "7"] {
+            assert!(is_number(ok.as_bytes()), "{ok}");
+        }
+        for bad in ["", "-", "01", "1.", ".5", "+1", "1e", "1e+", "0x1", "1.5.2", "--1"] {
+            assert!(!is_number(bad.as_bytes()), "{bad}");
+        }
     }
 
     #[test]
     fn reads_the_scalar_values() {
-        let n = normalisation(
-            r#"{\"layout\":\"rgb8\",\"scale\":0.007843138,\"offset\":-1.0}"#,
-            0,
-        );
+        let n = normalisation(r#"{\"layout\":\"rgb8\",\"scale\":0.007843138,\"offset\":-1.0}"#);
         assert_eq!(
             n,
             Ok(Normalisation {
@@ -364,11 +389,27 @@ pub(crate) mod tests {
         let bad_n = Err(Error::BadMetadata {
             key: "input_normalisation",
         });
-        assert_eq!(normalisation(r#"{\"layout\":\"rgb8\"}"#, 0), bad_n);
+        assert_eq!(normalisation(r#"{\"layout\":\"rgb8\"}"#), bad_n);
         assert_eq!(
-            normalisation(r#"{\"layout\":\"bgr8\",\"scale\":1,\"offset\":0}"#, 0),
+            normalisation(r#"{\"layout\":\"bgr8\",\"scale\":1,\"offset\":0}"#),
             bad_n
         );
+        assert_eq!(
+            normalisation(r#"{\"layout\":\"rgb8\",\"scale\":1,\"offset\":0}"#),
+            Ok(Normalisation {
+                scale: 1.0,
+                offset: 0.0
+            })
+        );
+        for bad in [
+            r#"{\"layout\":\"rgb8\",\"scale\":1,\"offset\":1e39}"#,
+            r#"{\"layout\":\"rgb8\",\"scale\":null,\"offset\":0}"#,
+            r#"{\"layout\":\"rgb8\",\"scale\":1,\"offset\":0,\"scale\":1}"#,
+            r#"{\"layout\":\"rgb8\",\"scale\":1,\"offset\":0,\"gamma\":1}"#,
+            r#"[\"rgb8\",1,0]"#,
+        ] {
+            assert_eq!(normalisation(bad), bad_n, "{bad}");
+        }
         assert_eq!(epsilon("1e-5"), Ok(1e-5));
         assert!(epsilon("-1").is_err() && epsilon("inf").is_err() && epsilon("").is_err());
         assert_eq!(checksum("crc32:cbf43926"), Ok(0xCBF4_3926));

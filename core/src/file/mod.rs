@@ -411,11 +411,9 @@ impl<'a> WeightFile<'a> {
             });
         }
         let norm_epsilon = metadata::epsilon(r.get("norm_epsilon")?.0)?;
-        let (text, at) = r.get("input_normalisation")?;
-        let normalisation = metadata::normalisation(text, at)?;
+        let normalisation = metadata::normalisation(r.get("input_normalisation")?.0)?;
         let order = r.check_tensors(precision)?;
-        let (text, at) = r.get("config")?;
-        let config = metadata::config(text, at)?;
+        let config = metadata::config(r.get("config")?.0)?;
         config.validate()?;
 
         Ok(Self {
