@@ -6,6 +6,7 @@ use super::metadata::{HOST_KEYS, KEYS};
 use super::{DType, Entry, MAX_TENSORS, PREFIX, Precision};
 use crate::Error;
 use crate::name::{MAX_NAME, Name};
+use heapless::Vec;
 
 fn syntax(e: SyntaxError) -> Error {
     Error::HeaderSyntax { offset: e.offset }
@@ -19,8 +20,7 @@ pub(super) struct Reader<'a> {
     /// Raw text and file offset of each of [`KEYS`].
     pub meta: [Option<(&'a str, usize)>; KEYS.len()],
     pub seen_metadata: bool,
-    pub count: usize,
-    pub entries: [Entry; MAX_TENSORS],
+    pub entries: Vec<Entry, MAX_TENSORS>,
     pub deferred: Option<Error>,
 }
 
@@ -83,8 +83,9 @@ impl<'a> Reader<'a> {
         if let Some(i) = name.find('\\') {
             return Err(Error::HeaderSyntax { offset: at + i });
         }
-        if self.count >= MAX_TENSORS {
-            return Err(Error::TooManyTensors { max: MAX_TENSORS });
+        let too_many = Error::TooManyTensors { max: MAX_TENSORS };
+        if self.entries.is_full() {
+            return Err(too_many);
         }
         let (mut dtype, mut shape, mut offsets) = (None, None, None);
         lx.begin_object().map_err(syntax)?;
@@ -136,25 +137,22 @@ impl<'a> Reader<'a> {
                 name: Name::from(name),
             });
         }
-        if let Some(e) = self.entries.get_mut(self.count) {
-            *e = Entry {
-                begin: usize::try_from(begin).unwrap_or(0),
-                dims: dims32.map(|d| d.unwrap_or(0)),
-                name_at,
-                name_len: name.len() as u8,
-                rank: rank as u8,
-                dtype,
-            };
-            self.count += 1;
-        }
-        Ok(())
+        let entry = Entry {
+            begin: usize::try_from(begin).unwrap_or(0),
+            dims: dims32.map(|d| d.unwrap_or(0)),
+            name_at,
+            name_len: name.len() as u8,
+            rank: rank as u8,
+            dtype,
+        };
+        self.entries.push(entry).map_err(|_| too_many)
     }
 
     /// Checks dtypes, names and offsets; sorts the table by name and returns the data order.
-    pub fn check_tensors(&mut self, precision: Precision) -> Result<[u16; MAX_TENSORS], Error> {
+    pub fn check_tensors(&mut self, precision: Precision) -> Result<Vec<u16, MAX_TENSORS>, Error> {
         let header = self.header;
         let err_name = |e: &Entry| Name::from(e.name(header));
-        let entries = self.entries.get_mut(..self.count).unwrap_or(&mut []);
+        let entries = self.entries.as_mut_slice();
         if let Some(e) = entries.iter().find(|e| !precision.accepts(e.dtype)) {
             return Err(Error::TensorDtype { name: err_name(e) });
         }
@@ -167,17 +165,20 @@ impl<'a> Reader<'a> {
             }
         }
 
-        let mut order = [0u16; MAX_TENSORS];
-        let order_n = order.get_mut(..entries.len()).unwrap_or(&mut []);
-        for (i, o) in order_n.iter_mut().enumerate() {
-            *o = i as u16;
+        let mut order = Vec::<u16, MAX_TENSORS>::new();
+        for i in 0..entries.len() {
+            // entries.len() <= MAX_TENSORS = the capacity, and MAX_TENSORS fits u16.
+            let i = u16::try_from(i).map_err(|_| Error::TooManyTensors { max: MAX_TENSORS })?;
+            order
+                .push(i)
+                .map_err(|_| Error::TooManyTensors { max: MAX_TENSORS })?;
         }
         let span = |i: u16| entries.get(usize::from(i)).map(|e| (e.begin, e.end()));
-        order_n.sort_unstable_by_key(|&i| span(i));
+        order.sort_unstable_by_key(|&i| span(i));
         // Contiguous from 0 to the end of the data: no overlap, no hole, nothing outside.
         let mut next = 0;
         let mut last = Name::new();
-        for &i in order_n.iter() {
+        for &i in order.iter() {
             let Some(e) = entries.get(usize::from(i)) else {
                 continue;
             };

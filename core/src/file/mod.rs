@@ -3,8 +3,8 @@
 //! [`WeightFile::parse`] validates everything once (layout, header JSON, metadata, version,
 //! checksum, dtypes, offsets, names, config) so that the forward pass can trust what it gets;
 //! afterwards a lookup is a binary search in a fixed table and a tensor is a slice of the
-//! caller's bytes. Nothing is allocated; the table lives inside the [`WeightFile`] (about
-//! 70 KiB), which is why the number of tensors is bounded.
+//! caller's bytes. Nothing is allocated; the table is a fixed-capacity `heapless::Vec` inside
+//! the [`WeightFile`] (about 70 KiB), which is why the number of tensors is bounded.
 //!
 //! Checks run in an order that names the real cause: the length prefix and the JSON syntax
 //! first (nothing can be read without them), then the format and its version (a future
@@ -25,6 +25,7 @@ use crate::name::Name;
 use crate::{Error, Shape};
 use core::fmt;
 use header::Reader;
+use heapless::Vec;
 use metadata::KEYS;
 
 /// Most tensors a file may hold (the `paper` network has about 900).
@@ -279,17 +280,10 @@ struct Entry {
 }
 
 const _: () = assert!(core::mem::size_of::<Entry>() <= 32);
+// `order` holds table positions as u16.
+const _: () = assert!(MAX_TENSORS <= 1 << 16);
 
 impl Entry {
-    const EMPTY: Entry = Entry {
-        begin: 0,
-        dims: [0; 4],
-        name_at: 0,
-        name_len: 0,
-        rank: 0,
-        dtype: DType::F32,
-    };
-
     fn shape(&self) -> Shape {
         let mut s = Shape::default();
         for (d, &v) in s.dims.iter_mut().zip(&self.dims) {
@@ -323,11 +317,10 @@ pub struct WeightFile<'a> {
     norm_epsilon: f32,
     checksum: u32,
     meta: [Option<&'a str>; KEYS.len()],
-    count: usize,
     /// Sorted by name.
-    entries: [Entry; MAX_TENSORS],
+    entries: Vec<Entry, MAX_TENSORS>,
     /// Indices into `entries`, in data-offset order.
-    order: [u16; MAX_TENSORS],
+    order: Vec<u16, MAX_TENSORS>,
 }
 
 impl<'a> WeightFile<'a> {
@@ -355,8 +348,7 @@ impl<'a> WeightFile<'a> {
             data_len: len.saturating_sub(data_start),
             meta: [None; KEYS.len()],
             seen_metadata: false,
-            count: 0,
-            entries: [Entry::EMPTY; MAX_TENSORS],
+            entries: Vec::new(),
             deferred: None,
         };
         r.read()?;
@@ -384,7 +376,7 @@ impl<'a> WeightFile<'a> {
         if stored != computed {
             // A file cut inside its data section says so rather than only failing its
             // checksum (with a matching checksum, such offsets are a bad table instead).
-            let data_end = r.entries.iter().take(r.count).filter_map(Entry::end).max();
+            let data_end = r.entries.iter().filter_map(Entry::end).max();
             if let Some(end) = data_end.filter(|&end| end > r.data_len) {
                 return Err(Error::Truncated {
                     needed: data_start.saturating_add(end) as u64,
@@ -425,7 +417,6 @@ impl<'a> WeightFile<'a> {
             norm_epsilon,
             checksum: stored,
             meta: r.meta.map(|m| m.map(|(text, _)| text)),
-            count: r.count,
             entries: r.entries,
             order,
         })
@@ -453,11 +444,11 @@ impl<'a> WeightFile<'a> {
     }
 
     pub fn tensor_count(&self) -> usize {
-        self.count
+        self.entries.len()
     }
 
     fn entries(&self) -> &[Entry] {
-        self.entries.get(..self.count).unwrap_or(&[])
+        &self.entries
     }
 
     /// Position of `name` in the table (0..tensor_count, in name order).
@@ -506,8 +497,7 @@ impl<'a> WeightFile<'a> {
 
     /// Every tensor, in data-offset order.
     pub fn tensors(&self) -> impl Iterator<Item = Tensor<'a>> + '_ {
-        let order = self.order.get(..self.count).unwrap_or(&[]);
-        order
+        self.order
             .iter()
             .filter_map(|&i| self.entries.get(usize::from(i)))
             .map(|e| self.make(e))
@@ -590,7 +580,7 @@ impl fmt::Debug for WeightFile<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("WeightFile")
             .field("bytes", &self.bytes.len())
-            .field("tensors", &self.count)
+            .field("tensors", &self.entries.len())
             .field("precision", &self.precision)
             .field("checksum", &format_args!("{:08x}", self.checksum))
             .finish_non_exhaustive()
