@@ -22,8 +22,7 @@ pub const MAX_BLOCKS: usize = 64;
 pub const MAX_CLASSES: usize = crate::metrics::MAX_CLASSES;
 
 /// Normalisation after a convolution inside a residual block.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[derive(serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 #[serde(rename_all = "lowercase")]
 pub enum Norm {
@@ -35,8 +34,7 @@ pub enum Norm {
 }
 
 /// How the correlation lookup is computed (decision 8); both give the same result.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[derive(serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 #[serde(rename_all = "lowercase")]
 pub enum CorrImpl {
@@ -47,8 +45,7 @@ pub enum CorrImpl {
 }
 
 /// How the FFA module joins the semantic features with the disparity encoder's (decision 2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[derive(serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 #[serde(rename_all = "lowercase")]
 pub enum Fusion {
@@ -60,8 +57,7 @@ pub enum Fusion {
 
 /// Which branches of S3M-Net are built: the joint network or the paper's single-task
 /// baselines, all from the same code.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[derive(serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 #[serde(rename_all = "lowercase")]
 pub enum Task {
@@ -122,8 +118,7 @@ impl fmt::Display for UnknownName {
 impl core::error::Error for UnknownName {}
 
 /// Residual block kind of the disparity encoder E^D (ResNet basic or bottleneck).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[derive(serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 #[serde(rename_all = "lowercase")]
 pub enum BlockKind {
@@ -142,8 +137,7 @@ impl BlockKind {
 }
 
 /// The joint (shared) encoder of both images (architecture §1).
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[derive(serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 #[serde(deny_unknown_fields)]
 pub struct EncoderConfig {
@@ -160,8 +154,7 @@ pub struct EncoderConfig {
 }
 
 /// The correlation pyramid and its lookup (architecture §2).
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[derive(serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 #[serde(deny_unknown_fields)]
 pub struct CorrConfig {
@@ -178,8 +171,7 @@ impl CorrConfig {
 }
 
 /// The multi-level GRU update operator (architecture §3).
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[derive(serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 #[serde(deny_unknown_fields)]
 pub struct UpdateConfig {
@@ -206,13 +198,12 @@ impl UpdateConfig {
 }
 
 /// The disparity encoder E^D of the FFA module (decision 3).
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[derive(serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 #[serde(deny_unknown_fields)]
 pub struct DisparityEncoderConfig {
     pub block: BlockKind,
-    /// Blocks per stage (ResNet-18: [2,2,2,2], -152: [3,8,36,3]).
+    /// Blocks per stage (ResNet-18: `[2,2,2,2]`, -152: `[3,8,36,3]`).
     pub blocks: [usize; 4],
     /// Stem channels (7×7 stride-2 conv on the 1-channel disparity).
     pub stem: usize,
@@ -221,8 +212,7 @@ pub struct DisparityEncoderConfig {
 }
 
 /// The FFA module: remap R, semantic encoding E and fusion (decision 2).
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[derive(serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 #[serde(deny_unknown_fields)]
 pub struct FfaConfig {
@@ -237,8 +227,7 @@ pub struct FfaConfig {
 }
 
 /// The whole network's geometry.
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[derive(serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize))]
 #[serde(deny_unknown_fields)]
 pub struct Config {

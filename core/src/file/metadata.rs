@@ -208,7 +208,9 @@ fn check_tokens(doc: &[u8]) -> Option<()> {
     let mut rest = doc;
     while let Some((&b, tail)) = rest.split_first() {
         rest = if b == b'"' {
-            let end = tail.iter().position(|&c| c == b'"' || c == b'\\' || c < 0x20)?;
+            let end = tail
+                .iter()
+                .position(|&c| c == b'"' || c == b'\\' || c < 0x20)?;
             (tail.get(end) == Some(&b'"')).then_some(())?;
             tail.get(end + 1..)?
         } else if delimiter(b) || space(b) {
@@ -245,16 +247,18 @@ fn is_number(t: &[u8]) -> bool {
         Some(frac) => digits(frac),
         None => Some(rest),
     };
-    let rest = rest.and_then(|r| match r.strip_prefix(b"e").or_else(|| r.strip_prefix(b"E")) {
-        Some(exp) => {
-            let exp = exp
-                .strip_prefix(b"+")
-                .or_else(|| exp.strip_prefix(b"-"))
-                .unwrap_or(exp);
-            digits(exp)
-        }
-        None => Some(r),
-    });
+    let rest = rest.and_then(
+        |r| match r.strip_prefix(b"e").or_else(|| r.strip_prefix(b"E")) {
+            Some(exp) => {
+                let exp = exp
+                    .strip_prefix(b"+")
+                    .or_else(|| exp.strip_prefix(b"-"))
+                    .unwrap_or(exp);
+                digits(exp)
+            }
+            None => Some(r),
+        },
+    );
     rest.is_some_and(<[u8]>::is_empty)
 }
 
@@ -371,7 +375,9 @@ pub(crate) mod tests {
         for ok in ["0", "-0", "1.5", "-0.25e-3", "10E5", "7"] {
             assert!(is_number(ok.as_bytes()), "{ok}");
         }
-        for bad in ["", "-", "01", "1.", ".5", "+1", "1e", "1e+", "0x1", "1.5.2", "--1"] {
+        for bad in [
+            "", "-", "01", "1.", ".5", "+1", "1e", "1e+", "0x1", "1.5.2", "--1",
+        ] {
             assert!(!is_number(bad.as_bytes()), "{bad}");
         }
     }
