@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The bundled default model (issue 7): edge, joint, trained on synthetic street scenes, then
+# The bundled default model: edge, joint, trained on synthetic street scenes, then
 # exported as f16 and int8 (calibrated on training frames) into models/ (and f32 into OUT), and
 # measured by scripts/results.sh (docs/results.md). Resumable: rerun it after an interruption and the
 # training continues from its last checkpoint.

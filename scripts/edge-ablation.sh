@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The paper's comparison in miniature (issue 3): `edge` joint, stereo-only, segmentation-only and
+# The paper's comparison in miniature: `edge` joint, stereo-only, segmentation-only and
 # joint without SCG (α = 0), with the bundled model's recipe (scripts/bundled-model.sh): the same
 # 1000 street scenes, 128x320 crops, lr 2e-4, the joint variants' and stereo-only's stage 2
 # starting from a stage-1 matching pretrain of their own network (segmentation-only has nothing

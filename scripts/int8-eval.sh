@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Float vs int8 of a trained model (issue 5): calibrates on frames it was trained on (never the
+# Float vs int8 of a trained model: calibrates on frames it was trained on (never the
 # test set), exports one int8 file per calibration choice, and runs `s3m parity` (per-layer
 # divergence + end metrics on the held-out set) and `s3m bench --quant` for each.
 # Env: OUT (default out/edge-ablation), FLOAT (default $OUT/models/edge-joint.safetensors),

@@ -3,7 +3,7 @@
 //! One table per dataset, used by the synthetic renderer, the dataset readers, the exporter
 //! (class names and colours in the weight file) and the pictures of `s3m infer`.
 //!
-//! The tables are plain arrays, not `heapless::Vec`s (issue 15): each has a length fixed by
+//! The tables are plain arrays, not `heapless::Vec`s: each has a length fixed by
 //! its dataset, known at compile time and part of its type (`[Class; 15]`, `[Class; 19]`), and
 //! [`CITYSCAPES_TRAIN`] is computed from [`CITYSCAPES_LABELS`] in a `const` block, where
 //! `heapless::Vec::push` (not a `const fn`) cannot run. A length field would add nothing but

@@ -1,7 +1,7 @@
 //! Tensor names built without allocation: the trainer's module paths
 //! (`stereo.encoder.layer1.0.conv1.weight`) assembled from parts, and carried inside errors.
 //!
-//! Hand-written rather than a `heapless::String<MAX_NAME>` (issue 15): a [`Name`] is `Copy`,
+//! Hand-written rather than a `heapless::String<MAX_NAME>`: a [`Name`] is `Copy`,
 //! and so is every [`Error`](crate::Error), which carries one inline and is returned by value
 //! throughout the core; `heapless::String` wraps a `heapless::Vec`, which implements `Drop`
 //! and so can never be `Copy`. Making names (and errors) move-only would change the API that

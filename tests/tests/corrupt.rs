@@ -1,5 +1,5 @@
 //! Corrupt weight files and wrong inputs give specific errors, never a panic or a silently
-//! different network (issue 4).
+//! different network.
 
 // s3m_core::Error carries tensor names inline (the core has no allocator).
 #![allow(clippy::result_large_err)]

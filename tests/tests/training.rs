@@ -87,7 +87,7 @@ fn tiny_overfits_one_synthetic_pair() {
     assert!(stereo.epe < 0.5, "EPE {}", stereo.epe);
     assert!(seg.acc > 95.0, "pixel accuracy {}", seg.acc);
 
-    // The trained weights on the core (issue 4): the exported file computes what Burn does,
+    // The trained weights on the core: the exported file computes what Burn does,
     // on the training pair and at a size that is not a multiple of 32.
     let classes = s3m_trainer::export::class_table(Format::Kitti2015, model.config()).unwrap();
     for precision in [Precision::F32, Precision::F16] {
@@ -108,7 +108,7 @@ fn tiny_overfits_one_synthetic_pair() {
             );
         }
     }
-    // The trained weights in int8 (issue 5): BN statistics that are not the identity folded,
+    // The trained weights in int8: BN statistics that are not the identity folded,
     // core == reference bit for bit, and the integer network still fits the pair.
     let float = s3m_trainer::export::export(&model, classes, Precision::F32);
     let sample = set.sample(0).unwrap();
