@@ -3,42 +3,61 @@
 pub mod int8;
 pub mod parity;
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::process::Command;
-use std::sync::OnceLock;
+use std::sync::Mutex;
 
 /// The repository's root (models/, samples/, docs/ are read from it).
 pub fn repo_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-/// The `s3m` command line, built by cargo once per test binary into the target folder this
-/// test runs from (cargo gives a test binary the paths of its own package's binaries only).
-pub fn s3m_bin() -> &'static PathBuf {
-    static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| {
-        // target/<profile>/deps/<this test>
-        let exe = std::env::current_exe().expect("the test binary's path");
-        let profile_dir = exe
-            .parent()
-            .and_then(|deps| deps.parent())
-            .expect("a test binary lies in target/<profile>/deps");
-        let target = profile_dir.parent().expect("target/<profile>");
-        let profile = match profile_dir.file_name().and_then(|n| n.to_str()) {
-            Some("debug") => "dev",
-            Some(other) => other,
-            None => "dev",
-        };
-        let status = Command::new(env!("CARGO"))
-            .current_dir(repo_root())
-            .env("CARGO_TARGET_DIR", target)
-            .args(["build", "--locked", "-q", "-p", "s3m", "--bin", "s3m"])
-            .args(["--profile", profile])
-            .status()
-            .expect("cargo runs");
-        assert!(status.success(), "building the s3m binary failed");
-        profile_dir.join("s3m")
-    })
+/// Binary `bin` of workspace package `package`, built by cargo once per test binary into the
+/// target folder this test runs from (cargo hands a test the paths of its own package's
+/// binaries only). Only for packages whose build resolves the features of the test build
+/// (`s3m`): the trainer's would rebuild Burn, so its binary is tested in its own package.
+pub fn binary(package: &str, bin: &str) -> PathBuf {
+    static BUILT: Mutex<BTreeMap<String, PathBuf>> = Mutex::new(BTreeMap::new());
+    let mut built = BUILT.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(path) = built.get(bin) {
+        return path.clone();
+    }
+    // target/<profile>/deps/<this test>
+    let exe = std::env::current_exe().expect("the test binary's path");
+    let profile_dir = exe
+        .parent()
+        .and_then(|deps| deps.parent())
+        .expect("a test binary lies in target/<profile>/deps");
+    let target = profile_dir.parent().expect("target/<profile>");
+    let profile = match profile_dir.file_name().and_then(|n| n.to_str()) {
+        Some("debug") | None => "dev",
+        Some(other) => other,
+    };
+    let status = Command::new(env!("CARGO"))
+        .current_dir(repo_root())
+        .env("CARGO_TARGET_DIR", target)
+        .args(["build", "--locked", "-q", "-p", package, "--bin", bin])
+        .args(["--profile", profile])
+        .status()
+        .expect("cargo runs");
+    assert!(status.success(), "building {bin} of {package} failed");
+    let path = profile_dir.join(bin);
+    built.insert(bin.to_string(), path.clone());
+    path
+}
+
+/// Runs binary `bin` of `package` with `args`: (success, stdout, stderr).
+pub fn run(package: &str, bin: &str, args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(binary(package, bin))
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("run {bin}: {e}"));
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
 }
 
 /// The shared real-data folder (`../shared/data` next to the repository), or `None` with a

@@ -2,7 +2,7 @@
 //! exported by the trainer.
 
 use burn::module::{Module, ModuleMapper, Param};
-use burn::tensor::{Device, Tensor};
+use burn::tensor::Tensor;
 use image::RgbImage;
 use s3m_core::classes::{CITYSCAPES_TRAIN, Class, IGNORE, VKITTI2, cityscapes_train_id};
 use s3m_core::net::Outputs;
@@ -10,21 +10,13 @@ use s3m_core::{Image, Model};
 use s3m_data as data;
 use s3m_synth::synthetic_pair;
 use s3m_trainer::config::Preset;
+use s3m_trainer::export::random_net;
 use s3m_trainer::export::{Precision, export, tensor_names};
 use s3m_trainer::model::network::S3mNet;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 fn s3m(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(s3m_tests::s3m_bin())
-        .args(args)
-        .output()
-        .expect("run s3m");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
+    s3m_tests::run("s3m", "s3m", args)
 }
 
 fn s(p: &Path) -> &str {
@@ -32,9 +24,7 @@ fn s(p: &Path) -> &str {
 }
 
 fn tiny(classes: usize, seed: u64) -> S3mNet {
-    let device = Device::flex();
-    device.seed(seed);
-    S3mNet::new(&Preset::Tiny.config(classes), &device).unwrap()
+    random_net(Preset::Tiny, classes, seed).unwrap()
 }
 
 /// Lowers the flow head's output bias by `by`: every update iteration then moves the x-flow

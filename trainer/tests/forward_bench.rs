@@ -5,6 +5,7 @@ use burn::store::ModuleSnapshot;
 use burn::tensor::{Device, TensorData};
 use s3m_core::classes::VKITTI2;
 use s3m_trainer::config::Preset;
+use s3m_trainer::export::random_net;
 use s3m_trainer::export::{Precision, export, round_to_f16};
 use s3m_trainer::forward::load_weights;
 use s3m_trainer::model::network::S3mNet;
@@ -16,21 +17,12 @@ fn s3m_train(args: &[&str]) -> (bool, String, String) {
         .args(args)
         .output()
         .expect("run s3m-train");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
+    let text = |b: Vec<u8>| String::from_utf8_lossy(&b).into_owned();
+    (out.status.success(), text(out.stdout), text(out.stderr))
 }
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
-}
-
-fn tiny(classes: usize, seed: u64) -> S3mNet {
-    let device = Device::flex();
-    device.seed(seed);
-    S3mNet::new(&Preset::Tiny.config(classes), &device).unwrap()
 }
 
 /// The loader puts exactly the file's weights (f16 ones widened) into a fresh network, and
@@ -38,9 +30,9 @@ fn tiny(classes: usize, seed: u64) -> S3mNet {
 #[test]
 fn bench_loads_the_weights_into_burn_and_compares() {
     let dir = tempfile::tempdir().unwrap();
-    let net = round_to_f16(tiny(VKITTI2.len(), 15));
+    let net = round_to_f16(random_net(Preset::Tiny, VKITTI2.len(), 15).unwrap());
     let file = export(&net, &VKITTI2, Precision::F16);
-    let loaded = load_weights(tiny(VKITTI2.len(), 99), &file).unwrap();
+    let loaded = load_weights(random_net(Preset::Tiny, VKITTI2.len(), 99).unwrap(), &file).unwrap();
     let values = |m: &S3mNet| {
         let mut v: Vec<(String, Vec<f32>)> = m
             .collect(None, None, false)

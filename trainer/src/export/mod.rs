@@ -10,7 +10,7 @@
 mod random;
 mod weights;
 
-pub use random::random_model;
+pub use random::{random_model, random_net};
 pub(crate) use weights::{CHECKSUM_PLACEHOLDER, FileTensor, assemble};
 pub use weights::{Exported, FORMAT_VERSION, export, export_with_summary};
 

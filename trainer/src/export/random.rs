@@ -9,14 +9,18 @@ use crate::quant::export::{Options, WeightClip, quantise};
 use burn::tensor::Device;
 use s3m_core::classes::VKITTI2;
 
+/// `preset` (joint, `classes` classes) with its weights drawn from `seed` on the CPU.
+pub fn random_net(preset: Preset, classes: usize, seed: u64) -> Result<S3mNet, String> {
+    let device = Device::flex();
+    device.seed(seed);
+    S3mNet::new(&preset.config(classes), &device).map_err(|e| format!("{preset} config: {e}"))
+}
+
 /// `preset` (joint, vKITTI2 classes) drawn from `seed`, as an f32 file or, with `int8`,
 /// quantised by the exporter: min/max ranges calibrated on two synthetic 96×64 pairs, max
 /// weight clip.
 pub fn random_model(preset: Preset, seed: u64, int8: bool) -> Result<Vec<u8>, String> {
-    let device = Device::flex();
-    device.seed(seed);
-    let cfg = preset.config(VKITTI2.len());
-    let net = S3mNet::new(&cfg, &device).map_err(|e| format!("{preset} config: {e}"))?;
+    let net = random_net(preset, VKITTI2.len(), seed)?;
     let float = export(&net, &VKITTI2, Precision::F32);
     if !int8 {
         return Ok(float);
