@@ -6,7 +6,6 @@ use criterion::{Criterion, black_box, criterion_group, criterion_main};
 use s3m_core::Shape;
 use s3m_core::arena::Arena;
 use s3m_core::file::{DType, Tensor};
-use s3m_core::int8::arena::QArena;
 use s3m_core::int8::ops::conv::{ConvParams, conv, conv_portable};
 use s3m_core::ops::conv::conv2d;
 use s3m_core::ops::resize::bilinear;
@@ -50,15 +49,15 @@ fn f32_conv(c: &mut Criterion) {
     let mut scratch = vec![0.5f32; 3 * C * H * W];
     c.bench_function("conv3x3 f32 64->64 48x160", |bench| {
         bench.iter(|| {
-            let mut arena = Arena::new(&mut scratch);
-            let x = arena.alloc(C, H, W).unwrap();
+            let mut arena = Arena::new(&mut scratch, 4);
+            let x = arena.alloc::<f32>(C, H, W).unwrap();
             black_box(conv2d(&mut arena, &[x], &weight, Some(&bias), 1).unwrap());
         })
     });
     c.bench_function("bilinear f32 64ch 24x80->48x160", |bench| {
         bench.iter(|| {
-            let mut arena = Arena::new(&mut scratch);
-            let x = arena.alloc(C, H / 2, W / 2).unwrap();
+            let mut arena = Arena::new(&mut scratch, 4);
+            let x = arena.alloc::<f32>(C, H / 2, W / 2).unwrap();
             black_box(bilinear(&mut arena, x, H, W).unwrap());
         })
     });
@@ -97,7 +96,7 @@ fn int8_conv(c: &mut Criterion) {
     ] {
         c.bench_function(name, |bench| {
             bench.iter(|| {
-                let mut arena = QArena::new(&mut scratch);
+                let mut arena = QArena::new(&mut scratch, 4);
                 let x = arena.alloc::<i8>(C, H, W).unwrap();
                 for (d, &s) in arena.get_mut(x).unwrap().iter_mut().zip(&input) {
                     *d = s as i8;

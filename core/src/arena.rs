@@ -1,24 +1,72 @@
-//! The scratch buffer as a stack of feature maps. The forward pass allocates every map here,
-//! in one caller-provided `&mut [f32]`. The same code runs once in *planning* mode (no buffer,
-//! no arithmetic, same allocations), which is how `Model::scratch_bytes` is exact by
-//! construction and how loading checks every tensor the network will read.
+//! The scratch buffer as a stack of typed feature maps, for both arithmetics. The forward pass
+//! allocates every map here, in one caller-provided `&mut [f32]` viewed as bytes (bytemuck, no
+//! unsafe). The same code runs once in *planning* mode (no buffer, no arithmetic, same
+//! allocations), which is how `scratch_bytes` is exact by construction and how loading checks
+//! every tensor the network will read.
+//!
+//! Offsets and lengths are in bytes and every allocation is rounded up to the arena's
+//! granule: the f32 network's is 4 (its maps are packed, as one `[f32]` stack), the int8
+//! network's 16 (`int8::ALIGN`). The buffer's start is 4-aligned and a granule is a multiple
+//! of 4, so every map can be viewed as a slice of its element type.
 
 use crate::Error;
+use crate::net::TapData;
+use core::marker::PhantomData;
 
-/// A [C, H, W] feature map at `off` in the scratch buffer (one image; the core runs batch 1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Map {
+/// An element type of the maps: f32 for the float network; i8, i16 and i32 for the integer one.
+pub trait Elem: bytemuck::Pod + Default + core::fmt::Debug {
+    /// The observer's view of a map of this type.
+    fn tap(data: &[Self]) -> TapData<'_>;
+}
+
+macro_rules! elem {
+    ($t:ty, $tap:ident) => {
+        impl Elem for $t {
+            fn tap(data: &[Self]) -> TapData<'_> {
+                TapData::$tap(data)
+            }
+        }
+    };
+}
+elem!(f32, F32);
+elem!(i8, I8);
+elem!(i16, I16);
+elem!(i32, I32);
+
+/// A [C, H, W] map of `T` at byte offset `off` of the scratch buffer (one image; the core runs
+/// batch 1).
+#[derive(Debug, PartialEq, Eq)]
+pub struct Map<T> {
     pub off: usize,
     pub c: usize,
     pub h: usize,
     pub w: usize,
+    ty: PhantomData<T>,
 }
 
-impl Map {
+impl<T> Clone for Map<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<T> Copy for Map<T> {}
+
+impl<T: Elem> Map<T> {
+    pub const fn new(off: usize, c: usize, h: usize, w: usize) -> Self {
+        Self {
+            off,
+            c,
+            h,
+            w,
+            ty: PhantomData,
+        }
+    }
+
     pub const fn plane(&self) -> usize {
         self.h * self.w
     }
 
+    /// Elements.
     pub const fn len(&self) -> usize {
         self.c * self.h * self.w
     }
@@ -27,60 +75,80 @@ impl Map {
         self.len() == 0
     }
 
+    /// Bytes of the elements (without the allocation's rounding).
+    pub const fn bytes(&self) -> usize {
+        self.len() * size_of::<T>()
+    }
+
     pub const fn end(&self) -> usize {
-        self.off + self.len()
+        self.off + self.bytes()
+    }
+
+    /// The same map moved to `off`.
+    pub const fn at(&self, off: usize) -> Self {
+        Self::new(off, self.c, self.h, self.w)
     }
 
     /// Channels `first..first + n` as a map of their own (they are contiguous).
-    pub fn channels(&self, first: usize, n: usize) -> Result<Map, Error> {
+    pub fn channels(&self, first: usize, n: usize) -> Result<Self, Error> {
         if first + n > self.c {
             return Err(Error::Layout);
         }
-        Ok(Map {
-            off: self.off + first * self.plane(),
-            c: n,
-            ..*self
-        })
+        Ok(Self::new(
+            self.off + first * self.plane() * size_of::<T>(),
+            n,
+            self.h,
+            self.w,
+        ))
     }
 
-    /// Whether `self` has the same spatial size as `other`.
-    pub fn same_size(&self, other: &Map) -> bool {
+    pub fn same_size<U>(&self, other: &Map<U>) -> bool {
         self.h == other.h && self.w == other.w
     }
 }
 
-/// The element slice of `m` inside `buf` (which starts at offset 0).
-pub fn view(buf: &[f32], m: Map) -> Result<&[f32], Error> {
-    buf.get(m.off..m.end()).ok_or(Error::Layout)
+/// The elements of `m` inside `buf` (which starts at offset 0).
+pub fn view<T: Elem>(buf: &[u8], m: Map<T>) -> Result<&[T], Error> {
+    let bytes = buf.get(m.off..m.end()).ok_or(Error::Layout)?;
+    bytemuck::try_cast_slice(bytes).map_err(|_| Error::Layout)
 }
 
-/// The inputs below an output, the output, and a second output above it.
-pub type Io2<'b> = (&'b [f32], &'b mut [f32], &'b mut [f32]);
+fn view_mut<T: Elem>(buf: &mut [u8], m: Map<T>) -> Result<&mut [T], Error> {
+    let bytes = buf.get_mut(m.off..m.end()).ok_or(Error::Layout)?;
+    bytemuck::try_cast_slice_mut(bytes).map_err(|_| Error::Layout)
+}
 
-/// A stack allocator over the scratch buffer.
+/// The bytes below an output, the output, and a second output above it.
+pub type Io2<'b, T, U> = (&'b [u8], &'b mut [T], &'b mut [U]);
+
+/// A stack allocator over the scratch bytes.
 pub struct Arena<'s> {
-    buf: &'s mut [f32],
+    buf: &'s mut [u8],
     top: usize,
     high: usize,
+    granule: usize,
     planning: bool,
 }
 
 impl<'s> Arena<'s> {
-    /// Planning mode: allocations are only counted.
-    pub fn planner() -> Arena<'static> {
+    /// Planning mode: allocations are only counted. `granule`: a multiple of 4.
+    pub fn planner(granule: usize) -> Arena<'static> {
         Arena {
             buf: &mut [],
             top: 0,
             high: 0,
+            granule,
             planning: true,
         }
     }
 
-    pub fn new(buf: &'s mut [f32]) -> Self {
+    /// Over the caller's f32 scratch, viewed as bytes.
+    pub fn new(scratch: &'s mut [f32], granule: usize) -> Self {
         Self {
-            buf,
+            buf: bytemuck::cast_slice_mut(scratch),
             top: 0,
             high: 0,
+            granule,
             planning: false,
         }
     }
@@ -90,39 +158,41 @@ impl<'s> Arena<'s> {
         self.planning
     }
 
-    /// Most elements in use at any time so far.
+    /// Most bytes in use at any time so far (a multiple of the granule).
     pub fn high_water(&self) -> usize {
         self.high
     }
 
-    pub fn alloc(&mut self, c: usize, h: usize, w: usize) -> Result<Map, Error> {
-        let len = c
+    /// `n` rounded up to the granule: where an allocation after byte `n` starts.
+    pub fn aligned(&self, n: usize) -> Option<usize> {
+        n.checked_next_multiple_of(self.granule)
+    }
+
+    pub fn alloc<T: Elem>(&mut self, c: usize, h: usize, w: usize) -> Result<Map<T>, Error> {
+        let bytes = c
             .checked_mul(h)
             .and_then(|n| n.checked_mul(w))
+            .and_then(|n| n.checked_mul(size_of::<T>()))
+            .and_then(|n| self.aligned(n))
             .ok_or(Error::Layout)?;
-        let end = self.top.checked_add(len).ok_or(Error::Layout)?;
+        let end = self.top.checked_add(bytes).ok_or(Error::Layout)?;
         if !self.planning && end > self.buf.len() {
             return Err(Error::ScratchTooSmall {
-                needed: end.saturating_mul(4),
-                got: self.buf.len().saturating_mul(4),
+                needed: end,
+                got: self.buf.len(),
             });
         }
-        let m = Map {
-            off: self.top,
-            c,
-            h,
-            w,
-        };
+        let m = Map::new(self.top, c, h, w);
         self.top = end;
         self.high = self.high.max(end);
         Ok(m)
     }
 
     /// A map of the given shape filled with `value`.
-    pub fn filled(&mut self, c: usize, h: usize, w: usize, value: f32) -> Result<Map, Error> {
+    pub fn filled<T: Elem>(&mut self, c: usize, h: usize, w: usize, v: T) -> Result<Map<T>, Error> {
         let m = self.alloc(c, h, w)?;
         if !self.planning {
-            self.get_mut(m)?.fill(value);
+            self.get_mut(m)?.fill(v);
         }
         Ok(m)
     }
@@ -138,8 +208,8 @@ impl<'s> Arena<'s> {
 
     /// Moves `m` (allocated after `mark`) down to `mark` and frees everything above it: a
     /// block's output outlives its temporaries.
-    pub fn keep(&mut self, mark: usize, m: Map) -> Result<Map, Error> {
-        if m.off < mark || m.end() > self.top {
+    pub fn keep<T: Elem>(&mut self, mark: usize, m: Map<T>) -> Result<Map<T>, Error> {
+        if m.off < mark || m.end() > self.top || !mark.is_multiple_of(self.granule) {
             return Err(Error::Layout);
         }
         if !self.planning && m.off != mark {
@@ -148,14 +218,14 @@ impl<'s> Arena<'s> {
             }
             self.buf.copy_within(m.off..m.end(), mark);
         }
-        self.top = mark + m.len();
-        Ok(Map { off: mark, ..m })
+        self.top = mark + self.aligned(m.bytes()).ok_or(Error::Layout)?;
+        Ok(m.at(mark))
     }
 
     /// Moves everything from `start` to the top down to `mark` (several maps that outlive
-    /// what lies between); returns how far they moved.
+    /// what lies between); returns how far (in bytes, a multiple of the granule) they moved.
     pub fn keep_span(&mut self, mark: usize, start: usize) -> Result<usize, Error> {
-        if start < mark || start > self.top {
+        if start < mark || start > self.top || !(start - mark).is_multiple_of(self.granule) {
             return Err(Error::Layout);
         }
         if !self.planning && start != mark {
@@ -169,7 +239,7 @@ impl<'s> Arena<'s> {
     }
 
     /// Copies `src` into `dst` (same length, any positions).
-    pub fn copy(&mut self, src: Map, dst: Map) -> Result<(), Error> {
+    pub fn copy<T: Elem>(&mut self, src: Map<T>, dst: Map<T>) -> Result<(), Error> {
         if src.len() != dst.len() {
             return Err(Error::Layout);
         }
@@ -182,52 +252,82 @@ impl<'s> Arena<'s> {
         Ok(())
     }
 
-    pub fn get(&self, m: Map) -> Result<&[f32], Error> {
+    /// Applies `f` to every element of `x`.
+    pub fn map<T: Elem>(&mut self, x: Map<T>, f: impl Fn(T) -> T) -> Result<(), Error> {
+        if !self.planning {
+            self.get_mut(x)?.iter_mut().for_each(|v| *v = f(*v));
+        }
+        Ok(())
+    }
+
+    /// dst ← f(dst, src) element-wise; equal lengths, no overlap.
+    pub fn zip<T: Elem, U: Elem>(
+        &mut self,
+        dst: Map<T>,
+        src: Map<U>,
+        f: impl Fn(T, U) -> T,
+    ) -> Result<(), Error> {
+        if dst.len() != src.len() {
+            return Err(Error::Layout);
+        }
+        if !self.planning {
+            let (d, s) = self.pair(dst, src)?;
+            d.iter_mut().zip(s).for_each(|(d, &s)| *d = f(*d, s));
+        }
+        Ok(())
+    }
+
+    /// Every byte in use (maps are read from it with [`view`]).
+    pub fn in_use(&self) -> &[u8] {
+        self.buf.get(..self.top).unwrap_or(&[])
+    }
+
+    pub fn get<T: Elem>(&self, m: Map<T>) -> Result<&[T], Error> {
         view(self.buf, m)
     }
 
-    pub fn get_mut(&mut self, m: Map) -> Result<&mut [f32], Error> {
-        self.buf.get_mut(m.off..m.end()).ok_or(Error::Layout)
+    pub fn get_mut<T: Elem>(&mut self, m: Map<T>) -> Result<&mut [T], Error> {
+        view_mut(self.buf, m)
     }
 
-    /// Everything below `out` (where a kernel's inputs live) and `out` itself.
-    pub fn io(&mut self, out: Map) -> Result<(&[f32], &mut [f32]), Error> {
+    /// Everything below `out` (where a kernel's inputs live, read with [`view`]) and `out`.
+    pub fn io<T: Elem>(&mut self, out: Map<T>) -> Result<(&[u8], &mut [T]), Error> {
         if out.end() > self.buf.len() {
             return Err(Error::Layout);
         }
         let (lo, hi) = self.buf.split_at_mut(out.off);
-        Ok((lo, hi.get_mut(..out.len()).ok_or(Error::Layout)?))
+        Ok((lo, view_mut(hi, out.at(0))?))
     }
 
     /// Like [`Arena::io`] with a second output `tmp` allocated after `out`.
-    pub fn io2(&mut self, out: Map, tmp: Map) -> Result<Io2<'_>, Error> {
+    pub fn io2<T: Elem, U: Elem>(
+        &mut self,
+        out: Map<T>,
+        tmp: Map<U>,
+    ) -> Result<Io2<'_, T, U>, Error> {
         if out.end() > tmp.off || tmp.end() > self.buf.len() {
             return Err(Error::Layout);
         }
         let (lo, hi) = self.buf.split_at_mut(out.off);
         let (o, t) = hi.split_at_mut(tmp.off - out.off);
-        Ok((
-            lo,
-            o.get_mut(..out.len()).ok_or(Error::Layout)?,
-            t.get_mut(..tmp.len()).ok_or(Error::Layout)?,
-        ))
+        Ok((lo, view_mut(o, out.at(0))?, view_mut(t, tmp.at(0))?))
     }
 
     /// `dst` mutable and `src` readable, in either order; they must not overlap.
-    pub fn pair(&mut self, dst: Map, src: Map) -> Result<(&mut [f32], &[f32]), Error> {
+    pub fn pair<T: Elem, U: Elem>(
+        &mut self,
+        dst: Map<T>,
+        src: Map<U>,
+    ) -> Result<(&mut [T], &[U]), Error> {
         if dst.end() > self.buf.len() || src.end() > self.buf.len() {
             return Err(Error::Layout);
         }
         if src.end() <= dst.off {
             let (lo, hi) = self.buf.split_at_mut(dst.off);
-            Ok((
-                hi.get_mut(..dst.len()).ok_or(Error::Layout)?,
-                view(lo, src)?,
-            ))
+            Ok((view_mut(hi, dst.at(0))?, view(lo, src)?))
         } else if dst.end() <= src.off {
             let (lo, hi) = self.buf.split_at_mut(src.off);
-            let s = hi.get(..src.len()).ok_or(Error::Layout)?;
-            Ok((lo.get_mut(dst.off..dst.end()).ok_or(Error::Layout)?, s))
+            Ok((view_mut(lo, dst)?, view(hi, src.at(0))?))
         } else {
             Err(Error::Layout)
         }
@@ -241,17 +341,17 @@ mod tests {
     #[test]
     fn keep_moves_a_result_below_its_temporaries() {
         let mut buf = [0.0f32; 16];
-        let mut a = Arena::new(&mut buf);
-        let x = a.filled(1, 1, 2, 1.0).unwrap();
+        let mut a = Arena::new(&mut buf, 4);
+        let x = a.filled(1, 1, 2, 1.0f32).unwrap();
         let mark = a.mark();
-        let _tmp = a.filled(1, 2, 2, 5.0).unwrap();
-        let y = a.filled(1, 1, 3, 7.0).unwrap();
+        let _tmp = a.filled(1, 2, 2, 5.0f32).unwrap();
+        let y = a.filled(1, 1, 3, 7.0f32).unwrap();
         let y = a.keep(mark, y).unwrap();
-        assert_eq!((y.off, a.mark(), a.high_water()), (2, 5, 9));
+        assert_eq!((y.off, a.mark(), a.high_water()), (8, 20, 36));
         assert_eq!(a.get(y).unwrap(), &[7.0; 3]);
         assert_eq!(a.get(x).unwrap(), &[1.0; 2]);
         assert!(matches!(
-            a.alloc(1, 3, 4),
+            a.alloc::<f32>(1, 3, 4),
             Err(Error::ScratchTooSmall {
                 needed: 68,
                 got: 64
@@ -260,18 +360,35 @@ mod tests {
     }
 
     #[test]
-    fn the_planner_counts_what_the_run_uses() {
-        let run = |a: &mut Arena| {
-            let m = a.mark();
-            let x = a.alloc(2, 3, 3).unwrap();
-            let _ = a.alloc(1, 1, 1).unwrap();
-            a.keep(m, x).unwrap();
-            a.alloc(4, 1, 1).unwrap();
-            a.high_water()
+    fn typed_maps_are_aligned_kept_and_planned_exactly() {
+        let run = |a: &mut Arena| -> Result<(usize, Map<i32>), Error> {
+            let x = a.filled::<i8>(1, 3, 3, -5)?;
+            let mark = a.mark();
+            let _tmp = a.filled::<i16>(1, 1, 3, 7)?;
+            let y = a.filled::<i32>(2, 1, 3, -70_000)?;
+            let y = a.keep(mark, y)?;
+            if !a.planning() {
+                assert_eq!(a.get(x)?, &[-5i8; 9]);
+                assert_eq!(a.get(y)?, &[-70_000; 6]);
+            }
+            Ok((a.high_water(), y))
         };
-        let planned = run(&mut Arena::planner());
-        let mut buf = [0.0f32; 22];
-        assert_eq!(run(&mut Arena::new(&mut buf)), planned);
-        assert_eq!(planned, 22);
+        let (planned, py) = run(&mut Arena::planner(16)).unwrap();
+        assert_eq!(planned, 16 + 16 + 32);
+        let mut buf = [0.0f32; 16];
+        let mut a = Arena::new(&mut buf, 16);
+        let (used, y) = run(&mut a).unwrap();
+        assert_eq!((used, y, y.off % 16), (planned, py, 0));
+        assert_eq!(a.mark(), 16 + 32);
+        assert_eq!(
+            a.alloc::<i8>(1, 1, 17),
+            Err(Error::ScratchTooSmall {
+                needed: 48 + 32,
+                got: 64
+            })
+        );
+        // A map that starts at an odd byte cannot be viewed as i32: an error, not a panic.
+        assert_eq!(a.get(Map::<i32>::new(1, 1, 1, 2)), Err(Error::Layout));
+        assert_eq!(a.get(Map::<i8>::new(60, 1, 1, 8)), Err(Error::Layout));
     }
 }

@@ -4,9 +4,10 @@
 //! Every Conv and Add is tapped under its name as it is computed.
 
 use crate::Error;
+use crate::arena::{Arena, Map};
 use crate::config::{BlockKind, Norm};
 use crate::file::{Reads, Tensor, WeightFile};
-use crate::int8::arena::{Elem, QArena, QMap};
+use crate::int8::ops::Int;
 use crate::int8::ops::conv::{ConvParams, conv};
 use crate::int8::ops::eltwise::{self, AddParams, Point};
 use crate::int8::ops::table::{ExpTable, Table};
@@ -18,7 +19,7 @@ use crate::net::{Observer, Stage};
 /// tensors were read and the caller's observer.
 pub struct QCtx<'f, 's, 'o> {
     pub file: &'f WeightFile<'f>,
-    pub arena: QArena<'s>,
+    pub arena: Arena<'s>,
     reads: Reads,
     observer: &'o mut dyn Observer,
 }
@@ -32,11 +33,7 @@ enum Kind {
 }
 
 impl<'f, 's, 'o> QCtx<'f, 's, 'o> {
-    pub fn new(
-        file: &'f WeightFile<'f>,
-        arena: QArena<'s>,
-        observer: &'o mut dyn Observer,
-    ) -> Self {
+    pub fn new(file: &'f WeightFile<'f>, arena: Arena<'s>, observer: &'o mut dyn Observer) -> Self {
         Self {
             file,
             arena,
@@ -50,7 +47,7 @@ impl<'f, 's, 'o> QCtx<'f, 's, 'o> {
     }
 
     /// Hands layer `name`'s output `m` to an observer that wants taps.
-    pub fn tap<T: Elem>(&mut self, name: &Name, m: QMap<T>) -> Result<(), Error> {
+    pub fn tap<T: Int>(&mut self, name: &Name, m: Map<T>) -> Result<(), Error> {
         if self.arena.planning() || !self.observer.wants_taps() {
             return Ok(());
         }
@@ -108,14 +105,14 @@ impl<'f, 's, 'o> QCtx<'f, 's, 'o> {
     }
 
     /// Conv `name` ([cout, Σc, k, k]) over the concatenation of `inputs`, tapped.
-    fn conv_of<T: Elem>(
+    fn conv_of<T: Int>(
         &mut self,
         name: &Name,
-        inputs: &[QMap<i8>],
+        inputs: &[Map<i8>],
         (cout, k, stride): (usize, usize, usize),
         (kind, tap): (Kind, bool),
         out: impl Fn(i64, i32) -> T,
-    ) -> Result<QMap<T>, Error> {
+    ) -> Result<Map<T>, Error> {
         let cin = inputs.iter().map(|m| m.c).sum();
         let (p, z_out) = self.conv_params(name, cin, cout, k)?;
         if !matches!(kind, Kind::Int8 { .. }) && z_out != 0 {
@@ -134,12 +131,12 @@ impl<'f, 's, 'o> QCtx<'f, 's, 'o> {
     pub fn conv8(
         &mut self,
         name: &Name,
-        inputs: &[QMap<i8>],
+        inputs: &[Map<i8>],
         cout: usize,
         k: usize,
         stride: usize,
         relu: bool,
-    ) -> Result<QMap<i8>, Error> {
+    ) -> Result<Map<i8>, Error> {
         let kind = (Kind::Int8 { relu }, true);
         self.conv_of(name, inputs, (cout, k, stride), kind, move |v, z| {
             int8(v, z, relu)
@@ -150,10 +147,10 @@ impl<'f, 's, 'o> QCtx<'f, 's, 'o> {
     pub fn conv8_untapped(
         &mut self,
         name: &Name,
-        inputs: &[QMap<i8>],
+        inputs: &[Map<i8>],
         cout: usize,
         k: usize,
-    ) -> Result<QMap<i8>, Error> {
+    ) -> Result<Map<i8>, Error> {
         let kind = (Kind::Int8 { relu: false }, false);
         self.conv_of(name, inputs, (cout, k, 1), kind, |v, z| int8(v, z, false))
     }
@@ -162,10 +159,10 @@ impl<'f, 's, 'o> QCtx<'f, 's, 'o> {
     pub fn conv12(
         &mut self,
         name: &Name,
-        inputs: &[QMap<i8>],
+        inputs: &[Map<i8>],
         cout: usize,
         k: usize,
-    ) -> Result<QMap<i16>, Error> {
+    ) -> Result<Map<i16>, Error> {
         self.conv_of(name, inputs, (cout, k, 1), (Kind::Q12, true), |v, _| {
             i16::sat(v)
         })
@@ -175,10 +172,10 @@ impl<'f, 's, 'o> QCtx<'f, 's, 'o> {
     pub fn conv16(
         &mut self,
         name: &Name,
-        inputs: &[QMap<i8>],
+        inputs: &[Map<i8>],
         cout: usize,
         k: usize,
-    ) -> Result<QMap<i32>, Error> {
+    ) -> Result<Map<i32>, Error> {
         self.conv_of(name, inputs, (cout, k, 1), (Kind::Q16, true), |v, _| {
             i32::sat(v)
         })
@@ -195,7 +192,7 @@ impl<'f, 's, 'o> QCtx<'f, 's, 'o> {
     }
 
     /// Point `name` applied to `v`, a new int8 map.
-    pub fn requant_point<T: Elem>(&mut self, name: &Name, v: QMap<T>) -> Result<QMap<i8>, Error> {
+    pub fn requant_point<T: Int>(&mut self, name: &Name, v: Map<T>) -> Result<Map<i8>, Error> {
         let p = self.point(name, 1, 0)?;
         eltwise::point(&mut self.arena, &p, v)
     }
@@ -206,10 +203,10 @@ impl<'f, 's, 'o> QCtx<'f, 's, 'o> {
         &mut self,
         name: &Name,
         tap: &Name,
-        (x, y): (QMap<i8>, QMap<i8>),
+        (x, y): (Map<i8>, Map<i8>),
         into_x: bool,
         relu: bool,
-    ) -> Result<QMap<i8>, Error> {
+    ) -> Result<Map<i8>, Error> {
         let t = self.tensor(&name.join("add"), &[9])?;
         let p = AddParams::read(&t)?;
         let out = eltwise::add(&mut self.arena, &p, x, y, into_x, relu)?;
@@ -234,11 +231,11 @@ impl<'f, 's, 'o> QCtx<'f, 's, 'o> {
     pub fn conv_norm_relu(
         &mut self,
         name: &Name,
-        inputs: &[QMap<i8>],
+        inputs: &[Map<i8>],
         cout: usize,
         k: usize,
         stride: usize,
-    ) -> Result<QMap<i8>, Error> {
+    ) -> Result<Map<i8>, Error> {
         self.conv8(&name.join("conv"), inputs, cout, k, stride, true)
     }
 
@@ -247,10 +244,10 @@ impl<'f, 's, 'o> QCtx<'f, 's, 'o> {
     fn shortcut(
         &mut self,
         name: &Name,
-        x: QMap<i8>,
+        x: Map<i8>,
         cout: usize,
         stride: usize,
-    ) -> Result<QMap<i8>, Error> {
+    ) -> Result<Map<i8>, Error> {
         if stride == 1 && x.c == cout {
             return Ok(x);
         }
@@ -263,9 +260,9 @@ impl<'f, 's, 'o> QCtx<'f, 's, 'o> {
         &mut self,
         name: &Name,
         mark: usize,
-        shortcut: QMap<i8>,
-        y: QMap<i8>,
-    ) -> Result<QMap<i8>, Error> {
+        shortcut: Map<i8>,
+        y: Map<i8>,
+    ) -> Result<Map<i8>, Error> {
         let y = self.add(name, name, (shortcut, y), false, true)?;
         self.arena.keep(mark, y)
     }
@@ -275,11 +272,11 @@ impl<'f, 's, 'o> QCtx<'f, 's, 'o> {
     pub fn residual_block(
         &mut self,
         name: &Name,
-        x: QMap<i8>,
+        x: Map<i8>,
         cout: usize,
         norm: Norm,
         stride: usize,
-    ) -> Result<QMap<i8>, Error> {
+    ) -> Result<Map<i8>, Error> {
         if norm == Norm::Instance {
             return Err(INSTANCE_NORM);
         }
@@ -294,11 +291,11 @@ impl<'f, 's, 'o> QCtx<'f, 's, 'o> {
     pub fn residual_layer(
         &mut self,
         name: &Name,
-        x: QMap<i8>,
+        x: Map<i8>,
         cout: usize,
         norm: Norm,
         stride: usize,
-    ) -> Result<QMap<i8>, Error> {
+    ) -> Result<Map<i8>, Error> {
         let y = self.residual_block(&name.index(0), x, cout, norm, stride)?;
         self.residual_block(&name.index(1), y, cout, norm, 1)
     }
@@ -308,11 +305,11 @@ impl<'f, 's, 'o> QCtx<'f, 's, 'o> {
     pub fn resnet_block(
         &mut self,
         name: &Name,
-        x: QMap<i8>,
+        x: Map<i8>,
         kind: BlockKind,
         width: usize,
         stride: usize,
-    ) -> Result<QMap<i8>, Error> {
+    ) -> Result<Map<i8>, Error> {
         let cout = kind.out_channels(width);
         let convs = name.join("convs");
         let shapes: &[(usize, usize, usize)] = match kind {

@@ -9,15 +9,15 @@
 //! integers are the same, and the levels above 0 take no memory.
 
 use crate::Error;
+use crate::arena::{Arena, Map, view};
 use crate::config::{CorrConfig, MAX_CORR_LEVELS};
-use crate::int8::arena::{QArena, QMap, view};
 use crate::int8::blocks::QCtx;
 use crate::int8::ops::eltwise::Point;
 use crate::name::Name;
 
 /// The prefix-sum volume: h·w rows (one per left pixel) of w + 1 columns.
 pub struct Pyramid {
-    volume: QMap<i32>,
+    volume: Map<i32>,
     /// Width of level k, 0 where the level is not built.
     widths: [usize; MAX_CORR_LEVELS],
     cfg: CorrConfig,
@@ -28,9 +28,9 @@ pub struct Pyramid {
 /// Level 0 = Σ_d f1(d, y, x1)·f2(d, y, x2) (wrapping i32) as prefix sums; level k (while the
 /// previous width is at least 2, at most `cfg.levels`) has width ⌊w / 2^k⌋.
 pub fn pyramid(
-    arena: &mut QArena,
-    fmap1: QMap<i8>,
-    fmap2: QMap<i8>,
+    arena: &mut Arena,
+    fmap1: Map<i8>,
+    fmap2: Map<i8>,
     cfg: &CorrConfig,
 ) -> Result<Pyramid, Error> {
     let (d, h, w) = (fmap1.c, fmap1.h, fmap1.w);
@@ -88,7 +88,7 @@ impl Pyramid {
     }
 
     /// The lookup at field `flow` [1, h, w] (Q16.16), tapped as `stereo.corr`.
-    pub fn lookup(&self, ctx: &mut QCtx, flow: QMap<i32>) -> Result<QMap<i8>, Error> {
+    pub fn lookup(&self, ctx: &mut QCtx, flow: Map<i32>) -> Result<Map<i8>, Error> {
         let name = Name::from("stereo.corr");
         let n = self.cfg.levels;
         let mut points = [None; MAX_CORR_LEVELS];
@@ -105,11 +105,11 @@ impl Pyramid {
 /// i0 = x_k >> 16, f = x_k & 0xFFFF, v = c_k[i0+δ]·(2^16 − f) + c_k[i0+δ+1]·f (a column outside
 /// the level is 0; a level not built is all 0), then level k's point.
 pub fn lookup(
-    arena: &mut QArena,
+    arena: &mut Arena,
     pyramid: &Pyramid,
-    flow: QMap<i32>,
+    flow: Map<i32>,
     points: &[Option<Point>; MAX_CORR_LEVELS],
-) -> Result<QMap<i8>, Error> {
+) -> Result<Map<i8>, Error> {
     let (h, w, r) = (pyramid.h, pyramid.w, pyramid.cfg.radius);
     let taps = 2 * r + 1;
     let out = arena.alloc::<i8>(pyramid.cfg.channels(), h, w)?;
@@ -156,6 +156,7 @@ mod tests {
     extern crate std;
     use super::*;
     use crate::config::CorrImpl;
+    use crate::int8::ALIGN;
     use crate::int8::ops::Requant;
     use crate::int8::ops::testing::Rng;
     use std::vec::Vec;
@@ -199,7 +200,7 @@ mod tests {
                 points[k] = Some(Point::new(Requant::new(mt[k].0, mt[k].1).unwrap(), zero));
             }
             let mut buf = std::vec![0.0f32; 4096];
-            let mut arena = QArena::new(&mut buf);
+            let mut arena = Arena::new(&mut buf, ALIGN);
             let a = arena.alloc::<i8>(d, h, w).unwrap();
             arena.get_mut(a).unwrap().copy_from_slice(&f1);
             let b = arena.alloc::<i8>(d, h, w).unwrap();

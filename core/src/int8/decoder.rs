@@ -3,8 +3,8 @@
 //! input's scale; the classifier's int8 output is the logits.
 
 use crate::Error;
+use crate::arena::Map;
 use crate::config::Config;
-use crate::int8::arena::QMap;
 use crate::int8::blocks::QCtx;
 use crate::int8::ffa::LEVELS;
 use crate::int8::ops::resize::{bilinear, bilinear_rows};
@@ -17,11 +17,11 @@ use crate::net::decoder::node_order;
 pub fn logits(
     ctx: &mut QCtx,
     cfg: &Config,
-    fused: [QMap<i8>; LEVELS],
-) -> Result<(QMap<i8>, i32), Error> {
+    fused: [Map<i8>; LEVELS],
+) -> Result<(Map<i8>, i32), Error> {
     let f = cfg.level_channels();
     let p = Name::from("decoder");
-    let mut grid = [[None::<QMap<i8>>; LEVELS]; LEVELS];
+    let mut grid = [[None::<Map<i8>>; LEVELS]; LEVELS];
     for (row, x) in grid.iter_mut().zip(fused) {
         row[0] = Some(x);
     }
@@ -52,8 +52,8 @@ fn classifier(
     ctx: &mut QCtx,
     cfg: &Config,
     name: &Name,
-    top: QMap<i8>,
-) -> Result<(QMap<i8>, i32), Error> {
+    top: Map<i8>,
+) -> Result<(Map<i8>, i32), Error> {
     let (h, w) = (2 * top.h, 2 * top.w);
     let logits = ctx.arena.alloc::<i8>(cfg.classes, h, w)?;
     let mark = ctx.arena.mark();

@@ -4,21 +4,21 @@
 //! `zqr`, Q3.12 [cz | cr | cq]).
 
 use crate::Error;
+use crate::arena::Map;
 use crate::config::Config;
-use crate::int8::arena::QMap;
 use crate::int8::blocks::QCtx;
-use crate::int8::ops::eltwise;
+
 use crate::name::Name;
 
 /// The left image's shared maps F1…F5 (`None` where the variant does not build the layer).
-pub type Features = [Option<QMap<i8>>; 5];
+pub type Features = [Option<Map<i8>>; 5];
 
 /// Runs the stem and layers 1..=`deepest`, keeping every layer's output.
 pub fn backbone(
     ctx: &mut QCtx,
     cfg: &Config,
     prefix: &Name,
-    image: QMap<i8>,
+    image: Map<i8>,
     deepest: usize,
 ) -> Result<Features, Error> {
     const LAYERS: [&str; 5] = ["layer1", "layer2", "layer3", "layer4", "layer5"];
@@ -44,8 +44,8 @@ pub fn right_layer3(
     ctx: &mut QCtx,
     cfg: &Config,
     prefix: &Name,
-    image: QMap<i8>,
-) -> Result<QMap<i8>, Error> {
+    image: Map<i8>,
+) -> Result<Map<i8>, Error> {
     let mark = ctx.arena.mark();
     let f = backbone(ctx, cfg, prefix, image, 3)?;
     let f3 = f[2].ok_or(Error::Layout)?;
@@ -58,8 +58,8 @@ pub fn matching(
     ctx: &mut QCtx,
     cfg: &Config,
     prefix: &Name,
-    f3: QMap<i8>,
-) -> Result<QMap<i8>, Error> {
+    f3: Map<i8>,
+) -> Result<Map<i8>, Error> {
     let e = &cfg.encoder;
     let mark = ctx.arena.mark();
     let block = prefix.join("matching_block");
@@ -75,8 +75,8 @@ pub fn context_level(
     cfg: &Config,
     prefix: &Name,
     k: usize,
-    x: QMap<i8>,
-) -> Result<(QMap<i16>, QMap<i16>), Error> {
+    x: Map<i8>,
+) -> Result<(Map<i16>, Map<i16>), Error> {
     let hidden = cfg.update.hidden;
     let level = prefix.join("context").index(k);
     // RAFT's "08"/"16" heads are a residual block and a conv, the "32" head the conv alone.
@@ -90,7 +90,7 @@ pub fn context_level(
     let h = ctx.conv12(&head.join("conv"), &[y], hidden, 3)?;
     let h = ctx.arena.keep(mark, h)?;
     let tanh = ctx.table("tables.tanh")?;
-    eltwise::map(&mut ctx.arena, h, |v| tanh.apply(v))?;
+    ctx.arena.map(h, |v| tanh.apply(v))?;
     ctx.tap(&head, h)?;
     let mark = ctx.arena.mark();
     let head = level.join("context");

@@ -3,8 +3,8 @@
 //! `ffa.add.<l>` (no ReLU) or concat conv `ffa.fuse.<l>`.
 
 use crate::Error;
+use crate::arena::Map;
 use crate::config::{BlockKind, Config, Fusion};
-use crate::int8::arena::QMap;
 use crate::int8::blocks::QCtx;
 use crate::int8::encoder::Features;
 use crate::int8::ops::pool::max_pool_3x3s2;
@@ -16,8 +16,8 @@ pub use crate::net::ffa::LEVELS;
 fn disparity_encoder(
     ctx: &mut QCtx,
     cfg: &Config,
-    disparity: QMap<i32>,
-) -> Result<[QMap<i8>; LEVELS], Error> {
+    disparity: Map<i32>,
+) -> Result<[Map<i8>; LEVELS], Error> {
     let e = &cfg.ffa.disparity_encoder;
     let p = Name::from("ffa.disparity_encoder");
     let mark = ctx.arena.mark();
@@ -37,7 +37,7 @@ fn disparity_encoder(
         }
         let start = if s == 0 { mark } else { out[s].end() };
         // `end()` is not rounded to the arena's granule; the next allocation starts above it.
-        let start = start.next_multiple_of(crate::int8::arena::ALIGN);
+        let start = start.next_multiple_of(crate::int8::ALIGN);
         x = ctx.arena.keep(start, x)?;
         out[s + 1] = x;
     }
@@ -49,15 +49,15 @@ pub fn fuse(
     ctx: &mut QCtx,
     cfg: &Config,
     features: &Features,
-    disparity: Option<QMap<i32>>,
-) -> Result<[QMap<i8>; LEVELS], Error> {
+    disparity: Option<Map<i32>>,
+) -> Result<[Map<i8>; LEVELS], Error> {
     let ch = cfg.level_channels();
     let encoded = match disparity {
         Some(d) => Some(disparity_encoder(ctx, cfg, d)?),
         None => None,
     };
     let p = Name::from("ffa");
-    let mut fused: [Option<QMap<i8>>; LEVELS] = [None; LEVELS];
+    let mut fused: [Option<Map<i8>>; LEVELS] = [None; LEVELS];
     for level in 0..LEVELS {
         let mark = ctx.arena.mark();
         let adapted = match level {
@@ -98,7 +98,7 @@ pub fn fuse(
         };
         fused[level] = Some(ctx.arena.keep(mark, out)?);
     }
-    let mut out = [QMap::new(0, 0, 0, 0); LEVELS];
+    let mut out = [Map::new(0, 0, 0, 0); LEVELS];
     for (o, f) in out.iter_mut().zip(fused) {
         *o = f.ok_or(Error::Layout)?;
     }

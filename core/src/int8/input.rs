@@ -3,7 +3,7 @@
 //! labels the arg-max of the int8 logits).
 
 use crate::Error;
-use crate::int8::arena::{QArena, QMap, view};
+use crate::arena::{Arena, Map, view};
 use crate::int8::blocks::QCtx;
 use crate::int8::ops::eltwise::argmax;
 use crate::net::Outputs;
@@ -15,7 +15,7 @@ fn source(i: usize, before: usize, n: usize) -> usize {
 }
 
 /// The padded [3, H', W'] int8 input of `image` (planning when `None`).
-pub fn load(arena: &mut QArena, pad: &Padding, image: Option<&Image>) -> Result<QMap<i8>, Error> {
+pub fn load(arena: &mut Arena, pad: &Padding, image: Option<&Image>) -> Result<Map<i8>, Error> {
     let [hp, wp] = pad.padded;
     let m = arena.alloc::<i8>(3, hp, wp)?;
     let Some(image) = image else { return Ok(m) };
@@ -38,8 +38,8 @@ pub fn load(arena: &mut QArena, pad: &Padding, image: Option<&Image>) -> Result<
 pub fn write_outputs(
     ctx: &mut QCtx,
     pad: &Padding,
-    disparity: Option<QMap<i32>>,
-    logits: Option<(QMap<i8>, i32)>,
+    disparity: Option<Map<i32>>,
+    logits: Option<(Map<i8>, i32)>,
     out: &mut Outputs,
 ) -> Result<(), Error> {
     let (h, w, [_, wp]) = (pad.height, pad.width, pad.padded);
@@ -88,6 +88,7 @@ pub fn write_outputs(
 mod tests {
     extern crate std;
     use super::*;
+    use crate::int8::ALIGN;
     use crate::int8::ops::testing::Rng;
     use std::vec::Vec;
 
@@ -106,7 +107,7 @@ mod tests {
             let pad = Padding::new(h, w).unwrap();
             let [hp, wp] = pad.padded;
             let mut buf = std::vec![0.0f32; (3 * hp * wp).div_ceil(4) + 4];
-            let mut arena = QArena::new(&mut buf);
+            let mut arena = Arena::new(&mut buf, ALIGN);
             let m = load(&mut arena, &pad, Some(&image)).unwrap();
             let got = arena.get(m).unwrap();
             for c in 0..3 {

@@ -4,12 +4,11 @@
 //! σ, tanh and exp, and one rounding rule per operator. No float is computed before the
 //! outputs are written (disparity q/2^16, logits q − z).
 //!
-//! One module per concept, as `net/`: [`arena`] (the scratch as typed byte maps), [`ops`]
+//! One module per concept, as `net/`, over the shared typed-map [`crate::arena`]: [`ops`]
 //! (kernels and primitives), [`blocks`] (context, conv, add, residual blocks), [`encoder`],
 //! [`corr`], [`update`], [`stereo`], [`upsample`], [`ffa`], [`decoder`], [`input`]. Every
 //! layer output the scheme lists is handed to the observer as a tap.
 
-pub mod arena;
 pub mod blocks;
 pub mod corr;
 pub mod decoder;
@@ -25,14 +24,17 @@ pub mod upsample;
 mod tests;
 
 use crate::Error;
+use crate::arena::{Arena, Map};
 use crate::config::Config;
 use crate::file::{Precision, WeightFile};
 use crate::name::Name;
 use crate::net::encoder::deepest_layer;
 use crate::net::input::{Image, Padding, check_outputs, check_pair};
 use crate::net::{Observer, Outputs, Stage, Stats};
-use arena::{ALIGN, QArena, QMap};
 use blocks::QCtx;
+
+/// Allocation granule of the int8 scratch in bytes: every map starts 16-aligned.
+pub const ALIGN: usize = 16;
 
 /// The size every tensor lookup is checked at when a model is loaded (as `net::Model`).
 const PLAN_PROBE: usize = 64;
@@ -59,7 +61,7 @@ impl<'a> Int8Model<'a> {
         let model = Self { file };
         let pad = Padding::new(PLAN_PROBE, PLAN_PROBE)?;
         let mut observer = ();
-        let mut ctx = QCtx::new(&model.file, QArena::planner(), &mut observer);
+        let mut ctx = QCtx::new(&model.file, Arena::planner(ALIGN), &mut observer);
         forward(&mut ctx, &pad, None, None)?;
         if let Some(name) = ctx.unused() {
             return Err(Error::UnusedTensor {
@@ -81,7 +83,7 @@ impl<'a> Int8Model<'a> {
     pub fn scratch_bytes(&self, height: usize, width: usize) -> Result<usize, Error> {
         let pad = Padding::new(height, width)?;
         let mut observer = ();
-        let mut ctx = QCtx::new(&self.file, QArena::planner(), &mut observer);
+        let mut ctx = QCtx::new(&self.file, Arena::planner(ALIGN), &mut observer);
         forward(&mut ctx, &pad, None, None)?;
         Ok(ctx.arena.high_water())
     }
@@ -110,7 +112,7 @@ impl<'a> Int8Model<'a> {
                 got: scratch.len() * 4,
             });
         }
-        let mut ctx = QCtx::new(&self.file, QArena::new(scratch), observer);
+        let mut ctx = QCtx::new(&self.file, Arena::new(scratch, ALIGN), observer);
         forward(&mut ctx, &pad, Some((left, right)), Some(outputs))?;
         let used = ctx.arena.high_water();
         // The run allocates exactly what the plan did.
@@ -171,9 +173,9 @@ fn forward(
 /// the scratch before the decoder runs (as the f32 path).
 fn compact(
     ctx: &mut QCtx,
-    disparity: Option<QMap<i32>>,
-    fused: &mut [QMap<i8>; ffa::LEVELS],
-) -> Result<Option<QMap<i32>>, Error> {
+    disparity: Option<Map<i32>>,
+    fused: &mut [Map<i8>; ffa::LEVELS],
+) -> Result<Option<Map<i32>>, Error> {
     let moved = match disparity {
         Some(d) => {
             let to = d.at(0);
@@ -197,8 +199,8 @@ fn stereo_branch(
     cfg: &Config,
     prefix: &Name,
     features: &encoder::Features,
-    right: QMap<i8>,
-) -> Result<QMap<i32>, Error> {
+    right: Map<i8>,
+) -> Result<Map<i32>, Error> {
     let mark = ctx.arena.mark();
     let f3r = encoder::right_layer3(ctx, cfg, prefix, right)?;
     let fmap2 = encoder::matching(ctx, cfg, prefix, f3r)?;

@@ -3,11 +3,11 @@
 //! field.
 
 use crate::Error;
+use crate::arena::Map;
 use crate::config::Config;
-use crate::int8::arena::QMap;
 use crate::int8::blocks::QCtx;
 use crate::int8::corr::Pyramid;
-use crate::int8::ops::eltwise;
+
 use crate::int8::update::State;
 use crate::int8::upsample;
 use crate::name::Name;
@@ -20,7 +20,7 @@ pub fn iterate(
     cfg: &Config,
     pyramid: &Pyramid,
     state: &State,
-) -> Result<QMap<i32>, Error> {
+) -> Result<Map<i32>, Error> {
     let (h, w) = state
         .hidden
         .first()
@@ -41,7 +41,7 @@ pub fn iterate(
             }
         }
         let (delta, mask) = state.update(ctx, cfg, corr, flow, last)?;
-        eltwise::zip(&mut ctx.arena, flow, delta, i32::saturating_add)?;
+        ctx.arena.zip(flow, delta, i32::saturating_add)?;
         ctx.tap(&Name::from("stereo.flow"), flow)?;
         match mask {
             Some(mask) => {

@@ -3,8 +3,8 @@
 //! the σ/tanh tables, and the flow (Q16.16) and mask (int8 logits) heads.
 
 use crate::Error;
+use crate::arena::{Map, view};
 use crate::config::Config;
-use crate::int8::arena::{QMap, view};
 use crate::int8::blocks::QCtx;
 use crate::int8::ops::eltwise::{self, Point};
 use crate::int8::ops::pool::sum_pool_3x3s2;
@@ -16,8 +16,8 @@ pub use crate::net::update::MAX_LEVELS;
 
 /// The GRU states (Q0.15) and their gate context ([cz | cr | cq], Q3.12), finest first.
 pub struct State {
-    pub hidden: [Option<QMap<i16>>; MAX_LEVELS],
-    pub context: [Option<QMap<i16>>; MAX_LEVELS],
+    pub hidden: [Option<Map<i16>>; MAX_LEVELS],
+    pub context: [Option<Map<i16>>; MAX_LEVELS],
     pub levels: usize,
 }
 
@@ -31,12 +31,7 @@ fn level_name(k: usize) -> Name {
 }
 
 /// Motion features: fuse([corr2(corr1(corr)), flow2(flow1(F8))]), all with ReLU.
-fn motion(
-    ctx: &mut QCtx,
-    cfg: &Config,
-    corr: QMap<i8>,
-    flow8: QMap<i8>,
-) -> Result<QMap<i8>, Error> {
+fn motion(ctx: &mut QCtx, cfg: &Config, corr: Map<i8>, flow8: Map<i8>) -> Result<Map<i8>, Error> {
     let m = cfg.update.motion;
     let p = prefix().join("motion");
     let mark = ctx.arena.mark();
@@ -50,10 +45,9 @@ fn motion(
 }
 
 /// σ or tanh of sat16(gate + context), in place on the gate.
-fn activate(ctx: &mut QCtx, g: QMap<i16>, context: QMap<i16>, table: &Table) -> Result<(), Error> {
-    eltwise::zip(&mut ctx.arena, g, context, |g, c| {
-        table.apply(eltwise::sat_add16(g, c))
-    })
+fn activate(ctx: &mut QCtx, g: Map<i16>, context: Map<i16>, table: &Table) -> Result<(), Error> {
+    ctx.arena
+        .zip(g, context, |g, c| table.apply(eltwise::sat_add16(g, c)))
 }
 
 /// One ConvGRU step of level `name` over `inputs` x (int8, the level's scale): z, r from
@@ -61,9 +55,9 @@ fn activate(ctx: &mut QCtx, g: QMap<i16>, context: QMap<i16>, table: &Table) -> 
 fn gru(
     ctx: &mut QCtx,
     name: &Name,
-    (h, h8, hidden): (QMap<i16>, QMap<i8>, Point),
-    context: QMap<i16>,
-    inputs: &[QMap<i8>],
+    (h, h8, hidden): (Map<i16>, Map<i8>, Point),
+    context: Map<i16>,
+    inputs: &[Map<i8>],
 ) -> Result<(), Error> {
     let n = h.c;
     let mut hx = [h8; 4];
@@ -79,7 +73,7 @@ fn gru(
     let r = ctx.conv12(&name.join("convr"), &hx[..parts], n, 3)?;
     activate(ctx, r, context.channels(n, n)?, &sigmoid)?;
     // rh = rshr(r·h, 15), then the level's hidden point.
-    eltwise::zip(&mut ctx.arena, r, h, eltwise::q15_mul)?;
+    ctx.arena.zip(r, h, eltwise::q15_mul)?;
     hx[0] = eltwise::point(&mut ctx.arena, &hidden, r)?;
     let q = ctx.conv12(&name.join("convq"), &hx[..parts], n, 3)?;
     activate(ctx, q, context.channels(2 * n, n)?, &tanh)?;
@@ -97,7 +91,7 @@ fn gru(
 }
 
 impl State {
-    fn level(&self, k: usize) -> Result<(QMap<i16>, QMap<i16>), Error> {
+    fn level(&self, k: usize) -> Result<(Map<i16>, Map<i16>), Error> {
         match (self.hidden.get(k), self.context.get(k)) {
             (Some(Some(h)), Some(Some(c))) => Ok((*h, *c)),
             _ => Err(Error::Layout),
@@ -105,7 +99,7 @@ impl State {
     }
 
     /// Level k's state as int8 through its point `grus.<k>.hidden`.
-    fn hidden8(&self, ctx: &mut QCtx, k: usize) -> Result<(QMap<i8>, Point), Error> {
+    fn hidden8(&self, ctx: &mut QCtx, k: usize) -> Result<(Map<i8>, Point), Error> {
         let (h, _) = self.level(k)?;
         let p = ctx.point(&level_name(k).join("hidden"), 1, 0)?;
         Ok((eltwise::point(&mut ctx.arena, &p, h)?, p))
@@ -114,7 +108,7 @@ impl State {
     /// Updates level k from `below` (pool8 of level k − 1, or the motion features and F8 for
     /// level 0) and, if level k + 1 exists, its state resized to level k (i16) through the
     /// hidden point.
-    fn step(&self, ctx: &mut QCtx, k: usize, below: &[QMap<i8>]) -> Result<(), Error> {
+    fn step(&self, ctx: &mut QCtx, k: usize, below: &[Map<i8>]) -> Result<(), Error> {
         let (h, c) = self.level(k)?;
         let mark = ctx.arena.mark();
         let (h8, hidden) = self.hidden8(ctx, k)?;
@@ -154,10 +148,10 @@ impl State {
         &self,
         ctx: &mut QCtx,
         cfg: &Config,
-        corr: QMap<i8>,
-        flow: QMap<i32>,
+        corr: Map<i8>,
+        flow: Map<i32>,
         mask: bool,
-    ) -> Result<(QMap<i32>, Option<QMap<i8>>), Error> {
+    ) -> Result<(Map<i32>, Option<Map<i8>>), Error> {
         self.refresh_coarse(ctx, self.levels - 1)?;
         let mark = ctx.arena.mark();
         let flow8 = ctx.requant_point(&Name::from("stereo.flow"), flow)?;
@@ -166,7 +160,7 @@ impl State {
         ctx.arena.release(mark);
         let (h8, _) = self.hidden8(ctx, 0)?;
         let head_hidden = cfg.update.head_hidden;
-        let head = |ctx: &mut QCtx, name: &str| -> Result<QMap<i8>, Error> {
+        let head = |ctx: &mut QCtx, name: &str| -> Result<Map<i8>, Error> {
             let conv1 = prefix().join(name).join("conv1");
             ctx.conv8(&conv1, &[h8], head_hidden, 3, 1, true)
         };

@@ -4,7 +4,7 @@
 //! disparity, Q16.16, at full resolution.
 
 use crate::Error;
-use crate::int8::arena::{QArena, QMap, view};
+use crate::arena::{Arena, Map, view};
 use crate::int8::ops::div_round;
 use crate::int8::ops::table::ExpTable;
 
@@ -12,12 +12,12 @@ use crate::int8::ops::table::ExpTable;
 /// neighbour k, row-major over the 3×3 neighbourhood, of sub-pixel s = i·f + j), saturated to
 /// i32.
 pub fn disparity(
-    arena: &mut QArena,
-    flow: QMap<i32>,
-    mask: QMap<i8>,
+    arena: &mut Arena,
+    flow: Map<i32>,
+    mask: Map<i8>,
     f: usize,
     exp: &ExpTable,
-) -> Result<QMap<i32>, Error> {
+) -> Result<Map<i32>, Error> {
     let (h, w) = (flow.h, flow.w);
     if mask.c != 9 * f * f || !mask.same_size(&flow) || flow.c != 1 {
         return Err(Error::Layout);
@@ -70,6 +70,7 @@ pub fn disparity(
 mod tests {
     extern crate std;
     use super::*;
+    use crate::int8::ALIGN;
     use crate::int8::ops::table::EXP_ENTRIES;
     use crate::int8::ops::testing::Rng;
     use std::vec::Vec;
@@ -98,7 +99,7 @@ mod tests {
                 })
                 .collect();
             let mut buf = std::vec![0.0f32; 16384];
-            let mut arena = QArena::new(&mut buf);
+            let mut arena = Arena::new(&mut buf, ALIGN);
             let fl = arena.alloc::<i32>(1, h, w).unwrap();
             arena.get_mut(fl).unwrap().copy_from_slice(&field);
             let m = arena.alloc::<i8>(9 * f * f, h, w).unwrap();

@@ -8,7 +8,7 @@ use crate::config::{BlockKind, Norm};
 use crate::file::{Reads, Tensor, WeightFile};
 use crate::name::Name;
 use crate::net::{Observer, Stage, TapData};
-use crate::ops::act::{self, relu};
+use crate::ops::act::relu;
 use crate::ops::conv::conv2d;
 use crate::ops::norm::{BatchNorm, batch_norm, instance_norm};
 
@@ -37,7 +37,7 @@ impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
     }
 
     /// Hands layer `name`'s output `m` to an observer that wants taps (docs/int8-scheme.md).
-    pub fn tap(&mut self, name: &Name, m: Map) -> Result<(), Error> {
+    pub fn tap(&mut self, name: &Name, m: Map<f32>) -> Result<(), Error> {
         if self.arena.planning() || !self.observer.wants_taps() {
             return Ok(());
         }
@@ -62,12 +62,12 @@ impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
     pub fn conv(
         &mut self,
         name: &Name,
-        inputs: &[Map],
+        inputs: &[Map<f32>],
         cout: usize,
         k: usize,
         stride: usize,
         bias: bool,
-    ) -> Result<Map, Error> {
+    ) -> Result<Map<f32>, Error> {
         let cin = inputs.iter().map(|m| m.c).sum();
         let weight = self.tensor(&name.join("weight"), &[cout, cin, k, k])?;
         let b = match bias {
@@ -78,7 +78,7 @@ impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
     }
 
     /// The trainer's `NormLayer` `name` in place on `x`.
-    pub fn norm(&mut self, name: &Name, norm: Norm, x: Map) -> Result<(), Error> {
+    pub fn norm(&mut self, name: &Name, norm: Norm, x: Map<f32>) -> Result<(), Error> {
         match norm {
             Norm::Batch => {
                 let bn = name.join("batch");
@@ -101,20 +101,20 @@ impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
         }
     }
 
-    pub fn relu(&mut self, x: Map) -> Result<(), Error> {
-        act::map(&mut self.arena, x, relu)
+    pub fn relu(&mut self, x: Map<f32>) -> Result<(), Error> {
+        self.arena.map(x, relu)
     }
 
     /// `ConvNormRelu` `name`: `.conv` (with bias) → `.norm` → ReLU.
     pub fn conv_norm_relu(
         &mut self,
         name: &Name,
-        inputs: &[Map],
+        inputs: &[Map<f32>],
         cout: usize,
         k: usize,
         stride: usize,
         norm: Norm,
-    ) -> Result<Map, Error> {
+    ) -> Result<Map<f32>, Error> {
         let conv = name.join("conv");
         let y = self.conv(&conv, inputs, cout, k, stride, true)?;
         self.norm(&name.join("norm"), norm, y)?;
@@ -127,12 +127,12 @@ impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
     fn shortcut(
         &mut self,
         name: &Name,
-        x: Map,
+        x: Map<f32>,
         cout: usize,
         stride: usize,
         bias: bool,
         norm: Norm,
-    ) -> Result<Map, Error> {
+    ) -> Result<Map<f32>, Error> {
         if stride == 1 && x.c == cout {
             return Ok(x);
         }
@@ -149,10 +149,10 @@ impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
         &mut self,
         name: &Name,
         mark: usize,
-        shortcut: Map,
-        y: Map,
-    ) -> Result<Map, Error> {
-        act::zip(&mut self.arena, y, shortcut, |y, s| relu(s + y))?;
+        shortcut: Map<f32>,
+        y: Map<f32>,
+    ) -> Result<Map<f32>, Error> {
+        self.arena.zip(y, shortcut, |y, s| relu(s + y))?;
         self.tap(name, y)?;
         self.arena.keep(mark, y)
     }
@@ -162,11 +162,11 @@ impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
     pub fn residual_block(
         &mut self,
         name: &Name,
-        x: Map,
+        x: Map<f32>,
         cout: usize,
         norm: Norm,
         stride: usize,
-    ) -> Result<Map, Error> {
+    ) -> Result<Map<f32>, Error> {
         let mark = self.arena.mark();
         let mut y = x;
         for (i, s) in [(1, stride), (2, 1)] {
@@ -186,11 +186,11 @@ impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
     pub fn residual_layer(
         &mut self,
         name: &Name,
-        x: Map,
+        x: Map<f32>,
         cout: usize,
         norm: Norm,
         stride: usize,
-    ) -> Result<Map, Error> {
+    ) -> Result<Map<f32>, Error> {
         let y = self.residual_block(&name.index(0), x, cout, norm, stride)?;
         self.residual_block(&name.index(1), y, cout, norm, 1)
     }
@@ -200,11 +200,11 @@ impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
     pub fn resnet_block(
         &mut self,
         name: &Name,
-        x: Map,
+        x: Map<f32>,
         kind: BlockKind,
         width: usize,
         stride: usize,
-    ) -> Result<Map, Error> {
+    ) -> Result<Map<f32>, Error> {
         let cout = kind.out_channels(width);
         let (convs, norms) = (name.join("convs"), name.join("norms"));
         // (out, kernel, stride) of each conv

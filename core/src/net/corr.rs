@@ -10,7 +10,7 @@ use crate::ops::pool::halve_width;
 
 /// Pyramid level k as a map of h·w rows (one per left pixel) of w_k columns.
 pub struct Pyramid {
-    levels: [Option<Map>; MAX_CORR_LEVELS],
+    levels: [Option<Map<f32>>; MAX_CORR_LEVELS],
     cfg: CorrConfig,
     /// Rows and columns of the 1/f feature grid.
     h: usize,
@@ -20,18 +20,18 @@ pub struct Pyramid {
 /// Builds the pyramid from the matching features of the left and right image [D, h, w]:
 /// level 0 = ⟨f1(y, x1), f2(y, x2)⟩ / √D, each further level the pairwise mean along x2,
 /// while the width is at least 2 (narrower levels read as zeros).
-pub fn pyramid(ctx: &mut Ctx, fmap1: Map, fmap2: Map, cfg: &CorrConfig) -> Result<Pyramid, Error> {
+pub fn pyramid(
+    ctx: &mut Ctx,
+    fmap1: Map<f32>,
+    fmap2: Map<f32>,
+    cfg: &CorrConfig,
+) -> Result<Pyramid, Error> {
     let (d, h, w) = (fmap1.c, fmap1.h, fmap1.w);
-    if fmap2
-        != (Map {
-            off: fmap2.off,
-            ..fmap1
-        })
-    {
+    if fmap2 != fmap1.at(fmap2.off) {
         return Err(Error::Layout);
     }
     let mut levels = [None; MAX_CORR_LEVELS];
-    let volume = ctx.arena.alloc(1, h * w, w)?;
+    let volume = ctx.arena.alloc::<f32>(1, h * w, w)?;
     if !ctx.arena.planning() {
         // Burn multiplies the matmul's result by the f64 scale cast to f32.
         let scale = (1.0 / libm::sqrt(d as f64)) as f32;
@@ -80,10 +80,10 @@ impl Pyramid {
     /// Correlation features at right-image columns x1 + flow(y, x1): [levels·(2r+1), h, w],
     /// level-major, δ = −r..+r. Level k samples X/2^k + δ linearly from its two neighbouring
     /// columns, a column outside the level counting as zero (the per-tap zero rule).
-    pub fn lookup(&self, ctx: &mut Ctx, flow: Map) -> Result<Map, Error> {
+    pub fn lookup(&self, ctx: &mut Ctx, flow: Map<f32>) -> Result<Map<f32>, Error> {
         let (h, w, r) = (self.h, self.w, self.cfg.radius);
         let taps = 2 * r + 1;
-        let out = ctx.arena.alloc(self.cfg.channels(), h, w)?;
+        let out = ctx.arena.alloc::<f32>(self.cfg.channels(), h, w)?;
         if ctx.arena.planning() {
             return Ok(out);
         }

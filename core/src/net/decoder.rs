@@ -17,11 +17,11 @@ pub fn node_order() -> impl Iterator<Item = (usize, usize)> {
 }
 
 /// Logits [classes, H, W] of the padded input from the fused maps F^F_1..5.
-pub fn logits(ctx: &mut Ctx, cfg: &Config, fused: [Map; LEVELS]) -> Result<Map, Error> {
+pub fn logits(ctx: &mut Ctx, cfg: &Config, fused: [Map<f32>; LEVELS]) -> Result<Map<f32>, Error> {
     let f = cfg.level_channels();
     let p = Name::from("decoder");
     // grid[i − 1][j] = x_{i,j}
-    let mut grid = [[None::<Map>; LEVELS]; LEVELS];
+    let mut grid = [[None::<Map<f32>>; LEVELS]; LEVELS];
     for (row, x) in grid.iter_mut().zip(fused) {
         row[0] = Some(x);
     }
@@ -57,9 +57,9 @@ const BAND: usize = 32;
 /// The plain 3×3 conv to the logits over Up(x_{1,4}), band by band: each band's input rows
 /// carry one halo row on each side (the true image border keeps its zero padding), and the
 /// halo's output rows are dropped, so every logit is the full-map computation's.
-fn classifier(ctx: &mut Ctx, cfg: &Config, name: &Name, top: Map) -> Result<Map, Error> {
+fn classifier(ctx: &mut Ctx, cfg: &Config, name: &Name, top: Map<f32>) -> Result<Map<f32>, Error> {
     let (h, w) = (2 * top.h, 2 * top.w);
-    let logits = ctx.arena.alloc(cfg.classes, h, w)?;
+    let logits = ctx.arena.alloc::<f32>(cfg.classes, h, w)?;
     let mark = ctx.arena.mark();
     for start in (0..h).step_by(BAND) {
         let end = (start + BAND).min(h);

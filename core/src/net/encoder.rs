@@ -8,10 +8,10 @@ use crate::arena::Map;
 use crate::config::Config;
 use crate::name::Name;
 use crate::net::blocks::Ctx;
-use crate::ops::act::{self, tanh};
+use crate::ops::act::tanh;
 
 /// The left image's shared maps F1…F5 (`None` where the variant does not build the layer).
-pub type Features = [Option<Map>; 5];
+pub type Features = [Option<Map<f32>>; 5];
 
 /// Runs the stem and layers 1..=`deepest`, keeping every layer's output (F1, F2, …); the
 /// stem's output is overwritten by F1.
@@ -19,7 +19,7 @@ pub fn backbone(
     ctx: &mut Ctx,
     cfg: &Config,
     prefix: &Name,
-    image: Map,
+    image: Map<f32>,
     deepest: usize,
 ) -> Result<Features, Error> {
     const LAYERS: [&str; 5] = ["layer1", "layer2", "layer3", "layer4", "layer5"];
@@ -57,7 +57,12 @@ pub fn deepest_layer(cfg: &Config) -> usize {
 }
 
 /// The right image's layer3 map alone: the temporaries below it are released.
-pub fn right_layer3(ctx: &mut Ctx, cfg: &Config, prefix: &Name, image: Map) -> Result<Map, Error> {
+pub fn right_layer3(
+    ctx: &mut Ctx,
+    cfg: &Config,
+    prefix: &Name,
+    image: Map<f32>,
+) -> Result<Map<f32>, Error> {
     let mark = ctx.arena.mark();
     let f = backbone(ctx, cfg, prefix, image, 3)?;
     let f3 = f[2].ok_or(Error::Layout)?;
@@ -66,7 +71,12 @@ pub fn right_layer3(ctx: &mut Ctx, cfg: &Config, prefix: &Name, image: Map) -> R
 
 /// The matching-feature head on a layer3 map: a residual block of the matching norm and a
 /// 3×3 conv to the correlation's D channels.
-pub fn matching(ctx: &mut Ctx, cfg: &Config, prefix: &Name, f3: Map) -> Result<Map, Error> {
+pub fn matching(
+    ctx: &mut Ctx,
+    cfg: &Config,
+    prefix: &Name,
+    f3: Map<f32>,
+) -> Result<Map<f32>, Error> {
     let e = &cfg.encoder;
     let mark = ctx.arena.mark();
     let y = ctx.residual_block(
@@ -89,12 +99,12 @@ pub fn context_level(
     cfg: &Config,
     prefix: &Name,
     k: usize,
-    x: Map,
-) -> Result<(Map, Map), Error> {
+    x: Map<f32>,
+) -> Result<(Map<f32>, Map<f32>), Error> {
     let hidden = cfg.update.hidden;
     let level = prefix.join("context").index(k);
     // RAFT's "08"/"16" heads are a residual block and a conv, the "32" head the conv alone.
-    let head = |ctx: &mut Ctx, name: &Name, relu: bool| -> Result<Map, Error> {
+    let head = |ctx: &mut Ctx, name: &Name, relu: bool| -> Result<Map<f32>, Error> {
         let mark = ctx.arena.mark();
         let y = if k < 2 {
             ctx.residual_block(&name.join("block"), x, x.c, cfg.encoder.norm, 1)?
@@ -111,7 +121,7 @@ pub fn context_level(
     };
     let hidden_head = level.join("hidden");
     let h = head(ctx, &hidden_head, false)?;
-    act::map(&mut ctx.arena, h, tanh)?;
+    ctx.arena.map(h, tanh)?;
     ctx.tap(&hidden_head, h)?;
     let mark = ctx.arena.mark();
     let c = head(ctx, &level.join("context"), true)?;

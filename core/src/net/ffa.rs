@@ -8,21 +8,24 @@ use crate::config::{BlockKind, Config, Fusion, Norm};
 use crate::name::Name;
 use crate::net::blocks::Ctx;
 use crate::net::encoder::Features;
-use crate::ops::act;
 use crate::ops::pool::max_pool_3x3s2;
 
 /// Number of fused levels (1/2 … 1/32), the decoder's depth.
 pub const LEVELS: usize = 5;
 
 /// E^D_1..5 of the positive disparity `disparity` [1, H, W].
-fn disparity_encoder(ctx: &mut Ctx, cfg: &Config, disparity: Map) -> Result<[Map; LEVELS], Error> {
+fn disparity_encoder(
+    ctx: &mut Ctx,
+    cfg: &Config,
+    disparity: Map<f32>,
+) -> Result<[Map<f32>; LEVELS], Error> {
     let e = &cfg.ffa.disparity_encoder;
     let p = Name::from("ffa.disparity_encoder");
     let max = cfg.max_disparity;
     let mark = ctx.arena.mark();
-    let d = ctx.arena.alloc(1, disparity.h, disparity.w)?;
+    let d = ctx.arena.alloc::<f32>(1, disparity.h, disparity.w)?;
     ctx.arena.copy(disparity, d)?;
-    act::map(&mut ctx.arena, d, |v| v / max)?;
+    ctx.arena.map(d, |v| v / max)?;
     ctx.tap(&Name::from("ffa.disparity"), d)?;
     let stem_name = p.join("stem");
     let stem = ctx.conv(&stem_name, &[d], e.stem, 7, 2, false)?;
@@ -53,15 +56,15 @@ pub fn fuse(
     ctx: &mut Ctx,
     cfg: &Config,
     features: &Features,
-    disparity: Option<Map>,
-) -> Result<[Map; LEVELS], Error> {
+    disparity: Option<Map<f32>>,
+) -> Result<[Map<f32>; LEVELS], Error> {
     let ch = cfg.level_channels();
     let encoded = match disparity {
         Some(d) => Some(disparity_encoder(ctx, cfg, d)?),
         None => None,
     };
     let p = Name::from("ffa");
-    let mut fused: [Option<Map>; LEVELS] = [None; LEVELS];
+    let mut fused: [Option<Map<f32>>; LEVELS] = [None; LEVELS];
     for level in 0..LEVELS {
         let mark = ctx.arena.mark();
         let adapted = match level {
@@ -99,7 +102,7 @@ pub fn fuse(
         let out = match (&encoded, cfg.ffa.fusion) {
             (None, _) => adapted,
             (Some(e), Fusion::Add) => {
-                act::zip(&mut ctx.arena, adapted, e[level], |a, e| a + e)?;
+                ctx.arena.zip(adapted, e[level], |a, e| a + e)?;
                 ctx.tap(&p.join("add").index(level), adapted)?;
                 adapted
             }
@@ -112,12 +115,7 @@ pub fn fuse(
         };
         fused[level] = Some(ctx.arena.keep(mark, out)?);
     }
-    let mut out = [Map {
-        off: 0,
-        c: 0,
-        h: 0,
-        w: 0,
-    }; LEVELS];
+    let mut out = [Map::<f32>::new(0, 0, 0, 0); LEVELS];
     for (o, f) in out.iter_mut().zip(fused) {
         *o = f.ok_or(Error::Layout)?;
     }

@@ -108,9 +108,9 @@ pub fn load(
     pad: &Padding,
     image: Option<&Image>,
     norm: Normalisation,
-) -> Result<Map, Error> {
+) -> Result<Map<f32>, Error> {
     let [hp, wp] = pad.padded;
-    let m = ctx.arena.alloc(3, hp, wp)?;
+    let m = ctx.arena.alloc::<f32>(3, hp, wp)?;
     let Some(image) = image else { return Ok(m) };
     let dst = ctx.arena.get_mut(m)?;
     for y in 0..hp {
@@ -134,18 +134,13 @@ pub fn load(
 pub fn write_outputs(
     ctx: &mut Ctx,
     pad: &Padding,
-    disparity: Option<Map>,
-    logits: Option<Map>,
+    disparity: Option<Map<f32>>,
+    logits: Option<Map<f32>>,
     out: &mut Outputs,
 ) -> Result<(), Error> {
     let (h, w, [_, wp]) = (pad.height, pad.width, pad.padded);
-    let buf = ctx.arena.get(Map {
-        off: 0,
-        c: 1,
-        h: 1,
-        w: ctx.arena.mark(),
-    })?;
-    let crop = |m: Map, c: usize, y: usize| -> Result<&[f32], Error> {
+    let buf = ctx.arena.in_use();
+    let crop = |m: Map<f32>, c: usize, y: usize| -> Result<&[f32], Error> {
         let plane = view(buf, m)?
             .get(c * m.plane()..(c + 1) * m.plane())
             .ok_or(Error::Layout)?;

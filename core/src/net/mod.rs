@@ -101,6 +101,9 @@ enum Network<'a> {
     Int8(Int8Model<'a>),
 }
 
+/// The f32 scratch is one packed stack of floats.
+const GRANULE: usize = size_of::<f32>();
+
 /// The size every tensor lookup is checked at when a model is loaded.
 const PLAN_PROBE: usize = 64;
 
@@ -117,7 +120,7 @@ impl<'a> Model<'a> {
         }
         let pad = Padding::new(PLAN_PROBE, PLAN_PROBE)?;
         let mut quiet = ();
-        let mut ctx = Ctx::new(&file, Arena::planner(), &mut quiet);
+        let mut ctx = Ctx::new(&file, Arena::planner(GRANULE), &mut quiet);
         forward(&mut ctx, &pad, None, None)?;
         if let Some(name) = ctx.unused() {
             return Err(Error::UnusedTensor {
@@ -148,9 +151,9 @@ impl<'a> Model<'a> {
         };
         let pad = Padding::new(height, width)?;
         let mut quiet = ();
-        let mut ctx = Ctx::new(file, Arena::planner(), &mut quiet);
+        let mut ctx = Ctx::new(file, Arena::planner(GRANULE), &mut quiet);
         forward(&mut ctx, &pad, None, None)?;
-        Ok(ctx.arena.high_water())
+        Ok(ctx.arena.high_water() / 4)
     }
 
     /// Exact scratch size in bytes for an input of `height` × `width`.
@@ -184,10 +187,10 @@ impl<'a> Model<'a> {
                 got: scratch.len() * 4,
             });
         }
-        let mut ctx = Ctx::new(file, Arena::new(scratch), observer);
+        let mut ctx = Ctx::new(file, Arena::new(scratch, GRANULE), observer);
         forward(&mut ctx, &pad, Some((left, right)), Some(outputs))?;
         Ok(Stats {
-            scratch_high_water: ctx.arena.high_water() * 4,
+            scratch_high_water: ctx.arena.high_water(),
         })
     }
 }
@@ -246,12 +249,12 @@ fn forward(
 /// (the largest stage) runs.
 fn compact(
     ctx: &mut Ctx,
-    disparity: Option<Map>,
-    fused: &mut [Map; ffa::LEVELS],
-) -> Result<Option<Map>, Error> {
+    disparity: Option<Map<f32>>,
+    fused: &mut [Map<f32>; ffa::LEVELS],
+) -> Result<Option<Map<f32>>, Error> {
     let moved = match disparity {
         Some(d) => {
-            let to = Map { off: 0, ..d };
+            let to = d.at(0);
             ctx.arena.copy(d, to)?;
             Some(to)
         }
@@ -272,8 +275,8 @@ fn stereo_branch(
     cfg: &Config,
     prefix: &Name,
     features: &encoder::Features,
-    right: Map,
-) -> Result<Map, Error> {
+    right: Map<f32>,
+) -> Result<Map<f32>, Error> {
     let mark = ctx.arena.mark();
     let f3r = encoder::right_layer3(ctx, cfg, prefix, right)?;
     let fmap2 = encoder::matching(ctx, cfg, prefix, f3r)?;

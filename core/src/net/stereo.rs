@@ -10,7 +10,6 @@ use crate::net::blocks::Ctx;
 use crate::net::corr::Pyramid;
 use crate::net::update::State;
 use crate::net::upsample;
-use crate::ops::act;
 
 /// Runs `cfg.update.test_iters` refinements and returns the full-resolution disparity of the
 /// padded input, allocated above the caller's mark (the iteration temporaries are released).
@@ -19,7 +18,7 @@ pub fn iterate(
     cfg: &Config,
     pyramid: &Pyramid,
     state: &State,
-) -> Result<Map, Error> {
+) -> Result<Map<f32>, Error> {
     let (h, w) = state
         .hidden
         .first()
@@ -41,7 +40,7 @@ pub fn iterate(
             }
         }
         let (delta, mask) = state.update(ctx, cfg, corr, flow, last)?;
-        act::zip(&mut ctx.arena, flow, delta, |f, d| f + d)?;
+        ctx.arena.zip(flow, delta, |f, d| f + d)?;
         ctx.tap(&Name::from("stereo.flow"), flow)?;
         match mask {
             Some(mask) => {

@@ -7,7 +7,7 @@ use crate::arena::Map;
 use crate::config::Config;
 use crate::name::Name;
 use crate::net::blocks::Ctx;
-use crate::ops::act::{self, sigmoid, tanh};
+use crate::ops::act::{sigmoid, tanh};
 use crate::ops::pool::avg_pool_3x3s2;
 use crate::ops::resize::bilinear;
 
@@ -19,8 +19,8 @@ pub const MAX_LEVELS: usize = 3;
 
 /// The GRU states and their gate context ([cz | cr | cq], 3·hidden channels), finest first.
 pub struct State {
-    pub hidden: [Option<Map>; MAX_LEVELS],
-    pub context: [Option<Map>; MAX_LEVELS],
+    pub hidden: [Option<Map<f32>>; MAX_LEVELS],
+    pub context: [Option<Map<f32>>; MAX_LEVELS],
     pub levels: usize,
 }
 
@@ -31,7 +31,7 @@ fn prefix() -> Name {
 
 /// Motion features of the finest GRU: relu(fuse([c, f])) with c and f the correlation and
 /// flow branches; the GRU reads them followed by the raw flow.
-fn motion(ctx: &mut Ctx, cfg: &Config, corr: Map, flow: Map) -> Result<Map, Error> {
+fn motion(ctx: &mut Ctx, cfg: &Config, corr: Map<f32>, flow: Map<f32>) -> Result<Map<f32>, Error> {
     let m = cfg.update.motion;
     let p = prefix().join("motion");
     let mark = ctx.arena.mark();
@@ -48,10 +48,10 @@ fn motion(ctx: &mut Ctx, cfg: &Config, corr: Map, flow: Map) -> Result<Map, Erro
 fn conv_relu(
     ctx: &mut Ctx,
     name: &Name,
-    inputs: &[Map],
+    inputs: &[Map<f32>],
     cout: usize,
     k: usize,
-) -> Result<Map, Error> {
+) -> Result<Map<f32>, Error> {
     let y = ctx.conv(name, inputs, cout, k, 1, true)?;
     ctx.relu(y)?;
     ctx.tap(name, y)?;
@@ -60,7 +60,13 @@ fn conv_relu(
 
 /// h ← h + z·(q − h), z, r = σ(conv([h, x]) + c_z|r), q = tanh(conv([r·h, x]) + cq), with x
 /// the concatenation of `inputs`; the new state is written over `h`.
-fn gru(ctx: &mut Ctx, name: &Name, h: Map, context: Map, inputs: &[Map]) -> Result<(), Error> {
+fn gru(
+    ctx: &mut Ctx,
+    name: &Name,
+    h: Map<f32>,
+    context: Map<f32>,
+    inputs: &[Map<f32>],
+) -> Result<(), Error> {
     let n = h.c;
     let mut hx = [h; 4];
     let parts = inputs.len() + 1;
@@ -69,22 +75,23 @@ fn gru(ctx: &mut Ctx, name: &Name, h: Map, context: Map, inputs: &[Map]) -> Resu
     }
     hx[1..parts].copy_from_slice(inputs);
     let mark = ctx.arena.mark();
-    let gate = |ctx: &mut Ctx, conv: &str, hx: &[Map], i: usize, f: fn(f32) -> f32| {
+    let gate = |ctx: &mut Ctx, conv: &str, hx: &[Map<f32>], i: usize, f: fn(f32) -> f32| {
         let conv = name.join(conv);
         let g = ctx.conv(&conv, hx, n, 3, 1, true)?;
         ctx.tap(&conv, g)?;
-        act::zip(&mut ctx.arena, g, context.channels(i * n, n)?, |g, c| g + c)?;
-        act::map(&mut ctx.arena, g, f)?;
-        Ok::<Map, Error>(g)
+        ctx.arena
+            .zip(g, context.channels(i * n, n)?, |g, c| g + c)?;
+        ctx.arena.map(g, f)?;
+        Ok::<Map<f32>, Error>(g)
     };
     let z = gate(ctx, "convz", &hx[..parts], 0, sigmoid)?;
     let r = gate(ctx, "convr", &hx[..parts], 1, sigmoid)?;
-    act::zip(&mut ctx.arena, r, h, |r, h| r * h)?;
+    ctx.arena.zip(r, h, |r, h| r * h)?;
     hx[0] = r;
     let q = gate(ctx, "convq", &hx[..parts], 2, tanh)?;
-    act::zip(&mut ctx.arena, q, h, |q, h| q - h)?;
-    act::zip(&mut ctx.arena, q, z, |d, z| z * d)?;
-    act::zip(&mut ctx.arena, q, h, |d, h| h + d)?;
+    ctx.arena.zip(q, h, |q, h| q - h)?;
+    ctx.arena.zip(q, z, |d, z| z * d)?;
+    ctx.arena.zip(q, h, |d, h| h + d)?;
     ctx.arena.copy(q, h)?;
     ctx.tap(name, h)?;
     ctx.arena.release(mark);
@@ -92,7 +99,7 @@ fn gru(ctx: &mut Ctx, name: &Name, h: Map, context: Map, inputs: &[Map]) -> Resu
 }
 
 impl State {
-    fn level(&self, k: usize) -> Result<(Map, Map), Error> {
+    fn level(&self, k: usize) -> Result<(Map<f32>, Map<f32>), Error> {
         match (self.hidden.get(k), self.context.get(k)) {
             (Some(Some(h)), Some(Some(c))) => Ok((*h, *c)),
             _ => Err(Error::Layout),
@@ -101,7 +108,7 @@ impl State {
 
     /// Updates level k from `below` (the pooled state of level k − 1, or the motion features
     /// and flow for level 0) and the state of level k + 1 resized to level k.
-    fn step(&self, ctx: &mut Ctx, k: usize, below: &[Map]) -> Result<(), Error> {
+    fn step(&self, ctx: &mut Ctx, k: usize, below: &[Map<f32>]) -> Result<(), Error> {
         let (h, c) = self.level(k)?;
         let mark = ctx.arena.mark();
         let mut inputs = [h; 3];
@@ -138,10 +145,10 @@ impl State {
         &self,
         ctx: &mut Ctx,
         cfg: &Config,
-        corr: Map,
-        flow: Map,
+        corr: Map<f32>,
+        flow: Map<f32>,
         mask: bool,
-    ) -> Result<(Map, Option<Map>), Error> {
+    ) -> Result<(Map<f32>, Option<Map<f32>>), Error> {
         self.refresh_coarse(ctx, self.levels - 1)?;
         let mark = ctx.arena.mark();
         let features = motion(ctx, cfg, corr, flow)?;
@@ -155,7 +162,7 @@ impl State {
             let conv2 = p.join("conv2");
             let y = ctx.conv(&conv2, &[y], out, k2, 1, true)?;
             if name == "mask_head" {
-                act::map(&mut ctx.arena, y, |v| v * MASK_SCALE)?;
+                ctx.arena.map(y, |v| v * MASK_SCALE)?;
             }
             ctx.tap(&conv2, y)?;
             ctx.arena.keep(mark, y)

@@ -8,12 +8,17 @@ use crate::net::blocks::Ctx;
 
 /// −(convex upsampling of f·flow): positive disparity [1, f·h, f·w] from the x-flow [1, h, w]
 /// and the mask logits [9·f², h, w] (channel k·f² + i·f + j: neighbour k of sub-pixel (i, j)).
-pub fn disparity(ctx: &mut Ctx, flow: Map, mask: Map, f: usize) -> Result<Map, Error> {
+pub fn disparity(
+    ctx: &mut Ctx,
+    flow: Map<f32>,
+    mask: Map<f32>,
+    f: usize,
+) -> Result<Map<f32>, Error> {
     let (h, w) = (flow.h, flow.w);
     if mask.c != 9 * f * f || !mask.same_size(&flow) || flow.c != 1 {
         return Err(Error::Layout);
     }
-    let out = ctx.arena.alloc(1, f * h, f * w)?;
+    let out = ctx.arena.alloc::<f32>(1, f * h, f * w)?;
     if ctx.arena.planning() {
         return Ok(out);
     }

@@ -1,15 +1,4 @@
-//! Element-wise operations, in place on the scratch buffer.
-
-use crate::Error;
-use crate::arena::{Arena, Map};
-
-/// Applies `f` to every element of `x`.
-pub fn map(arena: &mut Arena, x: Map, f: impl Fn(f32) -> f32) -> Result<(), Error> {
-    if !arena.planning() {
-        arena.get_mut(x)?.iter_mut().for_each(|v| *v = f(*v));
-    }
-    Ok(())
-}
+//! The activations of the f32 network (applied in place with `Arena::map` / `Arena::zip`).
 
 pub fn relu(v: f32) -> f32 {
     v.max(0.0)
@@ -27,21 +16,4 @@ pub fn sigmoid(v: f32) -> f32 {
 
 pub fn tanh(v: f32) -> f32 {
     libm::tanhf(v)
-}
-
-/// dst ← f(dst, src) element-wise; equal lengths.
-pub fn zip(
-    arena: &mut Arena,
-    dst: Map,
-    src: Map,
-    f: impl Fn(f32, f32) -> f32,
-) -> Result<(), Error> {
-    if dst.len() != src.len() {
-        return Err(Error::Layout);
-    }
-    if !arena.planning() {
-        let (d, s) = arena.pair(dst, src)?;
-        d.iter_mut().zip(s).for_each(|(d, &s)| *d = f(*d, s));
-    }
-    Ok(())
 }

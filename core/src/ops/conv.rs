@@ -15,11 +15,11 @@ pub const fn out_side(n: usize, k: usize, stride: usize) -> usize {
 /// `bias` [cout]. Weights and accumulators of a block of output channels live above the output.
 pub fn conv2d(
     arena: &mut Arena,
-    inputs: &[Map],
+    inputs: &[Map<f32>],
     weight: &Tensor,
     bias: Option<&Tensor>,
     stride: usize,
-) -> Result<Map, Error> {
+) -> Result<Map<f32>, Error> {
     let [cout, cin, kh, kw] = weight.shape.dims;
     let first = inputs.first().ok_or(Error::Layout)?;
     let (h, w) = (first.h, first.w);
@@ -37,11 +37,11 @@ pub fn conv2d(
         return Err(Error::Layout);
     }
     let (ho, wo) = (out_side(h, k, stride), out_side(w, k, stride));
-    let out = arena.alloc(cout, ho, wo)?;
+    let out = arena.alloc::<f32>(cout, ho, wo)?;
     let block = BLOCK.min(cout);
     let wlen = cin * k * k;
     // Weights of `block` output channels and one accumulator row per channel.
-    let tmp = arena.alloc(1, block, wlen + wo)?;
+    let tmp = arena.alloc::<f32>(1, block, wlen + wo)?;
     if arena.planning() {
         arena.release(tmp.off);
         return Ok(out);
@@ -225,11 +225,11 @@ pub(crate) mod tests {
             let mut bytes = [0u8; 4 * 2 * 2 * 49];
             let weight = tensor(&mut bytes[..wt.len() * 4], wt, &[cout, 2, k, k]);
             let mut buf = [0.0f32; 256];
-            let mut arena = Arena::new(&mut buf);
+            let mut arena = Arena::new(&mut buf, 4);
             // The two input channels as two separate maps (the concatenation path).
-            let a = arena.alloc(1, 5, 4).unwrap();
+            let a = arena.alloc::<f32>(1, 5, 4).unwrap();
             arena.get_mut(a).unwrap().copy_from_slice(&x[..20]);
-            let b = arena.alloc(1, 5, 4).unwrap();
+            let b = arena.alloc::<f32>(1, 5, 4).unwrap();
             arena.get_mut(b).unwrap().copy_from_slice(&x[20..]);
             let out = conv2d(&mut arena, &[a, b], &weight, None, s).unwrap();
             let want = naive(&x, [2, 5, 4], wt, cout, k, s);

@@ -15,7 +15,7 @@ pub struct BatchNorm<'t, 'a> {
 }
 
 /// In place: (x − mean) / √(var + ε) · γ + β per channel (Burn's order of operations).
-pub fn batch_norm(arena: &mut Arena, x: Map, bn: &BatchNorm) -> Result<(), Error> {
+pub fn batch_norm(arena: &mut Arena, x: Map<f32>, bn: &BatchNorm) -> Result<(), Error> {
     if arena.planning() {
         return Ok(());
     }
@@ -38,7 +38,7 @@ pub fn batch_norm(arena: &mut Arena, x: Map, bn: &BatchNorm) -> Result<(), Error
 }
 
 /// In place: each channel normalised by its own mean and biased variance over the plane.
-pub fn instance_norm(arena: &mut Arena, x: Map, epsilon: f32) -> Result<(), Error> {
+pub fn instance_norm(arena: &mut Arena, x: Map<f32>, epsilon: f32) -> Result<(), Error> {
     if arena.planning() {
         return Ok(());
     }

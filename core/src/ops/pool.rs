@@ -7,9 +7,9 @@ use crate::ops::conv::out_side;
 
 /// 3×3 windows, stride 2, padding 1: max over the inside cells (padding is −∞), or the sum of
 /// the inside cells / 9 (padding counts as zero cells, PyTorch's count_include_pad).
-fn pool3x3s2(arena: &mut Arena, x: Map, max: bool) -> Result<Map, Error> {
+fn pool3x3s2(arena: &mut Arena, x: Map<f32>, max: bool) -> Result<Map<f32>, Error> {
     let (ho, wo) = (out_side(x.h, 3, 2), out_side(x.w, 3, 2));
-    let out = arena.alloc(x.c, ho, wo)?;
+    let out = arena.alloc::<f32>(x.c, ho, wo)?;
     if arena.planning() {
         return Ok(out);
     }
@@ -35,19 +35,19 @@ fn pool3x3s2(arena: &mut Arena, x: Map, max: bool) -> Result<Map, Error> {
     Ok(out)
 }
 
-pub fn max_pool_3x3s2(arena: &mut Arena, x: Map) -> Result<Map, Error> {
+pub fn max_pool_3x3s2(arena: &mut Arena, x: Map<f32>) -> Result<Map<f32>, Error> {
     pool3x3s2(arena, x, true)
 }
 
-pub fn avg_pool_3x3s2(arena: &mut Arena, x: Map) -> Result<Map, Error> {
+pub fn avg_pool_3x3s2(arena: &mut Arena, x: Map<f32>) -> Result<Map<f32>, Error> {
     pool3x3s2(arena, x, false)
 }
 
 /// Rows of `x` ([rows, w] viewed as c·h rows) halved along x: the mean of each column pair, an
 /// odd last column dropped.
-pub fn halve_width(arena: &mut Arena, x: Map) -> Result<Map, Error> {
+pub fn halve_width(arena: &mut Arena, x: Map<f32>) -> Result<Map<f32>, Error> {
     let wo = x.w / 2;
-    let out = arena.alloc(x.c, x.h, wo)?;
+    let out = arena.alloc::<f32>(x.c, x.h, wo)?;
     if arena.planning() || wo == 0 {
         return Ok(out);
     }

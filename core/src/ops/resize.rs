@@ -15,7 +15,7 @@ fn source(o: usize, n_in: usize, n_out: usize) -> (usize, usize, f32) {
 }
 
 /// `x` resized to h × w.
-pub fn bilinear(arena: &mut Arena, x: Map, h: usize, w: usize) -> Result<Map, Error> {
+pub fn bilinear(arena: &mut Arena, x: Map<f32>, h: usize, w: usize) -> Result<Map<f32>, Error> {
     bilinear_rows(arena, x, h, w, 0..h)
 }
 
@@ -23,16 +23,16 @@ pub fn bilinear(arena: &mut Arena, x: Map, h: usize, w: usize) -> Result<Map, Er
 /// through a large output band by band).
 pub fn bilinear_rows(
     arena: &mut Arena,
-    x: Map,
+    x: Map<f32>,
     h: usize,
     w: usize,
     rows: core::ops::Range<usize>,
-) -> Result<Map, Error> {
+) -> Result<Map<f32>, Error> {
     if x.h == 0 || x.w == 0 || rows.end > h || rows.start > rows.end {
         return Err(Error::Layout);
     }
     let n = rows.end - rows.start;
-    let out = arena.alloc(x.c, n, w)?;
+    let out = arena.alloc::<f32>(x.c, n, w)?;
     if arena.planning() {
         return Ok(out);
     }

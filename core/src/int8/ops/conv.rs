@@ -14,8 +14,9 @@
 
 use super::Requant;
 use crate::Error;
+use crate::arena::{Arena, Map, view};
 use crate::file::Tensor;
-use crate::int8::arena::{Elem, QArena, QMap, view};
+use crate::int8::ops::Int;
 use crate::name::Name;
 use crate::ops::conv::out_side;
 
@@ -129,36 +130,36 @@ pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
 /// `p` over the concatenation of `inputs` (equal sizes, Σc = cin) with `stride`; each
 /// output value is `out(requant(acc, m[o], t[o]))`. The accumulator rows, the block's packed
 /// weights, the row table and the ring of padded input rows live above the output.
-pub fn conv<T: Elem>(
-    arena: &mut QArena,
-    inputs: &[QMap<i8>],
+pub fn conv<T: Int>(
+    arena: &mut Arena,
+    inputs: &[Map<i8>],
     p: &ConvParams,
     stride: usize,
     out: impl Fn(i64) -> T,
-) -> Result<QMap<T>, Error> {
+) -> Result<Map<T>, Error> {
     conv_with(arena, inputs, p, stride, out, true)
 }
 
 /// [`conv`] on the portable kernel only (what non-x86 targets run; tests and benchmarks).
-pub fn conv_portable<T: Elem>(
-    arena: &mut QArena,
-    inputs: &[QMap<i8>],
+pub fn conv_portable<T: Int>(
+    arena: &mut Arena,
+    inputs: &[Map<i8>],
     p: &ConvParams,
     stride: usize,
     out: impl Fn(i64) -> T,
-) -> Result<QMap<T>, Error> {
+) -> Result<Map<T>, Error> {
     conv_with(arena, inputs, p, stride, out, false)
 }
 
 /// [`conv`], with the SIMD kernel allowed (`simd`) or the portable one forced (tests).
-fn conv_with<T: Elem>(
-    arena: &mut QArena,
-    inputs: &[QMap<i8>],
+fn conv_with<T: Int>(
+    arena: &mut Arena,
+    inputs: &[Map<i8>],
     p: &ConvParams,
     stride: usize,
     out: impl Fn(i64) -> T,
     simd: bool,
-) -> Result<QMap<T>, Error> {
+) -> Result<Map<T>, Error> {
     let first = inputs.first().ok_or(Error::Layout)?;
     let (h, w, k, cin) = (first.h, first.w, p.k, p.cin);
     let given: usize = inputs.iter().map(|m| m.c).sum();
@@ -333,6 +334,7 @@ mod tests {
     use super::*;
     use crate::Shape;
     use crate::file::DType;
+    use crate::int8::ALIGN;
     use crate::int8::ops::testing::Rng;
     use std::vec::Vec;
 
@@ -444,7 +446,7 @@ mod tests {
             let lo = if relu { z_out } else { -128 };
 
             let mut buf = std::vec![0.0f32; 1 << 16];
-            let mut arena = QArena::new(&mut buf);
+            let mut arena = Arena::new(&mut buf, ALIGN);
             let mut maps = Vec::new();
             let mut at = 0;
             for &pc in &parts {
@@ -473,7 +475,7 @@ mod tests {
             arena.release(mark);
             let out = conv(&mut arena, &maps, &params, s, rule).unwrap();
             assert_eq!(arena.high_water(), {
-                let mut plan = QArena::planner();
+                let mut plan = Arena::planner(ALIGN);
                 for &pc in &parts {
                     plan.alloc::<i8>(pc, h, w).unwrap();
                 }
@@ -502,7 +504,7 @@ mod tests {
     #[test]
     fn refuses_a_bad_multiplier_and_a_shape_mismatch() {
         let mut buf = [0.0f32; 64];
-        let mut arena = QArena::new(&mut buf);
+        let mut arena = Arena::new(&mut buf, ALIGN);
         let x = arena.filled::<i8>(2, 2, 2, 3).unwrap();
         let (b, r) = (le(&[0]), le(&[(1 << 30) - 1, 8]));
         let wt = [1i8; 2];

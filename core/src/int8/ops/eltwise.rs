@@ -3,8 +3,9 @@
 
 use super::{Requant, zero_point};
 use crate::Error;
+use crate::arena::{Arena, Map, view};
 use crate::file::Tensor;
-use crate::int8::arena::{Elem, QArena, QMap, view};
+use crate::int8::ops::Int;
 use crate::name::Name;
 
 fn bad(t: &Tensor) -> Error {
@@ -61,13 +62,13 @@ impl AddParams {
 
 /// x ⊕ y written over `x` (`into_x`) or `y`; with `relu` the output is clamped at z_o.
 pub fn add(
-    arena: &mut QArena,
+    arena: &mut Arena,
     p: &AddParams,
-    x: QMap<i8>,
-    y: QMap<i8>,
+    x: Map<i8>,
+    y: Map<i8>,
     into_x: bool,
     relu: bool,
-) -> Result<QMap<i8>, Error> {
+) -> Result<Map<i8>, Error> {
     if x.len() != y.len() {
         return Err(Error::Layout);
     }
@@ -122,7 +123,7 @@ impl Point {
 }
 
 /// The point applied to every element of `v` (i16 or i32), as a new int8 map.
-pub fn point<T: Elem>(arena: &mut QArena, p: &Point, v: QMap<T>) -> Result<QMap<i8>, Error> {
+pub fn point<T: Int>(arena: &mut Arena, p: &Point, v: Map<T>) -> Result<Map<i8>, Error> {
     let out = arena.alloc::<i8>(v.c, v.h, v.w)?;
     if arena.planning() {
         return Ok(out);
@@ -132,31 +133,6 @@ pub fn point<T: Elem>(arena: &mut QArena, p: &Point, v: QMap<T>) -> Result<QMap<
         *d = p.apply(Into::<i64>::into(s) as i32);
     }
     Ok(out)
-}
-
-/// Applies `f` to every element of `x`.
-pub fn map<T: Elem>(arena: &mut QArena, x: QMap<T>, f: impl Fn(T) -> T) -> Result<(), Error> {
-    if !arena.planning() {
-        arena.get_mut(x)?.iter_mut().for_each(|v| *v = f(*v));
-    }
-    Ok(())
-}
-
-/// dst ← f(dst, src) element-wise; equal lengths, no overlap.
-pub fn zip<T: Elem, U: Elem>(
-    arena: &mut QArena,
-    dst: QMap<T>,
-    src: QMap<U>,
-    f: impl Fn(T, U) -> T,
-) -> Result<(), Error> {
-    if dst.len() != src.len() {
-        return Err(Error::Layout);
-    }
-    if !arena.planning() {
-        let (d, s) = arena.pair(dst, src)?;
-        d.iter_mut().zip(s).for_each(|(d, &s)| *d = f(*d, s));
-    }
-    Ok(())
 }
 
 /// The GRU's Q0.15 product `rshr(a·b, 15)` (r·h).
@@ -192,6 +168,7 @@ mod tests {
     use super::*;
     use crate::Shape;
     use crate::file::DType;
+    use crate::int8::ALIGN;
     use crate::int8::ops::testing::Rng;
     use std::vec::Vec;
 
@@ -232,7 +209,7 @@ mod tests {
             let ys: Vec<i8> = (0..n).map(|_| rng.i8_edgy(zy)).collect();
             let (into_x, relu) = (case % 2 == 0, case % 3 == 0);
             let mut buf = [0.0f32; 64];
-            let mut arena = QArena::new(&mut buf);
+            let mut arena = Arena::new(&mut buf, ALIGN);
             let x = arena.alloc::<i8>(1, 1, n).unwrap();
             let y = arena.alloc::<i8>(1, 1, n).unwrap();
             arena.get_mut(x).unwrap().copy_from_slice(&xs);
@@ -279,7 +256,7 @@ mod tests {
                 })
                 .collect();
             let mut buf = [0.0f32; 64];
-            let mut arena = QArena::new(&mut buf);
+            let mut arena = Arena::new(&mut buf, ALIGN);
             let v = arena.alloc::<i32>(1, 1, n).unwrap();
             arena.get_mut(v).unwrap().copy_from_slice(&vs);
             let out = point(&mut arena, &p, v).unwrap();

@@ -14,6 +14,36 @@ pub mod table;
 #[cfg(test)]
 pub(crate) mod testing;
 
+use crate::arena::Elem;
+
+/// An integer element type of the scheme's maps (i8, i16, i32).
+pub trait Int: Elem + Into<i64> {
+    /// The element's range, for saturating casts from i64.
+    const LO: i64;
+    const HI: i64;
+    /// `v` clamped to the type (sat8 / sat16 / sat32).
+    fn sat(v: i64) -> Self {
+        // In range after the clamp, so the cast is exact.
+        Self::from_i64(v.clamp(Self::LO, Self::HI))
+    }
+    fn from_i64(v: i64) -> Self;
+}
+
+macro_rules! int {
+    ($t:ty) => {
+        impl Int for $t {
+            const LO: i64 = <$t>::MIN as i64;
+            const HI: i64 = <$t>::MAX as i64;
+            fn from_i64(v: i64) -> Self {
+                v as $t
+            }
+        }
+    };
+}
+int!(i8);
+int!(i16);
+int!(i32);
+
 /// `(x + 2^(t−1)) >> t` (arithmetic shift: round half up), 1 ≤ t ≤ 62, computed as
 /// `(x >> t) + bit t−1 of x`, which never overflows.
 pub const fn rshr(x: i64, t: u32) -> i64 {

@@ -2,16 +2,17 @@
 //! sums (i16 state → i32; padding counts as 0, the 1/9 is in the next multiplier).
 
 use crate::Error;
-use crate::int8::arena::{Elem, QArena, QMap, view};
+use crate::arena::{Arena, Map, view};
+use crate::int8::ops::Int;
 use crate::ops::conv::out_side;
 
 /// 3×3 windows, stride 2, padding 1: `fold` over the inside cells of each window from `init`.
-fn pool3x3s2<T: Elem, U: Elem>(
-    arena: &mut QArena,
-    x: QMap<T>,
+fn pool3x3s2<T: Int, U: Int>(
+    arena: &mut Arena,
+    x: Map<T>,
     init: U,
     fold: impl Fn(U, T) -> U,
-) -> Result<QMap<U>, Error> {
+) -> Result<Map<U>, Error> {
     let (ho, wo) = (out_side(x.h, 3, 2), out_side(x.w, 3, 2));
     let out = arena.alloc::<U>(x.c, ho, wo)?;
     if arena.planning() || x.is_empty() {
@@ -41,12 +42,12 @@ fn pool3x3s2<T: Elem, U: Elem>(
 }
 
 /// Max over the inside cells (padding never wins).
-pub fn max_pool_3x3s2(arena: &mut QArena, x: QMap<i8>) -> Result<QMap<i8>, Error> {
+pub fn max_pool_3x3s2(arena: &mut Arena, x: Map<i8>) -> Result<Map<i8>, Error> {
     pool3x3s2(arena, x, i8::MIN, i8::max)
 }
 
 /// Sums of the inside cells (the padding's cells are 0).
-pub fn sum_pool_3x3s2(arena: &mut QArena, x: QMap<i16>) -> Result<QMap<i32>, Error> {
+pub fn sum_pool_3x3s2(arena: &mut Arena, x: Map<i16>) -> Result<Map<i32>, Error> {
     pool3x3s2(arena, x, 0i32, |s, v| s + i32::from(v))
 }
 
@@ -54,6 +55,7 @@ pub fn sum_pool_3x3s2(arena: &mut QArena, x: QMap<i16>) -> Result<QMap<i32>, Err
 mod tests {
     extern crate std;
     use super::*;
+    use crate::int8::ALIGN;
     use crate::int8::ops::testing::Rng;
     use std::vec::Vec;
 
@@ -84,7 +86,7 @@ mod tests {
             let x8: Vec<i8> = (0..c * h * w).map(|_| rng.i8_edgy(-128)).collect();
             let x16: Vec<i16> = (0..c * h * w).map(|_| rng.i16_edgy()).collect();
             let mut buf = std::vec![0.0f32; 1024];
-            let mut arena = QArena::new(&mut buf);
+            let mut arena = Arena::new(&mut buf, ALIGN);
             let a = arena.alloc::<i8>(c, h, w).unwrap();
             arena.get_mut(a).unwrap().copy_from_slice(&x8);
             let b = arena.alloc::<i16>(c, h, w).unwrap();

@@ -4,7 +4,8 @@
 
 use super::rshr;
 use crate::Error;
-use crate::int8::arena::{Elem, QArena, QMap, view};
+use crate::arena::{Arena, Map, view};
+use crate::int8::ops::Int;
 
 /// Fraction bits of the interpolation weight.
 pub const F: u32 = 15;
@@ -33,25 +34,20 @@ fn lerp(a: i64, b: i64, w: i64) -> i64 {
 }
 
 /// `x` resized to h × w.
-pub fn bilinear<T: Elem>(
-    arena: &mut QArena,
-    x: QMap<T>,
-    h: usize,
-    w: usize,
-) -> Result<QMap<T>, Error> {
+pub fn bilinear<T: Int>(arena: &mut Arena, x: Map<T>, h: usize, w: usize) -> Result<Map<T>, Error> {
     bilinear_rows(arena, x, h, w, 0..h)
 }
 
 /// Rows `rows` of `x` resized to h × w, as a map of `rows.len()` rows. Each output value is
 /// the y-interpolation of two x-interpolated (and rounded) input rows, which is what the
 /// full x pass followed by the y pass gives.
-pub fn bilinear_rows<T: Elem>(
-    arena: &mut QArena,
-    x: QMap<T>,
+pub fn bilinear_rows<T: Int>(
+    arena: &mut Arena,
+    x: Map<T>,
     h: usize,
     w: usize,
     rows: core::ops::Range<usize>,
-) -> Result<QMap<T>, Error> {
+) -> Result<Map<T>, Error> {
     if x.h == 0 || x.w == 0 || rows.end > h || rows.start > rows.end {
         return Err(Error::Layout);
     }
@@ -83,6 +79,7 @@ pub fn bilinear_rows<T: Elem>(
 mod tests {
     extern crate std;
     use super::*;
+    use crate::int8::ALIGN;
     use crate::int8::ops::testing::Rng;
     use std::vec::Vec;
 
@@ -117,7 +114,7 @@ mod tests {
         out
     }
 
-    fn check<T: Elem>(rng: &mut Rng, draw: impl Fn(&mut Rng) -> T) {
+    fn check<T: Int>(rng: &mut Rng, draw: impl Fn(&mut Rng) -> T) {
         for _ in 0..150 {
             let (c, h, w) = (
                 rng.range(1, 2) as usize,
@@ -127,7 +124,7 @@ mod tests {
             let (ho, wo) = (rng.range(1, 15) as usize, rng.range(1, 15) as usize);
             let v: Vec<T> = (0..c * h * w).map(|_| draw(rng)).collect();
             let mut buf = std::vec![0.0f32; 2048];
-            let mut arena = QArena::new(&mut buf);
+            let mut arena = Arena::new(&mut buf, ALIGN);
             let x = arena.alloc::<T>(c, h, w).unwrap();
             arena.get_mut(x).unwrap().copy_from_slice(&v);
             let full = bilinear(&mut arena, x, ho, wo).unwrap();
