@@ -6,12 +6,14 @@
 //! S3M-Net inference core: `#![no_std]`, never `alloc`, no panics on any input.
 //!
 //! This crate holds everything that must run inside a vehicle's ECU image: the weight-file
-//! reader ([`file`]), the network's geometry ([`config`]), the f32 forward pass ([`net`]: one
-//! module per concept of the paper, over the kernels in [`ops`] and one scratch stack,
-//! [`arena`]), its integer twin ([`int8`], docs/int8-scheme.md), the class tables and the paper's evaluation metrics (Sect. IV-C, decisions
-//! 14–15). All errors are values of [`Error`].
+//! reader ([`file`]), the network's geometry ([`config`]), the forward pass written once
+//! ([`net`]: one module per concept of the paper, over one scratch stack, [`arena`]) in two
+//! arithmetics ([`arith`]: f32 over the kernels in [`ops`], and the integer scheme of
+//! docs/int8-scheme.md over [`int8::ops`]), the class tables and the paper's evaluation
+//! metrics (Sect. IV-C, decisions 14–15). All errors are values of [`Error`].
 
 pub mod arena;
+pub mod arith;
 pub mod classes;
 pub mod config;
 pub mod error;

@@ -4,47 +4,49 @@
 
 use crate::Error;
 use crate::arena::Map;
+use crate::arith::{Arith, Conv, Disp, Feat};
 use crate::config::{BlockKind, Config, Fusion, Norm};
 use crate::name::Name;
-use crate::net::blocks::Ctx;
+use crate::net::blocks::{Ctx, conv_norm_relu, resnet_block};
 use crate::net::encoder::Features;
-use crate::ops::pool::max_pool_3x3s2;
 
 /// Number of fused levels (1/2 … 1/32), the decoder's depth.
 pub const LEVELS: usize = 5;
 
 /// E^D_1..5 of the positive disparity `disparity` [1, H, W].
-fn disparity_encoder(
+fn disparity_encoder<A: Arith>(
     ctx: &mut Ctx,
     cfg: &Config,
-    disparity: Map<f32>,
-) -> Result<[Map<f32>; LEVELS], Error> {
+    disparity: Disp<A>,
+) -> Result<[Feat<A>; LEVELS], Error> {
     let e = &cfg.ffa.disparity_encoder;
     let p = Name::from("ffa.disparity_encoder");
-    let max = cfg.max_disparity;
     let mark = ctx.arena.mark();
-    let d = ctx.arena.alloc::<f32>(1, disparity.h, disparity.w)?;
-    ctx.arena.copy(disparity, d)?;
-    ctx.arena.map(d, |v| v / max)?;
+    let d = A::disparity_features(ctx, disparity, cfg.max_disparity)?;
     ctx.tap(&Name::from("ffa.disparity"), d)?;
-    let stem_name = p.join("stem");
-    let stem = ctx.conv(&stem_name, &[d], e.stem, 7, 2, false)?;
-    ctx.norm(&p.join("stem_norm"), Norm::Batch, stem)?;
-    ctx.relu(stem)?;
-    ctx.tap(&stem_name, stem)?;
+    let bn = p.join("stem_norm");
+    let stem = Conv::new(e.stem, 7)
+        .stride(2)
+        .no_bias()
+        .norm(&bn, Norm::Batch);
+    let stem = A::conv(ctx, &p.join("stem"), &[d], stem.relu())?;
     let stem = ctx.arena.keep(mark, stem)?;
     let mut out = [stem; LEVELS];
     let mark = ctx.arena.mark();
-    let mut x = max_pool_3x3s2(&mut ctx.arena, stem)?;
+    let mut x = A::max_pool(ctx, stem)?;
     for s in 0..4 {
         let stage = p.join("stages").index(s);
         for b in 0..e.blocks[s] {
             let stride = if s > 0 && b == 0 { 2 } else { 1 };
-            x = ctx.resnet_block(&stage.index(b), x, e.block, e.widths[s], stride)?;
+            let name = stage.index(b);
+            x = resnet_block::<A>(ctx, &name, x, e.block, (e.widths[s], stride))?;
         }
-        // Keep E^D_{s+2} (at the stage's start: the max-pooled map is dead after stage 0).
+        // Keep E^D_{s+2} (at the stage's start: the max-pooled map is dead after stage 0),
+        // where the next allocation after E^D_{s+1} starts.
         let start = if s == 0 { mark } else { out[s].end() };
-        x = ctx.arena.keep(start, x)?;
+        x = ctx
+            .arena
+            .keep(ctx.arena.aligned(start).ok_or(Error::Layout)?, x)?;
         out[s + 1] = x;
     }
     Ok(out)
@@ -52,19 +54,19 @@ fn disparity_encoder(
 
 /// The five fused maps F^F_1..5, finest first, from the left image's shared maps and, for the
 /// joint task, the last disparity D_n [1, H, W].
-pub fn fuse(
+pub fn fuse<A: Arith>(
     ctx: &mut Ctx,
     cfg: &Config,
-    features: &Features,
-    disparity: Option<Map<f32>>,
-) -> Result<[Map<f32>; LEVELS], Error> {
+    features: &Features<A>,
+    disparity: Option<Disp<A>>,
+) -> Result<[Feat<A>; LEVELS], Error> {
     let ch = cfg.level_channels();
     let encoded = match disparity {
-        Some(d) => Some(disparity_encoder(ctx, cfg, d)?),
+        Some(d) => Some(disparity_encoder::<A>(ctx, cfg, d)?),
         None => None,
     };
     let p = Name::from("ffa");
-    let mut fused: [Option<Map<f32>>; LEVELS] = [None; LEVELS];
+    let mut fused: [Option<Feat<A>>; LEVELS] = [None; LEVELS];
     for level in 0..LEVELS {
         let mark = ctx.arena.mark();
         let adapted = match level {
@@ -80,42 +82,34 @@ pub fn fuse(
                 } else {
                     1
                 };
-                ctx.conv_norm_relu(
-                    &p.join("remap").index(level),
-                    &[f],
-                    ch[level],
-                    3,
-                    stride,
-                    Norm::Batch,
-                )?
+                let name = p.join("remap").index(level);
+                conv_norm_relu::<A>(ctx, &name, &[f], (ch[level], 3, stride), Norm::Batch)?
             }
             _ => {
                 let above = fused[level - 1].ok_or(Error::Layout)?;
-                let width = match cfg.ffa.disparity_encoder.block {
+                let block = cfg.ffa.disparity_encoder.block;
+                let width = match block {
                     BlockKind::Basic => ch[level],
                     BlockKind::Bottleneck => ch[level] / 4,
                 };
-                let block = cfg.ffa.disparity_encoder.block;
-                ctx.resnet_block(&p.join("encode").index(level - 3), above, block, width, 2)?
+                let name = p.join("encode").index(level - 3);
+                resnet_block::<A>(ctx, &name, above, block, (width, 2))?
             }
         };
         let out = match (&encoded, cfg.ffa.fusion) {
             (None, _) => adapted,
             (Some(e), Fusion::Add) => {
-                ctx.arena.zip(adapted, e[level], |a, e| a + e)?;
-                ctx.tap(&p.join("add").index(level), adapted)?;
-                adapted
+                let name = p.join("add").index(level);
+                A::add(ctx, &name, (adapted, e[level]), true, false)?
             }
             (Some(e), Fusion::Concat) => {
-                let conv = p.join("fuse").index(level);
-                let y = ctx.conv(&conv, &[adapted, e[level]], ch[level], 1, 1, true)?;
-                ctx.tap(&conv, y)?;
-                y
+                let name = p.join("fuse").index(level);
+                A::conv(ctx, &name, &[adapted, e[level]], Conv::new(ch[level], 1))?
             }
         };
         fused[level] = Some(ctx.arena.keep(mark, out)?);
     }
-    let mut out = [Map::<f32>::new(0, 0, 0, 0); LEVELS];
+    let mut out = [Map::new(0, 0, 0, 0); LEVELS];
     for (o, f) in out.iter_mut().zip(fused) {
         *o = f.ok_or(Error::Layout)?;
     }

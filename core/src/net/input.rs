@@ -1,12 +1,10 @@
-//! The pair in, the results out: checks, normalisation with the file's stored transform,
-//! replicate padding to a multiple of 32 split evenly (decision 6), cropping back and the
-//! arg-max labels.
+//! The pair in, the results out, as both arithmetics share them: the images, their checks,
+//! and the replicate padding to a multiple of 32 split evenly (decision 6). Each arithmetic
+//! loads the padded pair and writes the cropped outputs its own way (`ops::io`,
+//! `int8::ops::io`).
 
-use crate::arena::{Map, view};
 use crate::config::{Config, PAD_MULTIPLE};
-use crate::file::Normalisation;
 use crate::net::Outputs;
-use crate::net::blocks::Ctx;
 use crate::{Error, MAX_SIDE};
 
 /// One rectified RGB8 image, row-major, 3 bytes per pixel.
@@ -100,79 +98,4 @@ pub fn check_outputs(pad: &Padding, cfg: &Config, out: &Outputs) -> Result<(), E
         cfg.classes * n,
         out.logits.as_ref().map(|d| d.len()),
     )
-}
-
-/// The padded, normalised [3, H', W'] input map of `image` (planning when `None`).
-pub fn load(
-    ctx: &mut Ctx,
-    pad: &Padding,
-    image: Option<&Image>,
-    norm: Normalisation,
-) -> Result<Map<f32>, Error> {
-    let [hp, wp] = pad.padded;
-    let m = ctx.arena.alloc::<f32>(3, hp, wp)?;
-    let Some(image) = image else { return Ok(m) };
-    let dst = ctx.arena.get_mut(m)?;
-    for y in 0..hp {
-        let sy = y.saturating_sub(pad.top).min(pad.height - 1);
-        for x in 0..wp {
-            let sx = x.saturating_sub(pad.left).min(pad.width - 1);
-            let px = image
-                .rgb
-                .get((sy * pad.width + sx) * 3..)
-                .ok_or(Error::Layout)?;
-            for c in 0..3 {
-                let v = f32::from(px.get(c).copied().ok_or(Error::Layout)?);
-                dst[(c * hp + y) * wp + x] = v * norm.scale + norm.offset;
-            }
-        }
-    }
-    Ok(m)
-}
-
-/// Crops the padded maps back to the input and writes the requested outputs.
-pub fn write_outputs(
-    ctx: &mut Ctx,
-    pad: &Padding,
-    disparity: Option<Map<f32>>,
-    logits: Option<Map<f32>>,
-    out: &mut Outputs,
-) -> Result<(), Error> {
-    let (h, w, [_, wp]) = (pad.height, pad.width, pad.padded);
-    let buf = ctx.arena.in_use();
-    let crop = |m: Map<f32>, c: usize, y: usize| -> Result<&[f32], Error> {
-        let plane = view(buf, m)?
-            .get(c * m.plane()..(c + 1) * m.plane())
-            .ok_or(Error::Layout)?;
-        let start = (y + pad.top) * wp + pad.left;
-        plane.get(start..start + w).ok_or(Error::Layout)
-    };
-    if let (Some(d), Some(dst)) = (disparity, out.disparity.as_deref_mut()) {
-        for (y, row) in dst.chunks_exact_mut(w).enumerate().take(h) {
-            row.copy_from_slice(crop(d, 0, y)?);
-        }
-    }
-    let Some(l) = logits else { return Ok(()) };
-    if let Some(dst) = out.logits.as_deref_mut() {
-        for (i, row) in dst.chunks_exact_mut(w).enumerate() {
-            row.copy_from_slice(crop(l, i / h, i % h)?);
-        }
-    }
-    if let Some(labels) = out.labels.as_deref_mut() {
-        for (y, row) in labels.chunks_exact_mut(w).enumerate().take(h) {
-            for (x, label) in row.iter_mut().enumerate() {
-                let mut best = f32::NEG_INFINITY;
-                *label = 0;
-                for c in 0..l.c {
-                    let v = crop(l, c, y)?.get(x).copied().ok_or(Error::Layout)?;
-                    // The first maximum wins, as Burn's argmax; NaN never wins.
-                    if v > best {
-                        best = v;
-                        *label = c as u8;
-                    }
-                }
-            }
-        }
-    }
-    Ok(())
 }

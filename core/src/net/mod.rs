@@ -1,20 +1,22 @@
-//! The whole S3M-Net forward pass in f32 (paper Fig. 1), from a weight file in a byte slice and
-//! one caller-provided scratch buffer: joint encoder, correlation pyramid, GRU iterations,
-//! convex upsampling, FFA and the dense-skip decoder. One module per concept, each mirroring
-//! the trainer's module of the same name and reading its weights by the trainer's paths.
+//! The whole S3M-Net forward pass (paper Fig. 1), written once for both arithmetics
+//! ([`crate::arith`]: f32 and the int8 scheme), from a weight file in a byte slice and one
+//! caller-provided scratch buffer: joint encoder, correlation pyramid, GRU iterations, convex
+//! upsampling, FFA and the dense-skip decoder. One module per concept, each mirroring the
+//! trainer's module of the same name and reading its weights by the trainer's paths; the
+//! correlation and the convex upsampling are each arithmetic's own kernels (`ops::corr`,
+//! `ops::upsample` and their `int8::ops` counterparts).
 
 pub mod blocks;
-pub mod corr;
 pub mod decoder;
 pub mod encoder;
 pub mod ffa;
 pub mod input;
 pub mod stereo;
 pub mod update;
-pub mod upsample;
 
 use crate::Error;
-use crate::arena::{Arena, Map};
+use crate::arena::Arena;
+use crate::arith::{Arith, Disp, F32, Feat, Pyramid};
 use crate::config::Config;
 use crate::file::{Precision, WeightFile};
 use crate::int8::Int8Model;
@@ -87,9 +89,8 @@ pub struct Stats {
     pub scratch_high_water: usize,
 }
 
-/// A validated weight file, ready to run: f32 and f16 files run the float network of this
-/// module, int8 files the integer network of [`crate::int8`]. Borrows the file's bytes;
-/// nothing is copied.
+/// A validated weight file, ready to run: f32 and f16 files run the float arithmetic, int8
+/// files the integer one ([`crate::int8`]). Borrows the file's bytes; nothing is copied.
 #[derive(Debug)]
 pub struct Model<'a> {
     network: Network<'a>,
@@ -100,9 +101,6 @@ enum Network<'a> {
     Float(WeightFile<'a>),
     Int8(Int8Model<'a>),
 }
-
-/// The f32 scratch is one packed stack of floats.
-const GRANULE: usize = size_of::<f32>();
 
 /// The size every tensor lookup is checked at when a model is loaded.
 const PLAN_PROBE: usize = 64;
@@ -118,15 +116,7 @@ impl<'a> Model<'a> {
                 network: Network::Int8(Int8Model::from_file(file)?),
             });
         }
-        let pad = Padding::new(PLAN_PROBE, PLAN_PROBE)?;
-        let mut quiet = ();
-        let mut ctx = Ctx::new(&file, Arena::planner(GRANULE), &mut quiet);
-        forward(&mut ctx, &pad, None, None)?;
-        if let Some(name) = ctx.unused() {
-            return Err(Error::UnusedTensor {
-                name: Name::from(name),
-            });
-        }
+        validate::<F32>(&file)?;
         Ok(Self {
             network: Network::Float(file),
         })
@@ -145,21 +135,13 @@ impl<'a> Model<'a> {
 
     /// Exact scratch length in f32 elements for an input of `height` × `width`.
     pub fn scratch_len(&self, height: usize, width: usize) -> Result<usize, Error> {
-        let file = match &self.network {
-            Network::Float(file) => file,
-            Network::Int8(model) => return model.scratch_len(height, width),
-        };
-        let pad = Padding::new(height, width)?;
-        let mut quiet = ();
-        let mut ctx = Ctx::new(file, Arena::planner(GRANULE), &mut quiet);
-        forward(&mut ctx, &pad, None, None)?;
-        Ok(ctx.arena.high_water() / 4)
+        Ok(self.scratch_bytes(height, width)?.div_ceil(4))
     }
 
     /// Exact scratch size in bytes for an input of `height` × `width`.
     pub fn scratch_bytes(&self, height: usize, width: usize) -> Result<usize, Error> {
         match &self.network {
-            Network::Float(_) => Ok(self.scratch_len(height, width)? * 4),
+            Network::Float(file) => plan::<F32>(file, height, width),
             Network::Int8(model) => model.scratch_bytes(height, width),
         }
     }
@@ -174,29 +156,72 @@ impl<'a> Model<'a> {
         outputs: &mut Outputs,
         observer: &mut dyn Observer,
     ) -> Result<Stats, Error> {
-        let file = match &self.network {
-            Network::Float(file) => file,
-            Network::Int8(model) => return model.infer(left, right, scratch, outputs, observer),
-        };
-        let pad = input::check_pair(left, right)?;
-        input::check_outputs(&pad, self.config(), outputs)?;
-        let needed = self.scratch_len(pad.height, pad.width)?;
-        if scratch.len() < needed {
-            return Err(Error::ScratchTooSmall {
-                needed: needed * 4,
-                got: scratch.len() * 4,
-            });
+        match &self.network {
+            Network::Float(file) => infer::<F32>(file, (left, right), scratch, outputs, observer),
+            Network::Int8(model) => model.infer(left, right, scratch, outputs, observer),
         }
-        let mut ctx = Ctx::new(file, Arena::new(scratch, GRANULE), observer);
-        forward(&mut ctx, &pad, Some((left, right)), Some(outputs))?;
-        Ok(Stats {
-            scratch_high_water: ctx.arena.high_water(),
-        })
     }
 }
 
+/// Checks `file` against arithmetic `A`'s network: every tensor it reads is present, of its
+/// dtype, shape and range (by planning a forward), and it reads every tensor of the file.
+pub(crate) fn validate<A: Arith>(file: &WeightFile) -> Result<(), Error> {
+    let pad = Padding::new(PLAN_PROBE, PLAN_PROBE)?;
+    let mut quiet = ();
+    let mut ctx = Ctx::new(file, Arena::planner(A::GRANULE), &mut quiet);
+    forward::<A>(&mut ctx, &pad, None, None)?;
+    match ctx.unused() {
+        Some(name) => Err(Error::UnusedTensor {
+            name: Name::from(name),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Exact scratch bytes of `A`'s network for an input of `height` × `width`.
+pub(crate) fn plan<A: Arith>(
+    file: &WeightFile,
+    height: usize,
+    width: usize,
+) -> Result<usize, Error> {
+    let pad = Padding::new(height, width)?;
+    let mut quiet = ();
+    let mut ctx = Ctx::new(file, Arena::planner(A::GRANULE), &mut quiet);
+    forward::<A>(&mut ctx, &pad, None, None)?;
+    Ok(ctx.arena.high_water())
+}
+
+/// Runs `A`'s network on a checked pair, in a scratch of at least the planned size.
+pub(crate) fn infer<A: Arith>(
+    file: &WeightFile,
+    (left, right): (&Image, &Image),
+    scratch: &mut [f32],
+    outputs: &mut Outputs,
+    observer: &mut dyn Observer,
+) -> Result<Stats, Error> {
+    let pad = input::check_pair(left, right)?;
+    input::check_outputs(&pad, file.config(), outputs)?;
+    let needed = plan::<A>(file, pad.height, pad.width)?;
+    if scratch.len() * 4 < needed {
+        return Err(Error::ScratchTooSmall {
+            needed,
+            got: scratch.len() * 4,
+        });
+    }
+    let mut ctx = Ctx::new(file, Arena::new(scratch, A::GRANULE), observer);
+    forward::<A>(&mut ctx, &pad, Some((left, right)), Some(outputs))?;
+    let used = ctx.arena.high_water();
+    // The run allocates exactly what the plan did.
+    if used != needed {
+        return Err(Error::Layout);
+    }
+    Ok(Stats {
+        scratch_high_water: used,
+    })
+}
+
 /// The forward pass; with `pair` and `outputs` absent it only plans (same allocations).
-fn forward(
+fn forward<A: Arith>(
     ctx: &mut Ctx,
     pad: &Padding,
     pair: Option<(&Image, &Image)>,
@@ -204,14 +229,9 @@ fn forward(
 ) -> Result<(), Error> {
     let cfg = *ctx.file.config();
     ctx.stage(Stage::Input);
-    let left = input::load(ctx, pad, pair.map(|p| p.0), ctx.file.normalisation())?;
+    let left = A::load(ctx, pad, pair.map(|p| p.0))?;
     let right = match cfg.task.has_stereo() {
-        true => Some(input::load(
-            ctx,
-            pad,
-            pair.map(|p| p.1),
-            ctx.file.normalisation(),
-        )?),
+        true => Some(A::load(ctx, pad, pair.map(|p| p.1))?),
         false => None,
     };
     ctx.stage(Stage::Encoder);
@@ -220,26 +240,25 @@ fn forward(
     } else {
         "encoder"
     });
-    let features = encoder::backbone(ctx, &cfg, &prefix, left, encoder::deepest_layer(&cfg))?;
+    let deepest = encoder::deepest_layer(&cfg);
+    let features = encoder::backbone::<A>(ctx, &cfg, &prefix, left, deepest)?;
     let mut disparity = match right {
-        Some(right) => Some(stereo_branch(ctx, &cfg, &prefix, &features, right)?),
+        Some(right) => Some(stereo_branch::<A>(ctx, &cfg, &prefix, &features, right)?),
         None => None,
     };
     let logits = match cfg.task.has_semantics() {
         true => {
             ctx.stage(Stage::Ffa);
-            let mut fused = ffa::fuse(ctx, &cfg, &features, disparity)?;
-            disparity = compact(ctx, disparity, &mut fused)?;
+            let mut fused = ffa::fuse::<A>(ctx, &cfg, &features, disparity)?;
+            disparity = compact::<A>(ctx, disparity, &mut fused)?;
             ctx.stage(Stage::Decoder);
-            Some(decoder::logits(ctx, &cfg, fused)?)
+            Some(decoder::logits::<A>(ctx, &cfg, fused)?)
         }
         false => None,
     };
     ctx.stage(Stage::Output);
     match outputs {
-        Some(out) if !ctx.arena.planning() => {
-            input::write_outputs(ctx, pad, disparity, logits, out)
-        }
+        Some(out) if !ctx.arena.planning() => A::write_outputs(ctx, pad, disparity, logits, out),
         _ => Ok(()),
     }
 }
@@ -247,11 +266,11 @@ fn forward(
 /// Only the disparity (an output) and the fused maps outlive the FFA module: they move to
 /// the bottom of the scratch, over the inputs, encoder maps and E^D maps, before the decoder
 /// (the largest stage) runs.
-fn compact(
+fn compact<A: Arith>(
     ctx: &mut Ctx,
-    disparity: Option<Map<f32>>,
-    fused: &mut [Map<f32>; ffa::LEVELS],
-) -> Result<Option<Map<f32>>, Error> {
+    disparity: Option<Disp<A>>,
+    fused: &mut [Feat<A>; ffa::LEVELS],
+) -> Result<Option<Disp<A>>, Error> {
     let moved = match disparity {
         Some(d) => {
             let to = d.at(0);
@@ -260,7 +279,10 @@ fn compact(
         }
         None => None,
     };
-    let base = moved.map_or(0, |d| d.end());
+    let base = match moved {
+        Some(d) => ctx.arena.aligned(d.end()).ok_or(Error::Layout)?,
+        None => 0,
+    };
     let shift = ctx.arena.keep_span(base, fused[0].off)?;
     for m in fused.iter_mut() {
         m.off -= shift;
@@ -270,26 +292,26 @@ fn compact(
 
 /// Matching features, correlation, context and iterations: the padded input's disparity,
 /// allocated right after the left features (everything else of the branch released).
-fn stereo_branch(
+fn stereo_branch<A: Arith>(
     ctx: &mut Ctx,
     cfg: &Config,
     prefix: &Name,
-    features: &encoder::Features,
-    right: Map<f32>,
-) -> Result<Map<f32>, Error> {
+    features: &encoder::Features<A>,
+    right: Feat<A>,
+) -> Result<Disp<A>, Error> {
     let mark = ctx.arena.mark();
-    let f3r = encoder::right_layer3(ctx, cfg, prefix, right)?;
-    let fmap2 = encoder::matching(ctx, cfg, prefix, f3r)?;
+    let f3r = encoder::right_layer3::<A>(ctx, cfg, prefix, right)?;
+    let fmap2 = encoder::matching::<A>(ctx, cfg, prefix, f3r)?;
     let fmap2 = ctx.arena.keep(mark, fmap2)?;
     let f3 = features[2].ok_or(Error::Layout)?;
-    let fmap1 = encoder::matching(ctx, cfg, prefix, f3)?;
+    let fmap1 = encoder::matching::<A>(ctx, cfg, prefix, f3)?;
     ctx.stage(Stage::Correlation);
     let start = ctx.arena.mark();
-    let mut pyramid = corr::pyramid(ctx, fmap1, fmap2, &cfg.corr)?;
+    let mut pyramid = A::pyramid(ctx, fmap1, fmap2, &cfg.corr)?;
     // The features are dead once the volume exists: the pyramid moves down over them.
     let shift = ctx.arena.keep_span(mark, start)?;
     pyramid.shift_down(shift);
-    let mut state = update::State {
+    let mut state = update::State::<A> {
         hidden: [None; update::MAX_LEVELS],
         context: [None; update::MAX_LEVELS],
         levels: cfg.update.gru_levels,
@@ -300,11 +322,11 @@ fn stereo_branch(
             .copied()
             .flatten()
             .ok_or(Error::Layout)?;
-        let (h, c) = encoder::context_level(ctx, cfg, prefix, k, f)?;
+        let (h, c) = encoder::context_level::<A>(ctx, cfg, prefix, k, f)?;
         state.hidden[k] = Some(h);
         state.context[k] = Some(c);
     }
     ctx.stage(Stage::Update);
-    let d = stereo::iterate(ctx, cfg, &pyramid, &state)?;
+    let d = stereo::iterate::<A>(ctx, cfg, &pyramid, &state)?;
     ctx.arena.keep(mark, d)
 }

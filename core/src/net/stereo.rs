@@ -2,23 +2,21 @@
 //! iterations from D0 = 0 and convex upsampling of the last field to positive disparity.
 
 use crate::Error;
-use crate::arena::Map;
+use crate::arith::{Arith, Disp};
 use crate::config::Config;
 use crate::name::Name;
 use crate::net::Stage;
 use crate::net::blocks::Ctx;
-use crate::net::corr::Pyramid;
 use crate::net::update::State;
-use crate::net::upsample;
 
 /// Runs `cfg.update.test_iters` refinements and returns the full-resolution disparity of the
 /// padded input, allocated above the caller's mark (the iteration temporaries are released).
-pub fn iterate(
+pub fn iterate<A: Arith>(
     ctx: &mut Ctx,
     cfg: &Config,
-    pyramid: &Pyramid,
-    state: &State,
-) -> Result<Map<f32>, Error> {
+    pyramid: &A::Pyramid,
+    state: &State<A>,
+) -> Result<Disp<A>, Error> {
     let (h, w) = state
         .hidden
         .first()
@@ -26,12 +24,13 @@ pub fn iterate(
         .flatten()
         .map(|m| (m.h, m.w))
         .ok_or(Error::Layout)?;
-    let flow = ctx.arena.filled(1, h, w, 0.0)?;
+    let up = A::upsampling(ctx)?;
+    let flow = ctx.arena.filled(1, h, w, A::Disp::default())?;
     let iters = cfg.update.test_iters;
     for i in 0..iters {
         let last = i + 1 == iters;
         let mark = ctx.arena.mark();
-        let corr = pyramid.lookup(ctx, flow)?;
+        let corr = A::lookup(ctx, pyramid, flow)?;
         ctx.tap(&Name::from("stereo.corr"), corr)?;
         if cfg.update.slow_fast {
             // RAFT-Stereo's real-time schedule: the coarse levels get extra passes.
@@ -40,12 +39,12 @@ pub fn iterate(
             }
         }
         let (delta, mask) = state.update(ctx, cfg, corr, flow, last)?;
-        ctx.arena.zip(flow, delta, |f, d| f + d)?;
+        A::add_delta(ctx, flow, delta)?;
         ctx.tap(&Name::from("stereo.flow"), flow)?;
         match mask {
             Some(mask) => {
                 ctx.stage(Stage::Upsample);
-                let d = upsample::disparity(ctx, flow, mask, cfg.factor())?;
+                let d = A::upsample(ctx, &up, flow, mask, cfg.factor())?;
                 ctx.tap(&Name::from("stereo.upsample"), d)?;
                 return ctx.arena.keep(mark, d);
             }

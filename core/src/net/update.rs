@@ -3,24 +3,18 @@
 //! heads. The disparity field has one channel (the x-flow), as in the trainer.
 
 use crate::Error;
-use crate::arena::Map;
+use crate::arith::{Arith, Conv, Disp, Feat, Gate, State as StateMap};
 use crate::config::Config;
 use crate::name::Name;
 use crate::net::blocks::Ctx;
-use crate::ops::act::{sigmoid, tanh};
-use crate::ops::pool::avg_pool_3x3s2;
-use crate::ops::resize::bilinear;
-
-/// RAFT's mask scale "to balance gradients" (architecture §3.4).
-const MASK_SCALE: f32 = 0.25;
 
 /// Most GRU levels (the config allows 1–3).
 pub const MAX_LEVELS: usize = 3;
 
 /// The GRU states and their gate context ([cz | cr | cq], 3·hidden channels), finest first.
-pub struct State {
-    pub hidden: [Option<Map<f32>>; MAX_LEVELS],
-    pub context: [Option<Map<f32>>; MAX_LEVELS],
+pub struct State<A: Arith> {
+    pub hidden: [Option<StateMap<A>>; MAX_LEVELS],
+    pub context: [Option<StateMap<A>>; MAX_LEVELS],
     pub levels: usize,
 }
 
@@ -29,77 +23,79 @@ fn prefix() -> Name {
     Name::from("stereo.update")
 }
 
-/// Motion features of the finest GRU: relu(fuse([c, f])) with c and f the correlation and
-/// flow branches; the GRU reads them followed by the raw flow.
-fn motion(ctx: &mut Ctx, cfg: &Config, corr: Map<f32>, flow: Map<f32>) -> Result<Map<f32>, Error> {
-    let m = cfg.update.motion;
-    let p = prefix().join("motion");
-    let mark = ctx.arena.mark();
-    let c = conv_relu(ctx, &p.join("corr1"), &[corr], m[0], 1)?;
-    let c = conv_relu(ctx, &p.join("corr2"), &[c], m[1], 3)?;
-    let f = conv_relu(ctx, &p.join("flow1"), &[flow], m[2], 7)?;
-    let f = conv_relu(ctx, &p.join("flow2"), &[f], m[3], 3)?;
-    let out = cfg.update.motion_channels() - 1;
-    let fused = conv_relu(ctx, &p.join("fuse"), &[c, f], out, 3)?;
-    ctx.arena.keep(mark, fused)
+/// Level k's path `stereo.update.grus.<k>`.
+fn level_name(k: usize) -> Name {
+    prefix().join("grus").index(k)
 }
 
 /// A k×k conv with bias and ReLU, tapped.
-fn conv_relu(
+fn conv_relu<A: Arith>(
     ctx: &mut Ctx,
     name: &Name,
-    inputs: &[Map<f32>],
+    inputs: &[Feat<A>],
     cout: usize,
     k: usize,
-) -> Result<Map<f32>, Error> {
-    let y = ctx.conv(name, inputs, cout, k, 1, true)?;
-    ctx.relu(y)?;
-    ctx.tap(name, y)?;
-    Ok(y)
+) -> Result<Feat<A>, Error> {
+    A::conv(ctx, name, inputs, Conv::new(cout, k).relu())
+}
+
+/// Motion features of the finest GRU: relu(fuse([c, f])) with c and f the correlation and
+/// flow branches; the GRU reads them followed by the flow features.
+fn motion<A: Arith>(
+    ctx: &mut Ctx,
+    cfg: &Config,
+    corr: Feat<A>,
+    flow: Feat<A>,
+) -> Result<Feat<A>, Error> {
+    let m = cfg.update.motion;
+    let p = prefix().join("motion");
+    let mark = ctx.arena.mark();
+    let c = conv_relu::<A>(ctx, &p.join("corr1"), &[corr], m[0], 1)?;
+    let c = conv_relu::<A>(ctx, &p.join("corr2"), &[c], m[1], 3)?;
+    let f = conv_relu::<A>(ctx, &p.join("flow1"), &[flow], m[2], 7)?;
+    let f = conv_relu::<A>(ctx, &p.join("flow2"), &[f], m[3], 3)?;
+    let out = cfg.update.motion_channels() - 1;
+    let fused = conv_relu::<A>(ctx, &p.join("fuse"), &[c, f], out, 3)?;
+    ctx.arena.keep(mark, fused)
 }
 
 /// h ← h + z·(q − h), z, r = σ(conv([h, x]) + c_z|r), q = tanh(conv([r·h, x]) + cq), with x
-/// the concatenation of `inputs`; the new state is written over `h`.
-fn gru(
+/// the concatenation of `inputs` and `h8` the state as conv input; the new state is written
+/// over `h`.
+fn gru<A: Arith>(
     ctx: &mut Ctx,
     name: &Name,
-    h: Map<f32>,
-    context: Map<f32>,
-    inputs: &[Map<f32>],
+    (h, h8, scale): (StateMap<A>, Feat<A>, A::Scale),
+    context: StateMap<A>,
+    inputs: &[Feat<A>],
 ) -> Result<(), Error> {
     let n = h.c;
-    let mut hx = [h; 4];
+    let mut hx = [h8; 4];
     let parts = inputs.len() + 1;
     if parts > hx.len() {
         return Err(Error::Layout);
     }
     hx[1..parts].copy_from_slice(inputs);
+    let gates = A::gates(ctx)?;
     let mark = ctx.arena.mark();
-    let gate = |ctx: &mut Ctx, conv: &str, hx: &[Map<f32>], i: usize, f: fn(f32) -> f32| {
-        let conv = name.join(conv);
-        let g = ctx.conv(&conv, hx, n, 3, 1, true)?;
-        ctx.tap(&conv, g)?;
-        ctx.arena
-            .zip(g, context.channels(i * n, n)?, |g, c| g + c)?;
-        ctx.arena.map(g, f)?;
-        Ok::<Map<f32>, Error>(g)
+    let gate = |ctx: &mut Ctx, conv: &str, hx: &[Feat<A>], i: usize, act: Gate| {
+        let g = A::state_conv(ctx, &name.join(conv), hx, n)?;
+        A::activate(ctx, &gates, g, context.channels(i * n, n)?, act)?;
+        Ok::<_, Error>(g)
     };
-    let z = gate(ctx, "convz", &hx[..parts], 0, sigmoid)?;
-    let r = gate(ctx, "convr", &hx[..parts], 1, sigmoid)?;
-    ctx.arena.zip(r, h, |r, h| r * h)?;
-    hx[0] = r;
-    let q = gate(ctx, "convq", &hx[..parts], 2, tanh)?;
-    ctx.arena.zip(q, h, |q, h| q - h)?;
-    ctx.arena.zip(q, z, |d, z| z * d)?;
-    ctx.arena.zip(q, h, |d, h| h + d)?;
+    let z = gate(ctx, "convz", &hx[..parts], 0, Gate::Sigmoid)?;
+    let r = gate(ctx, "convr", &hx[..parts], 1, Gate::Sigmoid)?;
+    hx[0] = A::reset(ctx, r, h, &scale)?;
+    let q = gate(ctx, "convq", &hx[..parts], 2, Gate::Tanh)?;
+    A::blend(ctx, q, h, z)?;
     ctx.arena.copy(q, h)?;
     ctx.tap(name, h)?;
     ctx.arena.release(mark);
     Ok(())
 }
 
-impl State {
-    fn level(&self, k: usize) -> Result<(Map<f32>, Map<f32>), Error> {
+impl<A: Arith> State<A> {
+    fn level(&self, k: usize) -> Result<(StateMap<A>, StateMap<A>), Error> {
         match (self.hidden.get(k), self.context.get(k)) {
             (Some(Some(h)), Some(Some(c))) => Ok((*h, *c)),
             _ => Err(Error::Layout),
@@ -107,20 +103,22 @@ impl State {
     }
 
     /// Updates level k from `below` (the pooled state of level k − 1, or the motion features
-    /// and flow for level 0) and the state of level k + 1 resized to level k.
-    fn step(&self, ctx: &mut Ctx, k: usize, below: &[Map<f32>]) -> Result<(), Error> {
+    /// and flow features for level 0) and the state of level k + 1 resized to level k.
+    fn step(&self, ctx: &mut Ctx, k: usize, below: &[Feat<A>]) -> Result<(), Error> {
         let (h, c) = self.level(k)?;
+        let name = level_name(k);
         let mark = ctx.arena.mark();
-        let mut inputs = [h; 3];
-        inputs[..below.len().min(2)].copy_from_slice(&below[..below.len().min(2)]);
-        let mut n = below.len().min(2);
+        let (h8, scale) = A::state_features(ctx, &name, h)?;
+        let mut inputs = [h8; 3];
+        let nb = below.len().min(2);
+        inputs[..nb].copy_from_slice(&below[..nb]);
+        let mut n = nb;
         if k + 1 < self.levels {
             let (above, _) = self.level(k + 1)?;
-            inputs[n] = bilinear(&mut ctx.arena, above, h.h, h.w)?;
+            inputs[n] = A::resize_state(ctx, above, (h.h, h.w), &scale)?;
             n += 1;
         }
-        let name = prefix().join("grus").index(k);
-        gru(ctx, &name, h, c, &inputs[..n])?;
+        gru::<A>(ctx, &name, (h, h8, scale), c, &inputs[..n])?;
         ctx.arena.release(mark);
         Ok(())
     }
@@ -132,7 +130,7 @@ impl State {
         for k in (first..self.levels).rev() {
             let (finer, _) = self.level(k - 1)?;
             let mark = ctx.arena.mark();
-            let pooled = avg_pool_3x3s2(&mut ctx.arena, finer)?;
+            let pooled = A::pool_state(ctx, &level_name(k), finer)?;
             self.step(ctx, k, &[pooled])?;
             ctx.arena.release(mark);
         }
@@ -140,38 +138,41 @@ impl State {
     }
 
     /// One update call: every level coarse → fine, then Δflow [1, h, w] and, with `mask`, the
-    /// convex-upsampling logits [9·f², h, w] (× 0.25) — in that order above the caller's mark.
+    /// convex-upsampling logits [9·f², h, w], in that order above the caller's mark.
     pub fn update(
         &self,
         ctx: &mut Ctx,
         cfg: &Config,
-        corr: Map<f32>,
-        flow: Map<f32>,
+        corr: Feat<A>,
+        flow: Disp<A>,
         mask: bool,
-    ) -> Result<(Map<f32>, Option<Map<f32>>), Error> {
+    ) -> Result<(Disp<A>, Option<Feat<A>>), Error> {
         self.refresh_coarse(ctx, self.levels - 1)?;
         let mark = ctx.arena.mark();
-        let features = motion(ctx, cfg, corr, flow)?;
-        self.step(ctx, 0, &[features, flow])?;
+        let flow8 = A::flow_features(ctx, flow)?;
+        let features = motion::<A>(ctx, cfg, corr, flow8)?;
+        self.step(ctx, 0, &[features, flow8])?;
         ctx.arena.release(mark);
         let (h0, _) = self.level(0)?;
-        let head = |ctx: &mut Ctx, name: &str, out: usize, k2: usize| {
+        let (h8, _) = A::state_features(ctx, &level_name(0), h0)?;
+        // Each head: conv1 (ReLU) on the finest state, then its last conv `conv2`.
+        let head = |ctx: &mut Ctx, name: &str| {
             let p = prefix().join(name);
-            let mark = ctx.arena.mark();
-            let y = conv_relu(ctx, &p.join("conv1"), &[h0], cfg.update.head_hidden, 3)?;
-            let conv2 = p.join("conv2");
-            let y = ctx.conv(&conv2, &[y], out, k2, 1, true)?;
-            if name == "mask_head" {
-                ctx.arena.map(y, |v| v * MASK_SCALE)?;
-            }
-            ctx.tap(&conv2, y)?;
-            ctx.arena.keep(mark, y)
+            let conv1 = p.join("conv1");
+            let y = conv_relu::<A>(ctx, &conv1, &[h8], cfg.update.head_hidden, 3)?;
+            Ok::<_, Error>((p.join("conv2"), y))
         };
-        let delta = head(ctx, "flow_head", 1, 3)?;
+        let mark = ctx.arena.mark();
+        let (conv2, y) = head(ctx, "flow_head")?;
+        let delta = A::flow_delta(ctx, &conv2, y)?;
+        let delta = ctx.arena.keep(mark, delta)?;
         let logits = match mask {
             true => {
                 let f = cfg.factor();
-                Some(head(ctx, "mask_head", 9 * f * f, 1)?)
+                let mark = ctx.arena.mark();
+                let (conv2, y) = head(ctx, "mask_head")?;
+                let m = A::mask_logits(ctx, &conv2, y, 9 * f * f)?;
+                Some(ctx.arena.keep(mark, m)?)
             }
             false => None,
         };

@@ -5,11 +5,14 @@
 //! the tests compare every kernel with a scalar loop written from the scheme's formulas.
 
 pub mod conv;
+pub mod corr;
 pub mod eltwise;
+pub mod io;
 pub mod pool;
 pub mod resize;
 pub mod simd;
 pub mod table;
+pub mod upsample;
 
 #[cfg(test)]
 pub(crate) mod testing;

@@ -1,4 +1,4 @@
-//! The correlation pyramid and its lookup in integers (twin of `net/corr.rs`): level 0 is
+//! The correlation pyramid and its lookup in integers (the f32 one is `ops/corr.rs`): level 0 is
 //! Σ_d f1·f2 (i32) of the symmetric matching features, level k the sums of column pairs of
 //! level k − 1; the lookup interpolates at the Q16.16 field in i64 and requantises each level
 //! with its own (m, t) of point `stereo.corr` (1/√D, 2^−k and the feature scales are in it).
@@ -10,10 +10,9 @@
 
 use crate::Error;
 use crate::arena::{Arena, Map, view};
+use crate::arith;
 use crate::config::{CorrConfig, MAX_CORR_LEVELS};
-use crate::int8::blocks::QCtx;
 use crate::int8::ops::eltwise::Point;
-use crate::name::Name;
 
 /// The prefix-sum volume: h·w rows (one per left pixel) of w + 1 columns.
 pub struct Pyramid {
@@ -82,22 +81,15 @@ pub fn pyramid(
 }
 
 impl Pyramid {
-    /// After the arena moved the pyramid `by` bytes down.
-    pub fn shift_down(&mut self, by: usize) {
-        self.volume.off -= by;
+    /// Levels of the lookup (`cfg.levels`, built or not).
+    pub fn levels(&self) -> usize {
+        self.cfg.levels
     }
+}
 
-    /// The lookup at field `flow` [1, h, w] (Q16.16), tapped as `stereo.corr`.
-    pub fn lookup(&self, ctx: &mut QCtx, flow: Map<i32>) -> Result<Map<i8>, Error> {
-        let name = Name::from("stereo.corr");
-        let n = self.cfg.levels;
-        let mut points = [None; MAX_CORR_LEVELS];
-        for (k, p) in points.iter_mut().enumerate().take(n) {
-            *p = Some(ctx.point(&name, n, k)?);
-        }
-        let out = lookup(&mut ctx.arena, self, flow, &points)?;
-        ctx.tap(&name, out)?;
-        Ok(out)
+impl arith::Pyramid for Pyramid {
+    fn shift_down(&mut self, by: usize) {
+        self.volume.off -= by;
     }
 }
 

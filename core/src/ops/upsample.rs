@@ -3,13 +3,13 @@
 //! neighbourhood of its parent, zero-padded at the border.
 
 use crate::Error;
+use crate::arena::Arena;
 use crate::arena::{Map, view};
-use crate::net::blocks::Ctx;
 
 /// −(convex upsampling of f·flow): positive disparity [1, f·h, f·w] from the x-flow [1, h, w]
 /// and the mask logits [9·f², h, w] (channel k·f² + i·f + j: neighbour k of sub-pixel (i, j)).
 pub fn disparity(
-    ctx: &mut Ctx,
+    arena: &mut Arena,
     flow: Map<f32>,
     mask: Map<f32>,
     f: usize,
@@ -18,11 +18,11 @@ pub fn disparity(
     if mask.c != 9 * f * f || !mask.same_size(&flow) || flow.c != 1 {
         return Err(Error::Layout);
     }
-    let out = ctx.arena.alloc::<f32>(1, f * h, f * w)?;
-    if ctx.arena.planning() {
+    let out = arena.alloc::<f32>(1, f * h, f * w)?;
+    if arena.planning() {
         return Ok(out);
     }
-    let (lo, dst) = ctx.arena.io(out)?;
+    let (lo, dst) = arena.io(out)?;
     let (flow, mask) = (view(lo, flow)?, view(lo, mask)?);
     let plane = h * w;
     let scale = f as f32;

@@ -4,7 +4,6 @@
 
 use crate::Error;
 use crate::arena::{Arena, Map, view};
-use crate::int8::blocks::QCtx;
 use crate::int8::ops::eltwise::argmax;
 use crate::net::Outputs;
 use crate::net::input::{Image, Padding};
@@ -36,14 +35,14 @@ pub fn load(arena: &mut Arena, pad: &Padding, image: Option<&Image>) -> Result<M
 
 /// Crops the padded maps back to the input and writes the requested outputs.
 pub fn write_outputs(
-    ctx: &mut QCtx,
+    arena: &Arena,
     pad: &Padding,
     disparity: Option<Map<i32>>,
     logits: Option<(Map<i8>, i32)>,
     out: &mut Outputs,
 ) -> Result<(), Error> {
     let (h, w, [_, wp]) = (pad.height, pad.width, pad.padded);
-    let buf = ctx.arena.in_use();
+    let buf = arena.in_use();
     // Row y of channel c of a padded map, cropped.
     let start = |y: usize| (y + pad.top) * wp + pad.left;
     if let (Some(d), Some(dst)) = (disparity, out.disparity.as_deref_mut()) {

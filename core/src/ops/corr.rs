@@ -3,9 +3,10 @@
 //! makes `alt` compute the same values, so a file trained with either runs here.
 
 use crate::Error;
+use crate::arena::Arena;
 use crate::arena::{Map, view};
+use crate::arith;
 use crate::config::{CorrConfig, MAX_CORR_LEVELS};
-use crate::net::blocks::Ctx;
 use crate::ops::pool::halve_width;
 
 /// Pyramid level k as a map of h·w rows (one per left pixel) of w_k columns.
@@ -21,7 +22,7 @@ pub struct Pyramid {
 /// level 0 = ⟨f1(y, x1), f2(y, x2)⟩ / √D, each further level the pairwise mean along x2,
 /// while the width is at least 2 (narrower levels read as zeros).
 pub fn pyramid(
-    ctx: &mut Ctx,
+    arena: &mut Arena,
     fmap1: Map<f32>,
     fmap2: Map<f32>,
     cfg: &CorrConfig,
@@ -31,11 +32,11 @@ pub fn pyramid(
         return Err(Error::Layout);
     }
     let mut levels = [None; MAX_CORR_LEVELS];
-    let volume = ctx.arena.alloc::<f32>(1, h * w, w)?;
-    if !ctx.arena.planning() {
+    let volume = arena.alloc::<f32>(1, h * w, w)?;
+    if !arena.planning() {
         // Burn multiplies the matmul's result by the f64 scale cast to f32.
         let scale = (1.0 / libm::sqrt(d as f64)) as f32;
-        let (lo, out) = ctx.arena.io(volume)?;
+        let (lo, out) = arena.io(volume)?;
         let (f1, f2) = (view(lo, fmap1)?, view(lo, fmap2)?);
         out.fill(0.0);
         for y in 0..h {
@@ -58,7 +59,7 @@ pub fn pyramid(
         if last.w < 2 {
             break;
         }
-        last = halve_width(&mut ctx.arena, last)?;
+        last = halve_width(arena, last)?;
         *level = Some(last);
     }
     Ok(Pyramid {
@@ -69,25 +70,26 @@ pub fn pyramid(
     })
 }
 
-impl Pyramid {
-    /// After the arena moved the pyramid `by` elements down.
-    pub fn shift_down(&mut self, by: usize) {
+impl arith::Pyramid for Pyramid {
+    fn shift_down(&mut self, by: usize) {
         for m in self.levels.iter_mut().flatten() {
             m.off -= by;
         }
     }
+}
 
+impl Pyramid {
     /// Correlation features at right-image columns x1 + flow(y, x1): [levels·(2r+1), h, w],
     /// level-major, δ = −r..+r. Level k samples X/2^k + δ linearly from its two neighbouring
     /// columns, a column outside the level counting as zero (the per-tap zero rule).
-    pub fn lookup(&self, ctx: &mut Ctx, flow: Map<f32>) -> Result<Map<f32>, Error> {
+    pub fn lookup(&self, arena: &mut Arena, flow: Map<f32>) -> Result<Map<f32>, Error> {
         let (h, w, r) = (self.h, self.w, self.cfg.radius);
         let taps = 2 * r + 1;
-        let out = ctx.arena.alloc::<f32>(self.cfg.channels(), h, w)?;
-        if ctx.arena.planning() {
+        let out = arena.alloc::<f32>(self.cfg.channels(), h, w)?;
+        if arena.planning() {
             return Ok(out);
         }
-        let (lo, dst) = ctx.arena.io(out)?;
+        let (lo, dst) = arena.io(out)?;
         dst.fill(0.0);
         let flow = view(lo, flow)?;
         for (k, level) in self.levels.iter().enumerate().take(self.cfg.levels) {
