@@ -96,7 +96,7 @@ fn int8_conv(c: &mut Criterion) {
     ] {
         c.bench_function(name, |bench| {
             bench.iter(|| {
-                let mut arena = QArena::new(&mut scratch, 4);
+                let mut arena = Arena::new(&mut scratch, s3m_core::int8::ALIGN);
                 let x = arena.alloc::<i8>(C, H, W).unwrap();
                 for (d, &s) in arena.get_mut(x).unwrap().iter_mut().zip(&input) {
                     *d = s as i8;
