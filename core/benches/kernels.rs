@@ -6,7 +6,7 @@ use criterion::{Criterion, black_box, criterion_group, criterion_main};
 use s3m_core::Shape;
 use s3m_core::arena::Arena;
 use s3m_core::file::{DType, Tensor};
-use s3m_core::int8::ops::conv::{ConvParams, conv, conv_portable};
+use s3m_core::int8::ops::conv::{ConvParams, conv};
 use s3m_core::ops::conv::conv2d;
 use s3m_core::ops::resize::bilinear;
 
@@ -101,11 +101,7 @@ fn int8_conv(c: &mut Criterion) {
                 for (d, &s) in arena.get_mut(x).unwrap().iter_mut().zip(&input) {
                     *d = s as i8;
                 }
-                let y = match portable {
-                    false => conv(&mut arena, &[x], &params, 1, rule),
-                    true => conv_portable(&mut arena, &[x], &params, 1, rule),
-                };
-                black_box(y.unwrap());
+                black_box(conv(&mut arena, &[x], &params, 1, rule, !portable).unwrap());
             })
         });
     }

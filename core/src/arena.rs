@@ -313,6 +313,14 @@ impl<'s> Arena<'s> {
         Ok((lo, view_mut(o, out.at(0))?, view_mut(t, tmp.at(0))?))
     }
 
+    /// A new [c, h, w] map holding `data` (tests).
+    #[cfg(test)]
+    pub fn put<T: Elem>(&mut self, (c, h, w): (usize, usize, usize), data: &[T]) -> Map<T> {
+        let m = self.alloc::<T>(c, h, w).unwrap();
+        self.get_mut(m).unwrap().copy_from_slice(data);
+        m
+    }
+
     /// `dst` mutable and `src` readable, in either order; they must not overlap.
     pub fn pair<T: Elem, U: Elem>(
         &mut self,

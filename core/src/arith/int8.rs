@@ -105,7 +105,7 @@ fn conv_of<T: Int>(
             name: name.join("zero"),
         });
     }
-    let y = conv(&mut ctx.arena, inputs, &p, stride, |v| out(v, z_out))?;
+    let y = conv(&mut ctx.arena, inputs, &p, stride, |v| out(v, z_out), true)?;
     if tap {
         ctx.tap(name, y)?;
     }

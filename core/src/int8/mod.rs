@@ -12,25 +12,22 @@ pub mod ops;
 mod tests;
 
 use crate::Error;
-use crate::arith::Int8;
-use crate::config::Config;
 use crate::file::{Precision, WeightFile};
-use crate::net::input::Image;
-use crate::net::{Observer, Outputs, Stats, infer, plan, validate};
+use crate::net::Model;
+use core::ops::Deref;
 
 /// Allocation granule of the int8 scratch in bytes: every map starts 16-aligned.
 pub const ALIGN: usize = 16;
 
-/// A validated int8 weight file, ready to run. Borrows the file's bytes; nothing is copied.
+/// A validated int8 weight file, ready to run: a [`Model`] known to run the integer network
+/// (every [`Model`] method applies). Borrows the file's bytes; nothing is copied.
 #[derive(Debug)]
 pub struct Int8Model<'a> {
-    file: WeightFile<'a>,
+    model: Model<'a>,
 }
 
 impl<'a> Int8Model<'a> {
-    /// Validates the whole file once: what `WeightFile::parse` checks, that it is an int8 file,
-    /// and the presence, dtype, shape and range of every integer the configured network reads
-    /// (by planning a forward), and that it reads every tensor of the file.
+    /// Validates the whole file once, as [`Model::new`], and that it is an int8 file.
     pub fn new(bytes: &'a [u8]) -> Result<Self, Error> {
         Self::from_file(WeightFile::parse(bytes)?)
     }
@@ -40,38 +37,16 @@ impl<'a> Int8Model<'a> {
         if file.precision() != Precision::Int8 {
             return Err(Error::BadMetadata { key: "precision" });
         }
-        validate::<Int8>(&file)?;
-        Ok(Self { file })
+        Ok(Self {
+            model: Model::from_file(file)?,
+        })
     }
+}
 
-    pub fn config(&self) -> &Config {
-        self.file.config()
-    }
+impl<'a> Deref for Int8Model<'a> {
+    type Target = Model<'a>;
 
-    pub fn file(&self) -> &WeightFile<'a> {
-        &self.file
-    }
-
-    /// Exact scratch size in bytes for an input of `height` × `width` (a multiple of 16).
-    pub fn scratch_bytes(&self, height: usize, width: usize) -> Result<usize, Error> {
-        plan::<Int8>(&self.file, height, width)
-    }
-
-    /// Exact scratch length in f32 elements (the caller's buffer type) for `height` × `width`.
-    pub fn scratch_len(&self, height: usize, width: usize) -> Result<usize, Error> {
-        Ok(self.scratch_bytes(height, width)?.div_ceil(4))
-    }
-
-    /// Runs the network on a rectified pair (RGB8, same size). Single-threaded, no
-    /// allocation, deterministic, integer arithmetic only up to the outputs.
-    pub fn infer(
-        &self,
-        left: &Image,
-        right: &Image,
-        scratch: &mut [f32],
-        outputs: &mut Outputs,
-        observer: &mut dyn Observer,
-    ) -> Result<Stats, Error> {
-        infer::<Int8>(&self.file, (left, right), scratch, outputs, observer)
+    fn deref(&self) -> &Model<'a> {
+        &self.model
     }
 }

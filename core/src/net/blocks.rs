@@ -130,18 +130,6 @@ pub fn residual_block<A: Arith>(
     join::<A>(ctx, name, mark, s, y)
 }
 
-/// A stack of two residual blocks (`name.0`, `name.1`), the first with the stride.
-pub fn residual_layer<A: Arith>(
-    ctx: &mut Ctx,
-    name: &Name,
-    x: Feat<A>,
-    (cout, stride): (usize, usize),
-    norm: Norm,
-) -> Result<Feat<A>, Error> {
-    let y = residual_block::<A>(ctx, &name.index(0), x, (cout, stride), norm)?;
-    residual_block::<A>(ctx, &name.index(1), y, (cout, 1), norm)
-}
-
 /// torchvision's `BasicBlock`/`Bottleneck` `name` (v1.5: stride on the 3×3), convs
 /// without bias (`convs.i`), BN after each (`norms.i`), ReLU after all but the last.
 pub fn resnet_block<A: Arith>(

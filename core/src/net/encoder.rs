@@ -7,13 +7,14 @@ use crate::Error;
 use crate::arith::{Arith, Conv, Feat, State};
 use crate::config::Config;
 use crate::name::Name;
-use crate::net::blocks::{Ctx, conv_norm_relu, residual_block, residual_layer};
+use crate::net::blocks::{Ctx, conv_norm_relu, residual_block};
 
 /// The left image's shared maps F1…F5 (`None` where the variant does not build the layer).
 pub type Features<A> = [Option<Feat<A>>; 5];
 
-/// Runs the stem and layers 1..=`deepest`, keeping every layer's output (F1, F2, …); the
-/// stem's output is overwritten by F1.
+/// Runs the stem and layers 1..=`deepest` (two residual blocks `layerK.0`, `layerK.1` each,
+/// the first with the layer's stride), keeping every layer's output (F1, F2, …); the stem's
+/// output is overwritten by F1.
 pub fn backbone<A: Arith>(
     ctx: &mut Ctx,
     cfg: &Config,
@@ -31,8 +32,10 @@ pub fn backbone<A: Arith>(
     let mut x = conv_norm_relu::<A>(ctx, &stem, &[image], (w[0], 7, cfg.layer_stride(0)), e.norm)?;
     for k in 1..=deepest.min(5) {
         let layer = prefix.join(LAYERS[k - 1]);
-        let shape = (widths[k - 1], cfg.layer_stride(k));
-        let y = residual_layer::<A>(ctx, &layer, x, shape, e.norm)?;
+        let width = widths[k - 1];
+        let shape = (width, cfg.layer_stride(k));
+        let y = residual_block::<A>(ctx, &layer.index(0), x, shape, e.norm)?;
+        let y = residual_block::<A>(ctx, &layer.index(1), y, (width, 1), e.norm)?;
         x = ctx.arena.keep(mark, y)?;
         f[k - 1] = Some(x);
         mark = ctx.arena.mark();

@@ -16,10 +16,9 @@ pub mod update;
 
 use crate::Error;
 use crate::arena::Arena;
-use crate::arith::{Arith, Disp, F32, Feat, Pyramid};
+use crate::arith::{Arith, Disp, F32, Feat, Int8, Pyramid};
 use crate::config::Config;
 use crate::file::{Precision, WeightFile};
-use crate::int8::Int8Model;
 use crate::name::Name;
 use blocks::Ctx;
 use input::{Image, Padding};
@@ -93,61 +92,58 @@ pub struct Stats {
 /// files the integer one ([`crate::int8`]). Borrows the file's bytes; nothing is copied.
 #[derive(Debug)]
 pub struct Model<'a> {
-    network: Network<'a>,
-}
-
-#[derive(Debug)]
-enum Network<'a> {
-    Float(WeightFile<'a>),
-    Int8(Int8Model<'a>),
+    file: WeightFile<'a>,
 }
 
 /// The size every tensor lookup is checked at when a model is loaded.
 const PLAN_PROBE: usize = 64;
 
+/// `$run::<A>($args)` with `A` the arithmetic of `$file`'s precision.
+macro_rules! by_precision {
+    ($file:expr, $run:ident($($arg:expr),*)) => {
+        match $file.precision() {
+            Precision::Int8 => $run::<Int8>($($arg),*),
+            Precision::F32 | Precision::F16 => $run::<F32>($($arg),*),
+        }
+    };
+}
+
 impl<'a> Model<'a> {
     /// Validates the whole file once: header, metadata, checksum, config, and the presence,
-    /// dtype and shape of every tensor the configured network reads (by planning a forward),
-    /// and that it reads every tensor of the file.
+    /// dtype, shape (and for int8, range) of every tensor the configured network reads (by
+    /// planning a forward), and that it reads every tensor of the file.
     pub fn new(bytes: &'a [u8]) -> Result<Self, Error> {
-        let file = WeightFile::parse(bytes)?;
-        if file.precision() == Precision::Int8 {
-            return Ok(Self {
-                network: Network::Int8(Int8Model::from_file(file)?),
-            });
-        }
-        validate::<F32>(&file)?;
-        Ok(Self {
-            network: Network::Float(file),
-        })
+        Self::from_file(WeightFile::parse(bytes)?)
+    }
+
+    /// [`Model::new`] of an already parsed file.
+    pub fn from_file(file: WeightFile<'a>) -> Result<Self, Error> {
+        by_precision!(file, validate(&file))?;
+        Ok(Self { file })
     }
 
     pub fn config(&self) -> &Config {
-        self.file().config()
+        self.file.config()
     }
 
     pub fn file(&self) -> &WeightFile<'a> {
-        match &self.network {
-            Network::Float(file) => file,
-            Network::Int8(model) => model.file(),
-        }
+        &self.file
     }
 
-    /// Exact scratch length in f32 elements for an input of `height` × `width`.
+    /// Exact scratch length in f32 elements (the caller's buffer type) for `height` × `width`.
     pub fn scratch_len(&self, height: usize, width: usize) -> Result<usize, Error> {
         Ok(self.scratch_bytes(height, width)?.div_ceil(4))
     }
 
-    /// Exact scratch size in bytes for an input of `height` × `width`.
+    /// Exact scratch size in bytes for an input of `height` × `width` (for int8 files a
+    /// multiple of 16).
     pub fn scratch_bytes(&self, height: usize, width: usize) -> Result<usize, Error> {
-        match &self.network {
-            Network::Float(file) => plan::<F32>(file, height, width),
-            Network::Int8(model) => model.scratch_bytes(height, width),
-        }
+        by_precision!(self.file, plan(&self.file, height, width))
     }
 
     /// Runs the network on a rectified pair (RGB8, same size). Single-threaded, no
-    /// allocation, deterministic.
+    /// allocation, deterministic; an int8 file's network computes in integers only up to
+    /// the outputs.
     pub fn infer(
         &self,
         left: &Image,
@@ -156,16 +152,17 @@ impl<'a> Model<'a> {
         outputs: &mut Outputs,
         observer: &mut dyn Observer,
     ) -> Result<Stats, Error> {
-        match &self.network {
-            Network::Float(file) => infer::<F32>(file, (left, right), scratch, outputs, observer),
-            Network::Int8(model) => model.infer(left, right, scratch, outputs, observer),
-        }
+        let pair = (left, right);
+        by_precision!(
+            self.file,
+            infer(&self.file, pair, scratch, outputs, observer)
+        )
     }
 }
 
 /// Checks `file` against arithmetic `A`'s network: every tensor it reads is present, of its
 /// dtype, shape and range (by planning a forward), and it reads every tensor of the file.
-pub(crate) fn validate<A: Arith>(file: &WeightFile) -> Result<(), Error> {
+fn validate<A: Arith>(file: &WeightFile) -> Result<(), Error> {
     let pad = Padding::new(PLAN_PROBE, PLAN_PROBE)?;
     let mut quiet = ();
     let mut ctx = Ctx::new(file, Arena::planner(A::GRANULE), &mut quiet);
@@ -179,11 +176,7 @@ pub(crate) fn validate<A: Arith>(file: &WeightFile) -> Result<(), Error> {
 }
 
 /// Exact scratch bytes of `A`'s network for an input of `height` × `width`.
-pub(crate) fn plan<A: Arith>(
-    file: &WeightFile,
-    height: usize,
-    width: usize,
-) -> Result<usize, Error> {
+fn plan<A: Arith>(file: &WeightFile, height: usize, width: usize) -> Result<usize, Error> {
     let pad = Padding::new(height, width)?;
     let mut quiet = ();
     let mut ctx = Ctx::new(file, Arena::planner(A::GRANULE), &mut quiet);
@@ -192,7 +185,7 @@ pub(crate) fn plan<A: Arith>(
 }
 
 /// Runs `A`'s network on a checked pair, in a scratch of at least the planned size.
-pub(crate) fn infer<A: Arith>(
+fn infer<A: Arith>(
     file: &WeightFile,
     (left, right): (&Image, &Image),
     scratch: &mut [f32],

@@ -227,10 +227,8 @@ pub(crate) mod tests {
             let mut buf = [0.0f32; 256];
             let mut arena = Arena::new(&mut buf, 4);
             // The two input channels as two separate maps (the concatenation path).
-            let a = arena.alloc::<f32>(1, 5, 4).unwrap();
-            arena.get_mut(a).unwrap().copy_from_slice(&x[..20]);
-            let b = arena.alloc::<f32>(1, 5, 4).unwrap();
-            arena.get_mut(b).unwrap().copy_from_slice(&x[20..]);
+            let a = arena.put::<f32>((1, 5, 4), &x[..20]);
+            let b = arena.put::<f32>((1, 5, 4), &x[20..]);
             let out = conv2d(&mut arena, &[a, b], &weight, None, s).unwrap();
             let want = naive(&x, [2, 5, 4], wt, cout, k, s);
             assert_eq!((out.h, out.w), (out_side(5, k, s), out_side(4, k, s)));

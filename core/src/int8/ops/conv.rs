@@ -128,31 +128,11 @@ pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
 }
 
 /// `p` over the concatenation of `inputs` (equal sizes, Σc = cin) with `stride`; each
-/// output value is `out(requant(acc, m[o], t[o]))`. The accumulator rows, the block's packed
-/// weights, the row table and the ring of padded input rows live above the output.
+/// output value is `out(requant(acc, m[o], t[o]))`, by the SIMD kernel where `simd` allows
+/// and the CPU has it, else the portable one (what non-x86 targets run). The accumulator
+/// rows, the block's packed weights, the row table and the ring of padded input rows live
+/// above the output.
 pub fn conv<T: Int>(
-    arena: &mut Arena,
-    inputs: &[Map<i8>],
-    p: &ConvParams,
-    stride: usize,
-    out: impl Fn(i64) -> T,
-) -> Result<Map<T>, Error> {
-    conv_with(arena, inputs, p, stride, out, true)
-}
-
-/// [`conv`] on the portable kernel only (what non-x86 targets run; tests and benchmarks).
-pub fn conv_portable<T: Int>(
-    arena: &mut Arena,
-    inputs: &[Map<i8>],
-    p: &ConvParams,
-    stride: usize,
-    out: impl Fn(i64) -> T,
-) -> Result<Map<T>, Error> {
-    conv_with(arena, inputs, p, stride, out, false)
-}
-
-/// [`conv`], with the SIMD kernel allowed (`simd`) or the portable one forced (tests).
-fn conv_with<T: Int>(
     arena: &mut Arena,
     inputs: &[Map<i8>],
     p: &ConvParams,
@@ -470,16 +450,16 @@ mod tests {
             };
             let mark = arena.mark();
             let rule = |v: i64| v.saturating_add(z_out.into()).clamp(lo.into(), 127) as i8;
-            let portable = conv_with(&mut arena, &maps, &params, s, rule, false).unwrap();
+            let portable = conv(&mut arena, &maps, &params, s, rule, false).unwrap();
             let portable = arena.get(portable).unwrap().to_vec();
             arena.release(mark);
-            let out = conv(&mut arena, &maps, &params, s, rule).unwrap();
+            let out = conv(&mut arena, &maps, &params, s, rule, true).unwrap();
             assert_eq!(arena.high_water(), {
                 let mut plan = Arena::planner(ALIGN);
                 for &pc in &parts {
                     plan.alloc::<i8>(pc, h, w).unwrap();
                 }
-                conv(&mut plan, &maps, &params, s, |_| 0i8).unwrap();
+                conv(&mut plan, &maps, &params, s, |_| 0i8, true).unwrap();
                 plan.high_water()
             });
             assert_eq!(out.off, mark);
@@ -517,7 +497,7 @@ mod tests {
             k: 1,
             fill: 0,
         };
-        let e = conv(&mut arena, &[x], &p, 1, |v| v as i32);
+        let e = conv(&mut arena, &[x], &p, 1, |v| v as i32, true);
         assert_eq!(
             e,
             Err(Error::QuantParam {
@@ -526,7 +506,7 @@ mod tests {
         );
         p.cin = 3;
         assert_eq!(
-            conv(&mut arena, &[x], &p, 1, |v| v as i32),
+            conv(&mut arena, &[x], &p, 1, |v| v as i32, true),
             Err(Error::Layout)
         );
     }

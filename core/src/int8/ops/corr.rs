@@ -193,12 +193,9 @@ mod tests {
             }
             let mut buf = std::vec![0.0f32; 4096];
             let mut arena = Arena::new(&mut buf, ALIGN);
-            let a = arena.alloc::<i8>(d, h, w).unwrap();
-            arena.get_mut(a).unwrap().copy_from_slice(&f1);
-            let b = arena.alloc::<i8>(d, h, w).unwrap();
-            arena.get_mut(b).unwrap().copy_from_slice(&f2);
-            let fl = arena.alloc::<i32>(1, h, w).unwrap();
-            arena.get_mut(fl).unwrap().copy_from_slice(&field);
+            let a = arena.put::<i8>((d, h, w), &f1);
+            let b = arena.put::<i8>((d, h, w), &f2);
+            let fl = arena.put::<i32>((1, h, w), &field);
             let pyr = pyramid(&mut arena, a, b, &cfg).unwrap();
             let out = lookup(&mut arena, &pyr, fl, &points).unwrap();
             let got = arena.get(out).unwrap();

@@ -257,8 +257,7 @@ mod tests {
                 .collect();
             let mut buf = [0.0f32; 64];
             let mut arena = Arena::new(&mut buf, ALIGN);
-            let v = arena.alloc::<i32>(1, 1, n).unwrap();
-            arena.get_mut(v).unwrap().copy_from_slice(&vs);
+            let v = arena.put::<i32>((1, 1, n), &vs);
             let out = point(&mut arena, &p, v).unwrap();
             for (&got, &v) in arena.get(out).unwrap().iter().zip(&vs) {
                 assert_eq!(

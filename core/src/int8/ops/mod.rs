@@ -50,26 +50,25 @@ int!(i32);
 /// `(x + 2^(t−1)) >> t` (arithmetic shift: round half up), 1 ≤ t ≤ 62, computed as
 /// `(x >> t) + bit t−1 of x`, which never overflows.
 pub const fn rshr(x: i64, t: u32) -> i64 {
-    let t = if t == 0 {
-        1
-    } else if t > 62 {
-        62
-    } else {
-        t
-    };
+    let t = shift(t);
     (x >> t) + ((x >> (t - 1)) & 1)
 }
 
 /// [`rshr`] on i128 (the wide products of [`Requant::apply_wide`]).
 const fn rshr128(x: i128, t: u32) -> i128 {
-    let t = if t == 0 {
+    let t = shift(t);
+    (x >> t) + ((x >> (t - 1)) & 1)
+}
+
+/// A shift clamped to 1..=62, the range [`rshr`] is defined on.
+const fn shift(t: u32) -> u32 {
+    if t == 0 {
         1
     } else if t > 62 {
         62
     } else {
         t
-    };
-    (x >> t) + ((x >> (t - 1)) & 1)
+    }
 }
 
 /// A multiplier M = m·2^−t of the scheme: m ∈ [2^30, 2^31), 1 ≤ t ≤ 62 (only valid pairs
@@ -101,14 +100,18 @@ impl Requant {
     /// `rshr(v · m, t)` of a wide value (the lookup's interpolation, the add's sum): the
     /// product in i128, the result saturated to i64 (every caller saturates further).
     pub const fn apply_wide(self, v: i64) -> i64 {
-        let r = rshr128(v as i128 * self.m as i128, self.t);
-        if r > i64::MAX as i128 {
-            i64::MAX
-        } else if r < i64::MIN as i128 {
-            i64::MIN
-        } else {
-            r as i64
-        }
+        sat64(rshr128(v as i128 * self.m as i128, self.t))
+    }
+}
+
+/// `v` saturated to i64.
+const fn sat64(v: i128) -> i64 {
+    if v > i64::MAX as i128 {
+        i64::MAX
+    } else if v < i64::MIN as i128 {
+        i64::MIN
+    } else {
+        v as i64
     }
 }
 
@@ -121,13 +124,7 @@ pub const fn div_round(n: i64, d: i64) -> i64 {
     let q = (2 * a + d) / (2 * d);
     let q = if n < 0 { -q } else { q };
     // |q| ≤ |n| + 1: only n = i64::MIN, d = 1 leaves i64 (by one, then −2^63 is exact).
-    if q > i64::MAX as i128 {
-        i64::MAX
-    } else if q < i64::MIN as i128 {
-        i64::MIN
-    } else {
-        q as i64
-    }
+    sat64(q)
 }
 
 /// A zero point as stored (an i32 that must lie in i8).

@@ -87,10 +87,8 @@ mod tests {
             let x16: Vec<i16> = (0..c * h * w).map(|_| rng.i16_edgy()).collect();
             let mut buf = std::vec![0.0f32; 1024];
             let mut arena = Arena::new(&mut buf, ALIGN);
-            let a = arena.alloc::<i8>(c, h, w).unwrap();
-            arena.get_mut(a).unwrap().copy_from_slice(&x8);
-            let b = arena.alloc::<i16>(c, h, w).unwrap();
-            arena.get_mut(b).unwrap().copy_from_slice(&x16);
+            let a = arena.put::<i8>((c, h, w), &x8);
+            let b = arena.put::<i16>((c, h, w), &x16);
             let mx = max_pool_3x3s2(&mut arena, a).unwrap();
             let sm = sum_pool_3x3s2(&mut arena, b).unwrap();
             let (ho, wo) = ((h - 1) / 2 + 1, (w - 1) / 2 + 1);

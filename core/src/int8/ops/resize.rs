@@ -125,8 +125,7 @@ mod tests {
             let v: Vec<T> = (0..c * h * w).map(|_| draw(rng)).collect();
             let mut buf = std::vec![0.0f32; 2048];
             let mut arena = Arena::new(&mut buf, ALIGN);
-            let x = arena.alloc::<T>(c, h, w).unwrap();
-            arena.get_mut(x).unwrap().copy_from_slice(&v);
+            let x = arena.put::<T>((c, h, w), &v);
             let full = bilinear(&mut arena, x, ho, wo).unwrap();
             let a = rng.range(0, ho as i64 - 1) as usize;
             let b = rng.range(a as i64, ho as i64) as usize;

@@ -11,18 +11,23 @@ pub const ENTRIES: usize = 513;
 /// Entries of the exp table (logit differences 0..=255).
 pub const EXP_ENTRIES: usize = 256;
 
+/// Copies `src` into `dst` as far as both go; how many values were copied.
+fn fill<T>(dst: &mut [T], src: impl Iterator<Item = T>) -> usize {
+    let mut n = 0;
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = s;
+        n += 1;
+    }
+    n
+}
+
 /// A σ or tanh table, copied out of the file once per use.
 pub struct Table([i16; ENTRIES]);
 
 impl Table {
     pub fn read(t: &Tensor) -> Result<Self, Error> {
         let mut v = [0i16; ENTRIES];
-        let mut n = 0;
-        for (d, s) in v.iter_mut().zip(t.i16s()?) {
-            *d = s;
-            n += 1;
-        }
-        match n {
+        match fill(&mut v, t.i16s()?) {
             ENTRIES => Ok(Self(v)),
             _ => Err(Error::Layout),
         }
@@ -52,11 +57,7 @@ pub struct ExpTable([i32; EXP_ENTRIES]);
 impl ExpTable {
     pub fn read(t: &Tensor) -> Result<Self, Error> {
         let mut v = [0i32; EXP_ENTRIES];
-        let mut n = 0;
-        for (d, s) in v.iter_mut().zip(t.i32s()?) {
-            *d = s;
-            n += 1;
-        }
+        let n = fill(&mut v, t.i32s()?);
         Self::new(v)
             .filter(|_| n == EXP_ENTRIES)
             .ok_or(Error::QuantParam {

@@ -100,10 +100,8 @@ mod tests {
                 .collect();
             let mut buf = std::vec![0.0f32; 16384];
             let mut arena = Arena::new(&mut buf, ALIGN);
-            let fl = arena.alloc::<i32>(1, h, w).unwrap();
-            arena.get_mut(fl).unwrap().copy_from_slice(&field);
-            let m = arena.alloc::<i8>(9 * f * f, h, w).unwrap();
-            arena.get_mut(m).unwrap().copy_from_slice(&logits);
+            let fl = arena.put::<i32>((1, h, w), &field);
+            let m = arena.put::<i8>((9 * f * f, h, w), &logits);
             let out = disparity(&mut arena, fl, m, f, &exp).unwrap();
             let got = arena.get(out).unwrap();
             for y in 0..h {
