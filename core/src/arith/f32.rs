@@ -150,8 +150,8 @@ impl Arith for F32 {
         Ok(())
     }
 
-    fn upsample(ctx: &mut Ctx, _: &(), flow: M, mask: M, f: usize) -> R<M> {
-        upsample::disparity(&mut ctx.arena, flow, mask, f)
+    fn convex(_: &(), f: usize, nb: &[f32; 9], logits: &[f32; 9]) -> f32 {
+        upsample::convex(f, nb, logits)
     }
 
     fn flow_features(_: &mut Ctx, flow: M) -> R<M> {

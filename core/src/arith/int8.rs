@@ -243,8 +243,8 @@ impl Arith for Int8 {
         ExpTable::read(&ctx.tensor(&name, &[table::EXP_ENTRIES])?)
     }
 
-    fn upsample(ctx: &mut Ctx, exp: &ExpTable, flow: D, mask: F, f: usize) -> R<D> {
-        upsample::disparity(&mut ctx.arena, flow, mask, f, exp)
+    fn convex(exp: &ExpTable, f: usize, nb: &[i32; 9], logits: &[i8; 9]) -> i32 {
+        upsample::convex(exp, f, nb, logits)
     }
 
     /// F8: point `stereo.flow` on F.

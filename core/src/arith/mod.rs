@@ -197,14 +197,14 @@ pub trait Arith: Sized {
     /// The field's update `flow ← flow + delta`.
     fn add_delta(ctx: &mut Ctx, flow: Disp<Self>, delta: Disp<Self>) -> R<()>;
     fn upsampling(ctx: &mut Ctx) -> R<Self::Upsampling>;
-    /// Positive disparity [1, f·h, f·w] from the field and the mask logits (untapped).
-    fn upsample(
-        ctx: &mut Ctx,
+    /// One full-resolution disparity from the field's 3×3 neighbourhood `nb` (zero outside)
+    /// and the sub-pixel's 9 mask logits: −Σ softmax(logits)·f·nb.
+    fn convex(
         up: &Self::Upsampling,
-        flow: Disp<Self>,
-        mask: Feat<Self>,
         f: usize,
-    ) -> R<Disp<Self>>;
+        nb: &[Self::Disp; 9],
+        logits: &[Self::Feat; 9],
+    ) -> Self::Disp;
 
     /// The field as the motion encoder's input.
     fn flow_features(ctx: &mut Ctx, flow: Disp<Self>) -> R<Feat<Self>>;

@@ -3,8 +3,7 @@
 //! caller-provided scratch buffer: joint encoder, correlation pyramid, GRU iterations, convex
 //! upsampling, FFA and the dense-skip decoder. One module per concept, each mirroring the
 //! trainer's module of the same name and reading its weights by the trainer's paths; the
-//! correlation and the convex upsampling are each arithmetic's own kernels (`ops::corr`,
-//! `ops::upsample` and their `int8::ops` counterparts).
+//! correlation volume is each arithmetic's own kernel (`ops::corr`, `int8::ops::corr`).
 
 pub mod blocks;
 pub mod decoder;
@@ -13,6 +12,7 @@ pub mod ffa;
 pub mod input;
 pub mod stereo;
 pub mod update;
+pub mod upsample;
 
 use crate::Error;
 use crate::arena::Arena;

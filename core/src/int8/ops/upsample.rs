@@ -1,78 +1,35 @@
-//! Convex upsampling in integers (twin of `net/upsample.rs`): per low-resolution pixel and
-//! sub-pixel, the softmax over the 9 int8 logits from the exp table, the weighted sum of
-//! f·F over the zero-padded 3×3 neighbourhood in i64, and −div_round(num, den): positive
-//! disparity, Q16.16, at full resolution.
+//! Convex upsampling's combination in integers (the walk is `net::upsample`): the softmax
+//! over the 9 int8 logits from the exp table, the weighted sum of f·F over the zero-padded
+//! 3×3 neighbourhood in i64, and −div_round(num, den): positive disparity, Q16.16, saturated
+//! to i32.
 
-use crate::Error;
-use crate::arena::{Arena, Map, view};
 use crate::int8::ops::div_round;
 use crate::int8::ops::table::ExpTable;
 
-/// D [1, f·h, f·w] from the field F [1, h, w] and the logits [9·f², h, w] (channel k·f² + s:
-/// neighbour k, row-major over the 3×3 neighbourhood, of sub-pixel s = i·f + j), saturated to
-/// i32.
-pub fn disparity(
-    arena: &mut Arena,
-    flow: Map<i32>,
-    mask: Map<i8>,
-    f: usize,
-    exp: &ExpTable,
-) -> Result<Map<i32>, Error> {
-    let (h, w) = (flow.h, flow.w);
-    if mask.c != 9 * f * f || !mask.same_size(&flow) || flow.c != 1 {
-        return Err(Error::Layout);
-    }
-    let out = arena.alloc::<i32>(1, f * h, f * w)?;
-    if arena.planning() {
-        return Ok(out);
-    }
-    let (lo, dst) = arena.io(out)?;
-    let (flow, mask) = (view(lo, flow)?, view(lo, mask)?);
-    let plane = h * w;
+/// −div_round(Σ_k E[max − l_k]·f·F_k, Σ_k E[max − l_k]).
+pub fn convex(exp: &ExpTable, f: usize, nb: &[i32; 9], logits: &[i8; 9]) -> i32 {
     let scale = f as i64;
-    for y in 0..h {
-        for x in 0..w {
-            let p = y * w + x;
-            let mut nb = [0i64; 9];
-            for (k, v) in nb.iter_mut().enumerate() {
-                let (yy, xx) = ((y + k / 3).wrapping_sub(1), (x + k % 3).wrapping_sub(1));
-                if yy < h && xx < w {
-                    *v = scale * i64::from(flow.get(yy * w + xx).copied().unwrap_or(0));
-                }
-            }
-            for s in 0..f * f {
-                let mut logits = [0i8; 9];
-                for (k, l) in logits.iter_mut().enumerate() {
-                    *l = mask
-                        .get((k * f * f + s) * plane + p)
-                        .copied()
-                        .ok_or(Error::Layout)?;
-                }
-                let mx = logits.iter().copied().max().unwrap_or(0);
-                let (mut num, mut den) = (0i64, 0i64);
-                for (&l, &v) in logits.iter().zip(&nb) {
-                    let e = exp.get((i16::from(mx) - i16::from(l)) as u8);
-                    num += e * v;
-                    den += e;
-                }
-                let (i, j) = (s / f, s % f);
-                let at = (y * f + i) * f * w + x * f + j;
-                let d = div_round(num, den).saturating_neg();
-                *dst.get_mut(at).ok_or(Error::Layout)? =
-                    d.clamp(i32::MIN.into(), i32::MAX.into()) as i32;
-            }
-        }
+    let mx = logits.iter().copied().max().unwrap_or(0);
+    let (mut num, mut den) = (0i64, 0i64);
+    for (&l, &v) in logits.iter().zip(nb) {
+        let e = exp.get((i16::from(mx) - i16::from(l)) as u8);
+        num += e * (scale * i64::from(v));
+        den += e;
     }
-    Ok(out)
+    let d = div_round(num, den).saturating_neg();
+    d.clamp(i32::MIN.into(), i32::MAX.into()) as i32
 }
 
 #[cfg(test)]
 mod tests {
     extern crate std;
     use super::*;
+    use crate::arena::Arena;
+    use crate::arith::Int8;
     use crate::int8::ALIGN;
     use crate::int8::ops::table::EXP_ENTRIES;
     use crate::int8::ops::testing::Rng;
+    use crate::net::upsample::disparity;
     use std::vec::Vec;
 
     #[test]
@@ -102,7 +59,7 @@ mod tests {
             let mut arena = Arena::new(&mut buf, ALIGN);
             let fl = arena.put::<i32>((1, h, w), &field);
             let m = arena.put::<i8>((9 * f * f, h, w), &logits);
-            let out = disparity(&mut arena, fl, m, f, &exp).unwrap();
+            let out = disparity::<Int8>(&mut arena, &exp, (fl, m), f).unwrap();
             let got = arena.get(out).unwrap();
             for y in 0..h {
                 for x in 0..w {
