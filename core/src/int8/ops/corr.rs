@@ -150,18 +150,13 @@ mod tests {
     use crate::config::CorrImpl;
     use crate::int8::ALIGN;
     use crate::int8::ops::Requant;
-    use crate::int8::ops::testing::Rng;
+    use crate::int8::ops::testing::cases;
     use std::vec::Vec;
 
     #[test]
     fn pyramid_and_lookup_match_the_definition() {
-        let mut rng = Rng::new(51);
-        for case in 0..120 {
-            let (d, h, w) = (
-                rng.range(1, 5) as usize,
-                rng.range(1, 3) as usize,
-                rng.range(1, 13) as usize,
-            );
+        cases(51, 120, |rng, case| {
+            let (d, h, w) = rng.dims([1, 5], [1, 3], [1, 13]);
             let levels = rng.range(1, 5) as usize;
             let r = rng.range(1, 3) as usize;
             let cfg = CorrConfig {
@@ -241,6 +236,6 @@ mod tests {
                     }
                 }
             }
-        }
+        });
     }
 }

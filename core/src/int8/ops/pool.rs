@@ -78,11 +78,7 @@ mod tests {
     fn pools_match_the_definition_on_odd_and_even_sides() {
         let mut rng = Rng::new(21);
         for _ in 0..200 {
-            let (c, h, w) = (
-                rng.range(1, 3) as usize,
-                rng.range(1, 9) as usize,
-                rng.range(1, 9) as usize,
-            );
+            let (c, h, w) = rng.dims([1, 3], [1, 9], [1, 9]);
             let x8: Vec<i8> = (0..c * h * w).map(|_| rng.i8_edgy(-128)).collect();
             let x16: Vec<i16> = (0..c * h * w).map(|_| rng.i16_edgy()).collect();
             let mut buf = std::vec![0.0f32; 1024];

@@ -116,11 +116,7 @@ mod tests {
 
     fn check<T: Int>(rng: &mut Rng, draw: impl Fn(&mut Rng) -> T) {
         for _ in 0..150 {
-            let (c, h, w) = (
-                rng.range(1, 2) as usize,
-                rng.range(1, 7) as usize,
-                rng.range(1, 7) as usize,
-            );
+            let (c, h, w) = rng.dims([1, 2], [1, 7], [1, 7]);
             let (ho, wo) = (rng.range(1, 15) as usize, rng.range(1, 15) as usize);
             let v: Vec<T> = (0..c * h * w).map(|_| draw(rng)).collect();
             let mut buf = std::vec![0.0f32; 2048];

@@ -1,6 +1,14 @@
 //! Test helpers: a seeded PRNG (SplitMix64) and random maps with the edge values the scheme
 //! tests need (−128, 127, zero points).
 
+/// Runs `n` cases on one seeded generator, each told its number (for failure messages).
+pub fn cases(seed: u64, n: usize, mut case: impl FnMut(&mut Rng, usize)) {
+    let mut rng = Rng::new(seed);
+    for i in 0..n {
+        case(&mut rng, i);
+    }
+}
+
 /// SplitMix64: small, seeded, good enough to draw shapes and values.
 pub struct Rng(u64);
 
@@ -15,6 +23,12 @@ impl Rng {
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
         z ^ (z >> 31)
+    }
+
+    /// A [c, h, w] shape, each side drawn from its inclusive range.
+    pub fn dims(&mut self, c: [i64; 2], h: [i64; 2], w: [i64; 2]) -> (usize, usize, usize) {
+        let mut side = |[lo, hi]: [i64; 2]| self.range(lo, hi) as usize;
+        (side(c), side(h), side(w))
     }
 
     pub fn i64(&mut self) -> i64 {

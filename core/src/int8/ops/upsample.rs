@@ -28,14 +28,13 @@ mod tests {
     use crate::arith::Int8;
     use crate::int8::ALIGN;
     use crate::int8::ops::table::EXP_ENTRIES;
-    use crate::int8::ops::testing::Rng;
+    use crate::int8::ops::testing::cases;
     use crate::net::upsample::disparity;
     use std::vec::Vec;
 
     #[test]
     fn matches_the_definition_at_borders_ties_and_extremes() {
-        let mut rng = Rng::new(61);
-        for case in 0..150 {
+        cases(61, 150, |rng, case| {
             let f = [1, 2, 4, 8][rng.below(4) as usize];
             let (h, w) = (rng.range(1, 4) as usize, rng.range(1, 5) as usize);
             let s = rng.range(1, 400) as f64 / 1000.0;
@@ -94,6 +93,6 @@ mod tests {
                     }
                 }
             }
-        }
+        });
     }
 }
