@@ -126,8 +126,13 @@ fn accumulate_row(out: &mut [f32], row: &[f32], taps: &[f32], g: &Geometry) {
                 *o += wv * i;
             }
         } else {
-            for (o, &i) in dst.iter_mut().zip(src.iter().step_by(g.stride)) {
-                *o += wv * i;
+            // Every stride-th input, as `step_by` would give them, but in a loop LLVM keeps in
+            // registers (its `step_by` loop reloads the stride and bounds from the stack each
+            // step, which made the strided convs' speed depend on stack addresses).
+            for (o, i) in dst.iter_mut().zip(src.chunks(g.stride)) {
+                if let Some(&i) = i.first() {
+                    *o += wv * i;
+                }
             }
         }
     }
