@@ -35,7 +35,7 @@ pub struct Gates {
 }
 
 /// The one network piece s3m-int8/1 leaves out.
-pub const INSTANCE_NORM: Error = Error::Unsupported {
+const INSTANCE_NORM: Error = Error::Unsupported {
     what: "instance norm (the paper preset's matching head) is not in s3m-int8/1",
 };
 

@@ -18,7 +18,7 @@ mod f32;
 mod int8;
 
 pub use self::f32::F32;
-pub use self::int8::{INSTANCE_NORM, Int8};
+pub use self::int8::Int8;
 
 use crate::Error;
 use crate::arena::{Elem, Map};

@@ -8,7 +8,7 @@ use crate::int8::ops::eltwise::argmax;
 use crate::net::Outputs;
 use crate::net::input::{Image, Padding};
 
-/// Source row/column of padded index `i` (replicate padding, as `net::input::load`).
+/// Source row/column of padded index `i` (replicate padding, as `ops::io::load`).
 fn source(i: usize, before: usize, n: usize) -> usize {
     i.saturating_sub(before).min(n.saturating_sub(1))
 }

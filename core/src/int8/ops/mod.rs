@@ -25,11 +25,7 @@ pub trait Int: Elem + Into<i64> {
     const LO: i64;
     const HI: i64;
     /// `v` clamped to the type (sat8 / sat16 / sat32).
-    fn sat(v: i64) -> Self {
-        // In range after the clamp, so the cast is exact.
-        Self::from_i64(v.clamp(Self::LO, Self::HI))
-    }
-    fn from_i64(v: i64) -> Self;
+    fn sat(v: i64) -> Self;
 }
 
 macro_rules! int {
@@ -37,8 +33,8 @@ macro_rules! int {
         impl Int for $t {
             const LO: i64 = <$t>::MIN as i64;
             const HI: i64 = <$t>::MAX as i64;
-            fn from_i64(v: i64) -> Self {
-                v as $t
+            fn sat(v: i64) -> Self {
+                v.clamp(Self::LO, Self::HI) as $t
             }
         }
     };
