@@ -1,49 +1,52 @@
 //! RAFT's convex upsampling (architecture §3.5; trainer `model/upsample.rs`): each
 //! full-resolution pixel is a softmax-weighted combination of the 3×3 low-resolution
-//! neighbourhood of its parent, zero-padded at the border.
+//! neighbourhood of its parent, zero-padded at the border. The walk over pixels and
+//! sub-pixels is here; each arithmetic's [`Arith::convex`] combines one neighbourhood.
 
 use crate::Error;
-use crate::arena::{Map, view};
-use crate::net::blocks::Ctx;
+use crate::arena::{Arena, view};
+use crate::arith::{Arith, Disp, Feat};
 
 /// −(convex upsampling of f·flow): positive disparity [1, f·h, f·w] from the x-flow [1, h, w]
-/// and the mask logits [9·f², h, w] (channel k·f² + i·f + j: neighbour k of sub-pixel (i, j)).
-pub fn disparity(ctx: &mut Ctx, flow: Map, mask: Map, f: usize) -> Result<Map, Error> {
+/// and the mask logits [9·f², h, w] (channel k·f² + i·f + j: neighbour k, row-major over the
+/// 3×3 neighbourhood, of sub-pixel (i, j)).
+pub fn disparity<A: Arith>(
+    arena: &mut Arena,
+    up: &A::Upsampling,
+    (flow, mask): (Disp<A>, Feat<A>),
+    f: usize,
+) -> Result<Disp<A>, Error> {
     let (h, w) = (flow.h, flow.w);
     if mask.c != 9 * f * f || !mask.same_size(&flow) || flow.c != 1 {
         return Err(Error::Layout);
     }
-    let out = ctx.arena.alloc(1, f * h, f * w)?;
-    if ctx.arena.planning() {
+    let out = arena.alloc::<A::Disp>(1, f * h, f * w)?;
+    if arena.planning() {
         return Ok(out);
     }
-    let (lo, dst) = ctx.arena.io(out)?;
+    let (lo, dst) = arena.io(out)?;
     let (flow, mask) = (view(lo, flow)?, view(lo, mask)?);
     let plane = h * w;
-    let scale = f as f32;
     for y in 0..h {
         for x in 0..w {
             let p = y * w + x;
-            // The 3×3 neighbourhood of f·flow, row-major, zero outside.
-            let mut nb = [0.0f32; 9];
+            // The 3×3 neighbourhood of the field, row-major, zero outside.
+            let mut nb = [A::Disp::default(); 9];
             for (k, v) in nb.iter_mut().enumerate() {
                 let (yy, xx) = ((y + k / 3).wrapping_sub(1), (x + k % 3).wrapping_sub(1));
                 if yy < h && xx < w {
-                    *v = flow[yy * w + xx] * scale;
+                    *v = flow.get(yy * w + xx).copied().ok_or(Error::Layout)?;
                 }
             }
             for s in 0..f * f {
-                let logit = |k: usize| mask[(k * f * f + s) * plane + p];
-                let max = (0..9).map(logit).fold(f32::NEG_INFINITY, f32::max);
-                let mut e = [0.0f32; 9];
-                let mut sum = 0.0;
-                for (k, e) in e.iter_mut().enumerate() {
-                    *e = libm::expf(logit(k) - max);
-                    sum += *e;
+                let mut logits = [A::Feat::default(); 9];
+                for (k, l) in logits.iter_mut().enumerate() {
+                    let at = (k * f * f + s) * plane + p;
+                    *l = mask.get(at).copied().ok_or(Error::Layout)?;
                 }
-                let up: f32 = e.iter().zip(&nb).map(|(e, v)| e / sum * v).sum();
                 let (i, j) = (s / f, s % f);
-                dst[(y * f + i) * f * w + x * f + j] = -up;
+                let at = (y * f + i) * f * w + x * f + j;
+                *dst.get_mut(at).ok_or(Error::Layout)? = A::convex(up, f, &nb, &logits);
             }
         }
     }

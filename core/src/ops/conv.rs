@@ -15,11 +15,11 @@ pub const fn out_side(n: usize, k: usize, stride: usize) -> usize {
 /// `bias` [cout]. Weights and accumulators of a block of output channels live above the output.
 pub fn conv2d(
     arena: &mut Arena,
-    inputs: &[Map],
+    inputs: &[Map<f32>],
     weight: &Tensor,
     bias: Option<&Tensor>,
     stride: usize,
-) -> Result<Map, Error> {
+) -> Result<Map<f32>, Error> {
     let [cout, cin, kh, kw] = weight.shape.dims;
     let first = inputs.first().ok_or(Error::Layout)?;
     let (h, w) = (first.h, first.w);
@@ -37,11 +37,11 @@ pub fn conv2d(
         return Err(Error::Layout);
     }
     let (ho, wo) = (out_side(h, k, stride), out_side(w, k, stride));
-    let out = arena.alloc(cout, ho, wo)?;
+    let out = arena.alloc::<f32>(cout, ho, wo)?;
     let block = BLOCK.min(cout);
     let wlen = cin * k * k;
     // Weights of `block` output channels and one accumulator row per channel.
-    let tmp = arena.alloc(1, block, wlen + wo)?;
+    let tmp = arena.alloc::<f32>(1, block, wlen + wo)?;
     if arena.planning() {
         arena.release(tmp.off);
         return Ok(out);
@@ -126,8 +126,13 @@ fn accumulate_row(out: &mut [f32], row: &[f32], taps: &[f32], g: &Geometry) {
                 *o += wv * i;
             }
         } else {
-            for (o, &i) in dst.iter_mut().zip(src.iter().step_by(g.stride)) {
-                *o += wv * i;
+            // Every stride-th input, as `step_by` would give them, but in a loop LLVM keeps in
+            // registers (its `step_by` loop reloads the stride and bounds from the stack each
+            // step, which made the strided convs' speed depend on stack addresses).
+            for (o, i) in dst.iter_mut().zip(src.chunks(g.stride)) {
+                if let Some(&i) = i.first() {
+                    *o += wv * i;
+                }
             }
         }
     }
@@ -225,12 +230,10 @@ pub(crate) mod tests {
             let mut bytes = [0u8; 4 * 2 * 2 * 49];
             let weight = tensor(&mut bytes[..wt.len() * 4], wt, &[cout, 2, k, k]);
             let mut buf = [0.0f32; 256];
-            let mut arena = Arena::new(&mut buf);
+            let mut arena = Arena::new(&mut buf, 4);
             // The two input channels as two separate maps (the concatenation path).
-            let a = arena.alloc(1, 5, 4).unwrap();
-            arena.get_mut(a).unwrap().copy_from_slice(&x[..20]);
-            let b = arena.alloc(1, 5, 4).unwrap();
-            arena.get_mut(b).unwrap().copy_from_slice(&x[20..]);
+            let a = arena.put::<f32>((1, 5, 4), &x[..20]);
+            let b = arena.put::<f32>((1, 5, 4), &x[20..]);
             let out = conv2d(&mut arena, &[a, b], &weight, None, s).unwrap();
             let want = naive(&x, [2, 5, 4], wt, cout, k, s);
             assert_eq!((out.h, out.w), (out_side(5, k, s), out_side(4, k, s)));

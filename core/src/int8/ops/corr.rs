@@ -1,4 +1,4 @@
-//! The correlation pyramid and its lookup in integers (twin of `net/corr.rs`): level 0 is
+//! The correlation pyramid and its lookup in integers (the f32 one is `ops/corr.rs`): level 0 is
 //! Σ_d f1·f2 (i32) of the symmetric matching features, level k the sums of column pairs of
 //! level k − 1; the lookup interpolates at the Q16.16 field in i64 and requantises each level
 //! with its own (m, t) of point `stereo.corr` (1/√D, 2^−k and the feature scales are in it).
@@ -9,15 +9,14 @@
 //! integers are the same, and the levels above 0 take no memory.
 
 use crate::Error;
+use crate::arena::{Arena, Map, view};
+use crate::arith;
 use crate::config::{CorrConfig, MAX_CORR_LEVELS};
-use crate::int8::arena::{QArena, QMap, view};
-use crate::int8::blocks::QCtx;
 use crate::int8::ops::eltwise::Point;
-use crate::name::Name;
 
 /// The prefix-sum volume: h·w rows (one per left pixel) of w + 1 columns.
 pub struct Pyramid {
-    volume: QMap<i32>,
+    volume: Map<i32>,
     /// Width of level k, 0 where the level is not built.
     widths: [usize; MAX_CORR_LEVELS],
     cfg: CorrConfig,
@@ -28,9 +27,9 @@ pub struct Pyramid {
 /// Level 0 = Σ_d f1(d, y, x1)·f2(d, y, x2) (wrapping i32) as prefix sums; level k (while the
 /// previous width is at least 2, at most `cfg.levels`) has width ⌊w / 2^k⌋.
 pub fn pyramid(
-    arena: &mut QArena,
-    fmap1: QMap<i8>,
-    fmap2: QMap<i8>,
+    arena: &mut Arena,
+    fmap1: Map<i8>,
+    fmap2: Map<i8>,
     cfg: &CorrConfig,
 ) -> Result<Pyramid, Error> {
     let (d, h, w) = (fmap1.c, fmap1.h, fmap1.w);
@@ -82,22 +81,15 @@ pub fn pyramid(
 }
 
 impl Pyramid {
-    /// After the arena moved the pyramid `by` bytes down.
-    pub fn shift_down(&mut self, by: usize) {
-        self.volume.off -= by;
+    /// Levels of the lookup (`cfg.levels`, built or not).
+    pub fn levels(&self) -> usize {
+        self.cfg.levels
     }
+}
 
-    /// The lookup at field `flow` [1, h, w] (Q16.16), tapped as `stereo.corr`.
-    pub fn lookup(&self, ctx: &mut QCtx, flow: QMap<i32>) -> Result<QMap<i8>, Error> {
-        let name = Name::from("stereo.corr");
-        let n = self.cfg.levels;
-        let mut points = [None; MAX_CORR_LEVELS];
-        for (k, p) in points.iter_mut().enumerate().take(n) {
-            *p = Some(ctx.point(&name, n, k)?);
-        }
-        let out = lookup(&mut ctx.arena, self, flow, &points)?;
-        ctx.tap(&name, out)?;
-        Ok(out)
+impl arith::Pyramid for Pyramid {
+    fn shift_down(&mut self, by: usize) {
+        self.volume.off -= by;
     }
 }
 
@@ -105,11 +97,11 @@ impl Pyramid {
 /// i0 = x_k >> 16, f = x_k & 0xFFFF, v = c_k[i0+δ]·(2^16 − f) + c_k[i0+δ+1]·f (a column outside
 /// the level is 0; a level not built is all 0), then level k's point.
 pub fn lookup(
-    arena: &mut QArena,
+    arena: &mut Arena,
     pyramid: &Pyramid,
-    flow: QMap<i32>,
+    flow: Map<i32>,
     points: &[Option<Point>; MAX_CORR_LEVELS],
-) -> Result<QMap<i8>, Error> {
+) -> Result<Map<i8>, Error> {
     let (h, w, r) = (pyramid.h, pyramid.w, pyramid.cfg.radius);
     let taps = 2 * r + 1;
     let out = arena.alloc::<i8>(pyramid.cfg.channels(), h, w)?;
@@ -156,19 +148,15 @@ mod tests {
     extern crate std;
     use super::*;
     use crate::config::CorrImpl;
+    use crate::int8::ALIGN;
     use crate::int8::ops::Requant;
-    use crate::int8::ops::testing::Rng;
+    use crate::int8::ops::testing::cases;
     use std::vec::Vec;
 
     #[test]
     fn pyramid_and_lookup_match_the_definition() {
-        let mut rng = Rng::new(51);
-        for case in 0..120 {
-            let (d, h, w) = (
-                rng.range(1, 5) as usize,
-                rng.range(1, 3) as usize,
-                rng.range(1, 13) as usize,
-            );
+        cases(51, 120, |rng, case| {
+            let (d, h, w) = rng.dims([1, 5], [1, 3], [1, 13]);
             let levels = rng.range(1, 5) as usize;
             let r = rng.range(1, 3) as usize;
             let cfg = CorrConfig {
@@ -199,13 +187,10 @@ mod tests {
                 points[k] = Some(Point::new(Requant::new(mt[k].0, mt[k].1).unwrap(), zero));
             }
             let mut buf = std::vec![0.0f32; 4096];
-            let mut arena = QArena::new(&mut buf);
-            let a = arena.alloc::<i8>(d, h, w).unwrap();
-            arena.get_mut(a).unwrap().copy_from_slice(&f1);
-            let b = arena.alloc::<i8>(d, h, w).unwrap();
-            arena.get_mut(b).unwrap().copy_from_slice(&f2);
-            let fl = arena.alloc::<i32>(1, h, w).unwrap();
-            arena.get_mut(fl).unwrap().copy_from_slice(&field);
+            let mut arena = Arena::new(&mut buf, ALIGN);
+            let a = arena.put::<i8>((d, h, w), &f1);
+            let b = arena.put::<i8>((d, h, w), &f2);
+            let fl = arena.put::<i32>((1, h, w), &field);
             let pyr = pyramid(&mut arena, a, b, &cfg).unwrap();
             let out = lookup(&mut arena, &pyr, fl, &points).unwrap();
             let got = arena.get(out).unwrap();
@@ -251,6 +236,6 @@ mod tests {
                     }
                 }
             }
-        }
+        });
     }
 }
