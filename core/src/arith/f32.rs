@@ -25,7 +25,7 @@ pub struct F32;
 type M = Map<f32>;
 
 /// RAFT's mask scale "to balance gradients" (architecture §3.4).
-const MASK_SCALE: f32 = 0.25;
+pub(super) const MASK_SCALE: f32 = 0.25;
 
 /// The trainer's `NormLayer` `name` in place on `x`.
 fn norm(ctx: &mut Ctx, name: &Name, norm: Norm, x: M) -> R<()> {

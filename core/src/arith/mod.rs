@@ -9,14 +9,19 @@
 //!   i8 feature maps with zero points, norms folded into the convs, Q3.12 gates and Q0.15
 //!   states (i16), a Q16.16 disparity field (i32), σ/tanh/exp tables and requant points.
 //!
+//! A third, [`Describe`], is the f32 network walked to tell the int8 exporter what it
+//! quantises (`Model::describe`).
+//!
 //! An operation is as coarse as the point where the two genuinely differ (an int8 conv's
 //! output format, a table lookup against a float function, a requant point where f32 has
 //! nothing to do) and no coarser. Both are zero-sized types: the graph is monomorphised per
 //! arithmetic, so nothing is dispatched at run time.
 
+mod describe;
 mod f32;
 mod int8;
 
+pub use self::describe::{ConvOut, Describe, MAX_INPUTS, QuantOp};
 pub use self::f32::F32;
 pub use self::int8::Int8;
 

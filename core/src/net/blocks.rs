@@ -5,7 +5,7 @@
 
 use crate::Error;
 use crate::arena::{Arena, Elem, Map};
-use crate::arith::{Arith, Conv, Feat};
+use crate::arith::{Arith, Conv, Feat, QuantOp};
 use crate::config::{BlockKind, Norm};
 use crate::file::{Reads, Tensor, WeightFile};
 use crate::name::Name;
@@ -44,6 +44,11 @@ impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
         self.observer
             .tap(name.as_str(), [m.c, m.h, m.w], T::tap(data));
         Ok(())
+    }
+
+    /// Tells the observer of quantised operation `op` (the describing walk); its id.
+    pub fn quantised(&mut self, op: &QuantOp) -> u32 {
+        self.observer.quantised(op)
     }
 
     /// The tensor `name` of exactly `shape`, marked as read.

@@ -16,7 +16,7 @@ pub mod upsample;
 
 use crate::Error;
 use crate::arena::Arena;
-use crate::arith::{Arith, Disp, F32, Feat, Int8, Pyramid};
+use crate::arith::{Arith, Describe, Disp, F32, Feat, Int8, Pyramid, QuantOp};
 use crate::config::Config;
 use crate::file::{Precision, WeightFile};
 use crate::name::Name;
@@ -54,7 +54,8 @@ pub enum TapData<'a> {
     I32(&'a [i32]),
 }
 
-/// Told when each stage starts and, if it wants them, every layer output.
+/// Told when each stage starts and, if it wants them, every layer output; in
+/// [`Model::describe`]'s walk, every quantised operation.
 pub trait Observer {
     fn stage(&mut self, stage: Stage);
     /// Whether `tap` should be called (taps cost a call per layer, nothing otherwise).
@@ -63,6 +64,11 @@ pub trait Observer {
     }
     /// Layer `name`'s output, [c, h, w] row-major.
     fn tap(&mut self, _name: &str, _shape: [usize; 3], _data: TapData<'_>) {}
+    /// Operation `op` of the describing walk; the id its output is known by in later
+    /// operations' inputs (below 2^24).
+    fn quantised(&mut self, _op: &QuantOp<'_>) -> u32 {
+        0
+    }
 }
 
 impl Observer for () {
@@ -157,6 +163,33 @@ impl<'a> Model<'a> {
             self.file,
             infer(&self.file, pair, scratch, outputs, observer)
         )
+    }
+}
+
+impl Model<'_> {
+    /// Scratch length in f32 elements for [`Model::describe`].
+    pub fn describe_len(&self) -> Result<usize, Error> {
+        Ok(plan::<Describe>(&self.file, PLAN_PROBE, PLAN_PROBE)?.div_ceil(4))
+    }
+
+    /// Walks a float file's network the way its int8 network will run, telling `observer`
+    /// of every quantised operation in order ([`QuantOp`]): what the int8 exporter
+    /// quantises, derived from the one graph. `scratch` holds at least
+    /// [`Model::describe_len`] values.
+    pub fn describe(&self, scratch: &mut [f32], observer: &mut dyn Observer) -> Result<(), Error> {
+        if self.file.precision() == Precision::Int8 {
+            return Err(Error::BadMetadata { key: "precision" });
+        }
+        let needed = self.describe_len()?;
+        if scratch.len() < needed {
+            return Err(Error::ScratchTooSmall {
+                needed: needed * 4,
+                got: scratch.len() * 4,
+            });
+        }
+        let pad = Padding::new(PLAN_PROBE, PLAN_PROBE)?;
+        let mut ctx = Ctx::new(&self.file, Arena::new(scratch, Describe::GRANULE), observer);
+        forward::<Describe>(&mut ctx, &pad, None, None)
     }
 }
 

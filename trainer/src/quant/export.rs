@@ -150,12 +150,6 @@ struct Float {
     used: BTreeSet<String>,
 }
 
-impl plan::Tensors for Float {
-    fn has(&self, name: &str) -> bool {
-        self.tensors.contains_key(name)
-    }
-}
-
 impl Float {
     fn parse(bytes: &[u8]) -> Result<Self, QuantError> {
         let err = |e: &dyn std::fmt::Display| QuantError::File(e.to_string());
@@ -366,7 +360,7 @@ impl Writer<'_> {
         let o = shape[0];
         let k = w.len() / o;
         let bias_name = format!("{}.bias", c.name);
-        let mut b = match plan::Tensors::has(&self.float, &bias_name) {
+        let mut b = match self.float.tensors.contains_key(&bias_name) {
             true => self.float.take(&bias_name)?.1.clone(),
             false => vec![0.0; o],
         };
@@ -532,11 +526,14 @@ impl Writer<'_> {
     }
 }
 
-/// The plan of a float file (what its config's int8 network is).
+/// The plan of a float file (what its config's int8 network is), from the core's walk.
 pub fn plan_of(float_file: &[u8]) -> Result<Plan, QuantError> {
-    let float = Float::parse(float_file)?;
-    let cfg = config(&float)?;
-    Ok(plan::plan(&cfg, &float)?)
+    let model = s3m_core::Model::new(float_file)
+        .map_err(|e| QuantError::File(format!("the core refuses it: {e}")))?;
+    plan::derive(&model).map_err(|e| match e {
+        plan::PlanError::Unsupported(u) => QuantError::Unsupported(u),
+        plan::PlanError::Walk(e) => QuantError::File(e.to_string()),
+    })
 }
 
 fn config(float: &Float) -> Result<s3m_core::config::Config, QuantError> {
@@ -551,9 +548,9 @@ pub fn quantise(
     ranges: &Ranges,
     opts: &Options,
 ) -> Result<Exported, QuantError> {
+    let plan = plan_of(float_file)?;
     let float = Float::parse(float_file)?;
     let cfg = config(&float)?;
-    let plan = plan::plan(&cfg, &float)?;
     let q = scales(&plan, ranges, opts.ranges)?;
     let epsilon: f64 = float
         .meta("norm_epsilon")?

@@ -1,16 +1,17 @@
-//! What the exporter quantises, walked from the config in the float network's order and with
-//! its tensor paths (docs/int8-scheme.md "The network"): every conv with the tensor it reads,
-//! the norm folded into it and what it writes; every add; every requant point; and which
-//! int8 tensors must share one scale (concat inputs, GRU inputs, decoder levels).
+//! What the exporter quantises (docs/int8-scheme.md "The network"): every conv with the tensor
+//! it reads, the norm folded into it and what it writes; every add; every requant point; and
+//! which int8 tensors must share one scale (the inputs of every concatenation: decoder nodes,
+//! GRU inputs, concat fusion).
 //!
-//! Int8 tensors are named by their tap where they have one; the GRU inputs of level k are
-//! `stereo.update.grus.<k>.input`.
+//! The plan is not a second description of the network: [`derive`] collects it from the
+//! core's describing walk of the float file ([`Model::describe`]), the graph the core runs,
+//! so a change of topology is made once, in the core. Int8 tensors are named by their tap
+//! where they have one; the GRU inputs of level k are `stereo.update.grus.<k>.input`.
 
-use s3m_core::config::{BlockKind, Config, Fusion, Norm};
-use s3m_core::net::decoder::node_order;
-use s3m_core::net::encoder::deepest_layer;
-use s3m_core::net::ffa::LEVELS;
-use std::collections::BTreeMap;
+use s3m_core::arith::{ConvOut, QuantOp};
+use s3m_core::config::Norm;
+use s3m_core::{Model, Observer, Stage};
+use std::collections::BTreeSet;
 
 /// The network input (fixed scale 2/255, zero point −0.5; docs/int8-scheme.md "The input").
 pub const INPUT: &str = "input";
@@ -121,100 +122,6 @@ fn gru_input(k: usize) -> String {
     format!("{}.input", gru(k))
 }
 
-/// Which tensors the float file holds (so optional projections are found, not re-derived).
-pub trait Tensors {
-    fn has(&self, name: &str) -> bool;
-}
-
-impl<T> Tensors for BTreeMap<String, T> {
-    fn has(&self, name: &str) -> bool {
-        self.contains_key(name)
-    }
-}
-
-struct Walk<'a> {
-    plan: Plan,
-    file: &'a dyn Tensors,
-}
-
-impl Walk<'_> {
-    fn conv(&mut self, name: &str, input: &str, norm: Option<String>, relu: bool) -> String {
-        self.plan.convs.push(Conv {
-            name: name.into(),
-            input: input.into(),
-            norm,
-            out: Out::Int8 {
-                tensor: name.into(),
-                relu,
-            },
-            factor: 1.0,
-        });
-        name.into()
-    }
-
-    fn conv_q(&mut self, name: &str, input: &str, out: Out) {
-        self.plan.convs.push(Conv {
-            name: name.into(),
-            input: input.into(),
-            norm: None,
-            out,
-            factor: 1.0,
-        });
-    }
-
-    fn same(&mut self, a: &str, b: &str) {
-        self.plan.same.push((a.into(), b.into()));
-    }
-
-    fn add(&mut self, name: &str, x: &str, y: &str, relu: bool) -> String {
-        self.plan.adds.push(Add {
-            name: name.into(),
-            x: x.into(),
-            y: y.into(),
-            relu,
-        });
-        name.into()
-    }
-
-    /// The block's projection shortcut if the file has one, else its input.
-    fn shortcut(&mut self, block: &str, x: &str, norm: Option<String>) -> String {
-        let conv = format!("{block}.downsample.conv");
-        match self.file.has(&format!("{conv}.weight")) {
-            true => self.conv(&conv, x, norm, false),
-            false => x.into(),
-        }
-    }
-
-    /// RAFT-Stereo's residual block `b`.
-    fn residual_block(&mut self, b: &str, x: &str, norm: Norm) -> String {
-        let n = |s: &str| folded(norm, format!("{b}.{s}"));
-        let y = self.conv(&format!("{b}.conv1"), x, n("norm1"), true);
-        let y = self.conv(&format!("{b}.conv2"), &y, n("norm2"), true);
-        let s = self.shortcut(b, x, n("downsample.norm"));
-        self.add(b, &s, &y, true)
-    }
-
-    /// torchvision's basic/bottleneck block `b` (BN after every conv).
-    fn resnet_block(&mut self, b: &str, x: &str, kind: BlockKind) -> String {
-        let convs = match kind {
-            BlockKind::Basic => 2,
-            BlockKind::Bottleneck => 3,
-        };
-        let mut y = x.to_string();
-        for i in 0..convs {
-            let norm = Some(format!("{b}.norms.{i}"));
-            y = self.conv(&format!("{b}.convs.{i}"), &y, norm, i + 1 < convs);
-        }
-        let s = self.shortcut(b, x, Some(format!("{b}.downsample.norm")));
-        self.add(b, &s, &y, true)
-    }
-}
-
-/// The norm path to fold, or none for `Norm::None` (instance norm is refused by [`plan`]).
-fn folded(norm: Norm, path: String) -> Option<String> {
-    (norm == Norm::Batch).then_some(path)
-}
-
 /// Why a config has no s3m-int8/1 network.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error(
@@ -223,206 +130,293 @@ fn folded(norm: Norm, path: String) -> Option<String> {
 )]
 pub struct Unsupported(pub &'static str);
 
-/// The plan of `cfg`, reading optional tensors' presence from `file`.
-pub fn plan(cfg: &Config, file: &dyn Tensors) -> Result<Plan, Unsupported> {
-    if cfg.encoder.norm == Norm::Instance {
-        return Err(Unsupported("the encoder (encoder.norm)"));
+/// Names the describing walk's tensors and collects its operations into a [`Plan`] (each
+/// layer once, however often the walk runs it).
+struct Sink {
+    plan: Plan,
+    /// The int8 tensor of each id the walk handed out.
+    names: Vec<String>,
+    convs: BTreeSet<String>,
+    adds: BTreeSet<String>,
+    points: BTreeSet<String>,
+    error: Option<Unsupported>,
+}
+
+impl Sink {
+    fn name(&self, id: u32) -> String {
+        self.names.get(id as usize).cloned().unwrap_or_default()
     }
-    if cfg.task.has_stereo() && cfg.encoder.matching_norm == Norm::Instance {
-        return Err(Unsupported("the matching head (encoder.matching_norm)"));
+
+    fn point(&mut self, point: Point) -> String {
+        let output = point.output();
+        if self.points.insert(point.name()) {
+            self.plan.points.push(point);
+        }
+        output
     }
-    let mut w = Walk {
+
+    fn cover(&mut self, tensor: String, cover: Cover) {
+        let entry = (tensor, cover);
+        if !self.plan.covers.contains(&entry) {
+            self.plan.covers.push(entry);
+        }
+    }
+
+    fn conv(&mut self, c: Conv, inputs: &[u32]) -> String {
+        let output = match &c.out {
+            Out::Int8 { tensor, .. } => tensor.clone(),
+            // Wide outputs are no int8 tensor; later ops never read them by id.
+            Out::Q12 | Out::Q16 => c.name.clone(),
+        };
+        if self.convs.insert(c.name.clone()) {
+            for &other in inputs.get(1..).unwrap_or_default() {
+                let pair = (c.input.clone(), self.name(other));
+                if pair.0 != pair.1 && !self.plan.same.contains(&pair) {
+                    self.plan.same.push(pair);
+                }
+            }
+            self.plan.convs.push(c);
+        }
+        output
+    }
+
+    /// The tensor `op` writes (its name for the ids of later operations).
+    fn op(&mut self, op: &QuantOp) -> String {
+        match *op {
+            QuantOp::Input => INPUT.into(),
+            QuantOp::Conv {
+                name,
+                inputs,
+                norm,
+                out,
+                factor,
+            } => {
+                let norm = match norm {
+                    Some((_, Norm::Instance)) => {
+                        self.error
+                            .get_or_insert(Unsupported(instance_norm_owner(name)));
+                        None
+                    }
+                    Some((n, Norm::Batch)) => Some(n.to_string()),
+                    Some((_, Norm::None)) | None => None,
+                };
+                let out = match out {
+                    ConvOut::Int8 { relu } => Out::Int8 {
+                        tensor: name.into(),
+                        relu,
+                    },
+                    ConvOut::Q12 => Out::Q12,
+                    ConvOut::Q16 => Out::Q16,
+                };
+                let input = inputs.first().map_or_else(String::new, |&i| self.name(i));
+                let conv = Conv {
+                    name: name.into(),
+                    input,
+                    norm,
+                    out,
+                    factor: f64::from(factor),
+                };
+                self.conv(conv, inputs)
+            }
+            QuantOp::Add { name, x, y, relu } => {
+                if self.adds.insert(name.into()) {
+                    self.plan.adds.push(Add {
+                        name: name.into(),
+                        x: self.name(x),
+                        y: self.name(y),
+                        relu,
+                    });
+                }
+                name.into()
+            }
+            QuantOp::Corr {
+                fmap,
+                levels,
+                channels,
+            } => {
+                let fmap = self.name(fmap);
+                if !self.plan.symmetric.contains(&fmap) {
+                    self.plan.symmetric.push(fmap.clone());
+                }
+                self.point(Point::Corr {
+                    fmap,
+                    levels,
+                    channels,
+                })
+            }
+            QuantOp::Flow => {
+                let input = self.point(Point::Flow);
+                self.cover(input.clone(), Cover::Tap("stereo.flow".into()));
+                input
+            }
+            QuantOp::Hidden { level } => {
+                let input = self.point(Point::Hidden(level_index(level)));
+                self.cover(input.clone(), Cover::Range(-1.0, 1.0));
+                input
+            }
+            QuantOp::Pool { level } => self.point(Point::Pool(level_index(level))),
+            QuantOp::Disparity { max } => self.point(Point::Disparity {
+                max: f64::from(max),
+            }),
+        }
+    }
+}
+
+/// k of `stereo.update.grus.<k>`.
+fn level_index(level: &str) -> usize {
+    level
+        .rsplit('.')
+        .next()
+        .and_then(|k| k.parse().ok())
+        .unwrap_or(0)
+}
+
+/// The config field whose instance norm conv `name` would need folded (s3m-int8/1 folds only
+/// batch norm).
+fn instance_norm_owner(name: &str) -> &'static str {
+    match name.contains("matching") {
+        true => "the matching head (encoder.matching_norm)",
+        false => "the encoder (encoder.norm)",
+    }
+}
+
+impl Observer for Sink {
+    fn stage(&mut self, _: Stage) {}
+
+    fn quantised(&mut self, op: &QuantOp<'_>) -> u32 {
+        let name = self.op(op);
+        self.names.push(name);
+        (self.names.len() - 1) as u32
+    }
+}
+
+/// Why a float file has no quantisation plan.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    #[error(transparent)]
+    Unsupported(#[from] Unsupported),
+    #[error("the core's walk of the float file: {0}")]
+    Walk(s3m_core::Error),
+}
+
+/// The plan of the float network in `model`, from the core's describing walk of the one
+/// graph ([`Model::describe`]).
+pub fn derive(model: &Model) -> Result<Plan, PlanError> {
+    let mut sink = Sink {
         plan: Plan {
-            stereo: cfg.task.has_stereo(),
+            stereo: model.config().task.has_stereo(),
             ..Plan::default()
         },
-        file,
+        names: Vec::new(),
+        convs: BTreeSet::new(),
+        adds: BTreeSet::new(),
+        points: BTreeSet::new(),
+        error: None,
     };
-    let p = if cfg.task.has_stereo() {
-        "stereo.encoder"
-    } else {
-        "encoder"
-    };
-    let norm = cfg.encoder.norm;
-    // Shared maps F1…F5 (the right image runs the same layers, so the same tensors).
-    let mut x = w.conv(
-        &format!("{p}.stem.conv"),
-        INPUT,
-        folded(norm, format!("{p}.stem.norm")),
-        true,
-    );
-    let mut layers = Vec::new();
-    for k in 1..=deepest_layer(cfg) {
-        for b in 0..2 {
-            x = w.residual_block(&format!("{p}.layer{k}.{b}"), &x, norm);
-        }
-        layers.push(x.clone());
+    let mut scratch = vec![0.0f32; model.describe_len().map_err(PlanError::Walk)?];
+    model
+        .describe(&mut scratch, &mut sink)
+        .map_err(PlanError::Walk)?;
+    match sink.error {
+        Some(e) => Err(e.into()),
+        None => Ok(sink.plan),
     }
-    if cfg.task.has_stereo() {
-        stereo(&mut w, cfg, p, &layers);
-    }
-    if cfg.task.has_semantics() {
-        let fused = ffa(&mut w, cfg, &layers, cfg.task.has_stereo());
-        decoder(&mut w, fused);
-    }
-    Ok(w.plan)
 }
 
-fn stereo(w: &mut Walk, cfg: &Config, p: &str, layers: &[String]) {
-    let mb = w.residual_block(
-        &format!("{p}.matching_block"),
-        &layers[2],
-        cfg.encoder.matching_norm,
-    );
-    let fmap = w.conv(&format!("{p}.matching_conv"), &mb, None, false);
-    w.plan.symmetric.push(fmap.clone());
-    let levels = cfg.update.gru_levels;
-    for k in 0..levels {
-        let l = format!("{p}.context.{k}");
-        let head = |w: &mut Walk, name: &str| match k < 2 {
-            true => w.residual_block(&format!("{name}.block"), &layers[2 + k], cfg.encoder.norm),
-            false => layers[2 + k].clone(),
-        };
-        let x = head(w, &format!("{l}.hidden"));
-        w.conv_q(&format!("{l}.hidden.conv"), &x, Out::Q12);
-        let x = head(w, &format!("{l}.context"));
-        let c = w.conv(&format!("{l}.context.conv"), &x, None, true);
-        w.conv_q(&format!("{l}.zqr"), &c, Out::Q12);
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Preset, Task};
+    use crate::export::{Precision, export};
+    use s3m_core::classes::VKITTI2;
+
+    fn plan_of(preset: Preset, edit: impl Fn(&mut crate::config::ModelConfig)) -> Plan {
+        let mut cfg = preset.config(VKITTI2.len());
+        edit(&mut cfg);
+        let device = burn::tensor::Device::flex();
+        let net = crate::model::network::S3mNet::new(&cfg, &device).unwrap();
+        derive(&Model::new(&export(&net, &VKITTI2, Precision::F32)).unwrap()).unwrap()
     }
-    w.plan.points.push(Point::Corr {
-        fmap,
-        levels: cfg.corr.levels,
-        channels: cfg.encoder.matching_channels,
-    });
-    w.plan.points.push(Point::Flow);
-    let u = "stereo.update";
-    let corr = w.conv(&format!("{u}.motion.corr1"), "stereo.corr", None, true);
-    let corr = w.conv(&format!("{u}.motion.corr2"), &corr, None, true);
-    let flow = w.conv(&format!("{u}.motion.flow1"), &gru_input(0), None, true);
-    let flow = w.conv(&format!("{u}.motion.flow2"), &flow, None, true);
-    w.same(&corr, &flow);
-    let fuse = w.conv(&format!("{u}.motion.fuse"), &corr, None, true);
-    w.same(&fuse, &gru_input(0));
-    w.plan
-        .covers
-        .push((gru_input(0), Cover::Tap("stereo.flow".into())));
-    for k in 0..levels {
-        let input = gru_input(k);
-        w.plan.covers.push((input.clone(), Cover::Range(-1.0, 1.0)));
-        w.plan.points.push(Point::Hidden(k));
-        if k > 0 {
-            w.plan.points.push(Point::Pool(k));
-        }
-        for gate in ["convz", "convr", "convq"] {
-            w.conv_q(&format!("{}.{gate}", gru(k)), &input, Out::Q12);
-        }
+
+    fn conv<'p>(plan: &'p Plan, name: &str) -> &'p Conv {
+        plan.convs.iter().find(|c| c.name == name).unwrap()
     }
-    for head in ["flow_head", "mask_head"] {
-        let y = w.conv(&format!("{u}.{head}.conv1"), &gru_input(0), None, true);
-        match head {
-            "flow_head" => w.conv_q(&format!("{u}.{head}.conv2"), &y, Out::Q16),
-            _ => {
-                let name = format!("{u}.{head}.conv2");
-                w.conv(&name, &y, None, false);
-                // RAFT's ×0.25 "to balance gradients" is part of the logits.
-                w.plan.convs.last_mut().expect("just pushed").factor = 0.25;
+
+    #[test]
+    fn the_walk_names_what_each_layer_reads_and_writes() {
+        let p = plan_of(Preset::Tiny, |_| {});
+        let m = conv(&p, "stereo.encoder.matching_conv");
+        assert_eq!(m.input, "stereo.encoder.matching_block");
+        assert_eq!(
+            m.out,
+            Out::Int8 {
+                tensor: m.name.clone(),
+                relu: false
             }
+        );
+        let stem = conv(&p, "stereo.encoder.stem.conv");
+        assert_eq!(
+            (stem.input.as_str(), stem.norm.as_deref()),
+            (INPUT, Some("stereo.encoder.stem.norm"))
+        );
+        assert_eq!(conv(&p, "stereo.update.flow_head.conv2").out, Out::Q16);
+        assert_eq!(conv(&p, "stereo.update.mask_head.conv2").factor, 0.25);
+        assert_eq!(
+            conv(&p, "stereo.update.grus.1.convz").input,
+            "stereo.update.grus.1.input"
+        );
+        assert_eq!(conv(&p, "stereo.update.motion.corr1").input, "stereo.corr");
+        assert_eq!(
+            conv(&p, "ffa.disparity_encoder.stem").input,
+            "ffa.disparity"
+        );
+        assert_eq!(conv(&p, "decoder.nodes.0.conv1.conv").input, "ffa.add.0");
+        for pair in [
+            ("stereo.update.motion.corr2", "stereo.update.motion.flow2"),
+            ("ffa.add.0", "decoder.nodes.0.up.conv"),
+        ] {
+            assert!(p.same.contains(&(pair.0.into(), pair.1.into())), "{pair:?}");
         }
-    }
-}
-
-/// The FFA module; returns the fused maps F^F_1..5.
-fn ffa(w: &mut Walk, cfg: &Config, layers: &[String], joint: bool) -> Vec<String> {
-    let e = &cfg.ffa.disparity_encoder;
-    let mut encoded = Vec::new();
-    if joint {
-        w.plan.points.push(Point::Disparity {
-            max: f64::from(cfg.max_disparity),
-        });
-        let d = "ffa.disparity_encoder";
-        let stem = w.conv(
-            &format!("{d}.stem"),
+        let points: Vec<String> = p.points.iter().map(Point::name).collect();
+        for n in [
+            "stereo.corr",
+            "stereo.flow",
+            "stereo.update.grus.0.hidden",
+            "stereo.update.grus.1.pool",
             "ffa.disparity",
-            Some(format!("{d}.stem_norm")),
-            true,
-        );
-        // The max pool keeps the stem's scale.
-        encoded.push(stem.clone());
-        let mut x = stem;
-        for s in 0..4 {
-            for b in 0..e.blocks[s] {
-                x = w.resnet_block(&format!("{d}.stages.{s}.{b}"), &x, e.block);
-            }
-            encoded.push(x.clone());
+        ] {
+            assert!(points.contains(&n.to_string()), "{n} in {points:?}");
+        }
+        assert_eq!(p.symmetric, ["stereo.encoder.matching_conv"]);
+        // Each layer once, though the walk runs the right image and every iteration again.
+        let mut names: Vec<&str> = p.convs.iter().map(|c| c.name.as_str()).collect();
+        let n = names.len();
+        names.sort();
+        names.dedup();
+        assert_eq!(names.len(), n);
+        assert!(p.stereo);
+        let seg = plan_of(Preset::Tiny, |c| c.task = Task::SegmentationOnly);
+        assert!(!seg.stereo && seg.points.is_empty());
+        assert_eq!(conv(&seg, "encoder.stem.conv").input, INPUT);
+    }
+
+    #[test]
+    fn instance_norm_is_refused_naming_its_field() {
+        type Edit = fn(&mut crate::config::ModelConfig);
+        let edits: [(&str, Edit); 2] = [
+            ("encoder.norm", |c| c.encoder.norm = Norm::Instance),
+            ("encoder.matching_norm", |c| {
+                c.encoder.matching_norm = Norm::Instance
+            }),
+        ];
+        for (field, edit) in edits {
+            let mut cfg = Preset::Tiny.config(VKITTI2.len());
+            edit(&mut cfg);
+            let net =
+                crate::model::network::S3mNet::new(&cfg, &burn::tensor::Device::flex()).unwrap();
+            let file = export(&net, &VKITTI2, Precision::F32);
+            let e = derive(&Model::new(&file).unwrap()).unwrap_err().to_string();
+            assert!(e.contains(field), "{field}: {e}");
         }
     }
-    let mut fused: Vec<String> = Vec::new();
-    for level in 0..LEVELS {
-        let adapted = match level {
-            0..3 => {
-                let tap = cfg.ffa.taps[level];
-                let name = format!("ffa.remap.{level}");
-                w.conv(
-                    &format!("{name}.conv"),
-                    &layers[tap - 1],
-                    Some(format!("{name}.norm")),
-                    true,
-                )
-            }
-            _ => w.resnet_block(
-                &format!("ffa.encode.{}", level - 3),
-                &fused[level - 1],
-                e.block,
-            ),
-        };
-        let out = match (joint, cfg.ffa.fusion) {
-            (false, _) => adapted,
-            (true, Fusion::Add) => w.add(
-                &format!("ffa.add.{level}"),
-                &adapted,
-                &encoded[level],
-                false,
-            ),
-            (true, Fusion::Concat) => {
-                w.same(&adapted, &encoded[level]);
-                w.conv(&format!("ffa.fuse.{level}"), &adapted, None, false)
-            }
-        };
-        fused.push(out);
-    }
-    fused
-}
-
-/// The dense-skip decoder: every map of level i shares x_{i,0}'s scale.
-fn decoder(w: &mut Walk, fused: Vec<String>) {
-    // grid[i − 1][j] = x_{i,j}
-    let mut grid: Vec<Vec<String>> = fused.into_iter().map(|f| vec![f]).collect();
-    for (k, (i, j)) in node_order().enumerate() {
-        let node = format!("decoder.nodes.{k}");
-        let below = grid[i][j - 1].clone();
-        let level = grid[i - 1][0].clone();
-        let up = w.conv(
-            &format!("{node}.up.conv"),
-            &below,
-            Some(format!("{node}.up.norm")),
-            true,
-        );
-        w.same(&up, &level);
-        let x = w.conv(
-            &format!("{node}.conv1.conv"),
-            &level,
-            Some(format!("{node}.conv1.norm")),
-            true,
-        );
-        let x = w.conv(
-            &format!("{node}.conv2.conv"),
-            &x,
-            Some(format!("{node}.conv2.norm")),
-            true,
-        );
-        w.same(&x, &level);
-        grid[i - 1].push(x);
-    }
-    let top = grid[0][LEVELS - 1].clone();
-    w.conv("decoder.classifier", &top, None, false);
 }
