@@ -143,26 +143,15 @@ struct StoredConfig<'a> {
 /// names). Not yet validated. `raw` is the value's text between its quotes, still escaped.
 pub fn config(raw: &str) -> Result<Config, Error> {
     let mut buf = [0; MAX_DOCUMENT];
-    let c = read::<StoredConfig<'_>>(raw, &mut buf).map(|stored| {
-        let StoredConfig {
-            preset: _,
-            task,
-            encoder,
-            corr,
-            update,
-            ffa,
-            classes,
-            max_disparity,
-        } = stored;
-        Config {
-            task,
-            encoder,
-            corr,
-            update,
-            ffa,
-            classes,
-            max_disparity,
-        }
+    // The preset only names where the config came from; the network is the rest.
+    let c = read::<StoredConfig<'_>>(raw, &mut buf).map(|s| Config {
+        task: s.task,
+        encoder: s.encoder,
+        corr: s.corr,
+        update: s.update,
+        ffa: s.ffa,
+        classes: s.classes,
+        max_disparity: s.max_disparity,
     });
     c.ok_or(Error::BadMetadata { key: "config" })
 }
@@ -288,10 +277,23 @@ pub(crate) mod tests {
         c.validate().unwrap();
     }
 
+    /// Each edit of the edge config is refused as a bad `config`.
+    fn refused(edits: &[(&str, &str)]) {
+        for (from, to) in edits {
+            let mut buf = [0u8; 1024];
+            let text = replace(EDGE, from, to, &mut buf);
+            assert_eq!(
+                config(text),
+                Err(Error::BadMetadata { key: "config" }),
+                "{text}"
+            );
+        }
+    }
+
     #[test]
     fn rejects_unknown_missing_repeated_and_malformed_fields() {
         let bad = Err(Error::BadMetadata { key: "config" });
-        let edits: [(&str, &str); 9] = [
+        let edits: [(&str, &str); 26] = [
             (r#"\"classes\":19"#, r#"\"classes\":19,\"extra\":1"#),
             (r#"\"classes\":19,"#, ""),
             (r#"\"classes\":19"#, r#"\"classes\":19,\"classes\":19"#),
@@ -301,20 +303,7 @@ pub(crate) mod tests {
             (r#"[1,2,3]"#, r#"[1,2,3,4]"#),
             (r#"\"joint\""#, r#"\"stereo-only\""#),
             (r#"\"edge\""#, r#"\"ed\\\\ge\""#),
-        ];
-        for (from, to) in edits {
-            let mut buf = [0u8; 1024];
-            let text = replace(EDGE, from, to, &mut buf);
-            assert_eq!(config(text), bad, "{text}");
-        }
-        assert_eq!(config(&EDGE[..EDGE.len() - 1]), bad);
-    }
-
-    /// What serde-json-core alone would let through, and the hand-checked escapes.
-    #[test]
-    fn holds_the_document_to_json_and_the_format() {
-        let bad = Err(Error::BadMetadata { key: "config" });
-        let edits: [(&str, &str); 17] = [
+            // What serde-json-core alone would let through (the hand-checked tokens).
             // Numbers outside JSON's grammar (serde-json-core reads floats with from_str).
             (r#"192.0"#, r#"+192.0"#),
             (r#"192.0"#, r#"192."#),
@@ -338,11 +327,13 @@ pub(crate) mod tests {
             (r#"192.0}"#, r#"192.0},"#),
             (r#"192.0}"#, r#"192.0}{}"#),
         ];
-        for (from, to) in edits {
-            let mut buf = [0u8; 1024];
-            let text = replace(EDGE, from, to, &mut buf);
-            assert_eq!(config(text), bad, "{text}");
-        }
+        refused(&edits);
+        assert_eq!(config(&EDGE[..EDGE.len() - 1]), bad);
+    }
+
+    /// JSON forms the format allows, and the document's size limit.
+    #[test]
+    fn takes_json_number_forms_and_documents_up_to_the_limit() {
         // Whitespace escapes between tokens, JSON's number forms and a long document pass.
         for (from, to) in [
             (r#"\"classes\":19"#, "\\n\\t\\\"classes\\\" :\\r\\n 19 "),
@@ -360,7 +351,7 @@ pub(crate) mod tests {
         long.insert_str(1, &" ".repeat(MAX_DOCUMENT - unescaped));
         assert!(config(&long).is_ok());
         long.insert(1, ' ');
-        assert_eq!(config(&long), bad);
+        assert_eq!(config(&long), Err(Error::BadMetadata { key: "config" }));
     }
 
     #[test]
