@@ -172,7 +172,7 @@ pub fn run_with<'e>(
     let path = &args.model;
     let bytes = inspect::read_file(path)?;
     let model = inspect::load_model(path, &bytes)?;
-    let header = inspect::header(path, &bytes)?;
+    let header = Header::read(path, &bytes)?;
     let named = |e: CliError| -> CliError { format!("{}: {e}", path.display()).into() };
     let qbytes = args
         .quant

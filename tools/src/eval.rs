@@ -16,6 +16,7 @@ use crate::score::{Accumulators, Scores, label_space, print_scores};
 use clap::Args;
 use s3m_core::classes::Class;
 use s3m_core::metrics::MAX_DISPARITY;
+use s3m_data::weights::Header;
 use s3m_data::{self as data, Format};
 use std::path::{Path, PathBuf};
 
@@ -85,7 +86,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<(Scores, SetTiming), CliError> {
     let space = label_space("eval", args.format)?;
     let bytes = inspect::read_file(&args.model)?;
     let model = inspect::load_model(&args.model, &bytes)?;
-    let header = inspect::header(&args.model, &bytes)?;
+    let header = Header::read(&args.model, &bytes)?;
     let task = model.config().task;
     let classes = match task.has_semantics() {
         true => {

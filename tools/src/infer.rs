@@ -165,7 +165,7 @@ pub fn run(args: &InferArgs) -> Result<(), CliError> {
     }
     let bytes = inspect::read_file(&args.model)?;
     let model = inspect::load_model(&args.model, &bytes)?;
-    let header = inspect::header(&args.model, &bytes)?;
+    let header = Header::read(&args.model, &bytes)?;
     match (&args.data, &args.left, &args.right) {
         (Some(data), _, _) => run_set(args, &model, &header, data),
         (None, Some(left), Some(right)) => run_pair(args, &model, &header, left, right),

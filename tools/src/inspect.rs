@@ -44,11 +44,6 @@ pub fn load_model<'a>(path: &Path, bytes: &'a [u8]) -> Result<Model<'a>, CliErro
     Model::new(bytes).map_err(|e| format!("{}: {e}", path.display()).into())
 }
 
-/// Parses the header of a file the core has accepted; the error names the file.
-pub fn header(path: &Path, bytes: &[u8]) -> Result<Header, CliError> {
-    Ok(Header::read(path, bytes)?)
-}
-
 const MIB: f64 = 1024.0 * 1024.0;
 
 /// `1234567 bytes (1.18 MiB)`.
@@ -68,7 +63,7 @@ pub fn run(args: &InspectArgs) -> Result<(), CliError> {
     let path = &args.model;
     let bytes = read_file(path)?;
     let model = load_model(path, &bytes)?;
-    let header = header(path, &bytes)?;
+    let header = Header::read(path, &bytes)?;
     let name = |e: String| -> CliError { format!("{}: {e}", path.display()).into() };
     let file = model.file();
     let norm = file.normalisation();

@@ -9,6 +9,7 @@ use crate::inspect;
 use crate::score::{Scores, Tables, to_json};
 use clap::Args;
 use s3m_core::{Image, Model, Observer, Outputs, Stage, TapData};
+use s3m_data::weights::Header;
 use s3m_data::{self as data, Format};
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
@@ -185,7 +186,7 @@ impl Observer for Comparer<'_> {
 }
 
 fn tap_kinds(path: &std::path::Path, bytes: &[u8]) -> Result<BTreeMap<String, Kind>, CliError> {
-    let header = inspect::header(path, bytes)?;
+    let header = Header::read(path, bytes)?;
     let text = header.metadata.get("quantisation").ok_or_else(|| {
         format!(
             "{}: no `quantisation` metadata: not an int8 file",

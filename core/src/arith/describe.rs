@@ -250,8 +250,8 @@ impl Arith for Describe {
 
     fn state_features(ctx: &mut Ctx, level: &Name, h: M) -> R<(M, u32)> {
         let level = level.as_str();
-        let h = produce(ctx, h, QuantOp::Hidden { level })?;
-        Ok((h, id(ctx, h)?))
+        let id = ctx.quantised(&QuantOp::Hidden { level });
+        Ok((stamp(ctx, h, id)?, id))
     }
 
     fn resize_state(ctx: &mut Ctx, above: M, hw: (usize, usize), scale: &u32) -> R<M> {

@@ -532,7 +532,7 @@ pub fn plan_of(float_file: &[u8]) -> Result<Plan, QuantError> {
         .map_err(|e| QuantError::File(format!("the core refuses it: {e}")))?;
     plan::derive(&model).map_err(|e| match e {
         plan::PlanError::Unsupported(u) => QuantError::Unsupported(u),
-        plan::PlanError::Walk(e) => QuantError::File(e.to_string()),
+        plan::PlanError::Walk(e) => QuantError::File(e),
     })
 }
 

@@ -296,7 +296,8 @@ pub enum PlanError {
     #[error(transparent)]
     Unsupported(#[from] Unsupported),
     #[error("the core's walk of the float file: {0}")]
-    Walk(s3m_core::Error),
+    /// The core's error, as text (it is large: it carries a tensor name inline).
+    Walk(String),
 }
 
 /// The plan of the float network in `model`, from the core's describing walk of the one
@@ -313,10 +314,15 @@ pub fn derive(model: &Model) -> Result<Plan, PlanError> {
         points: BTreeSet::new(),
         error: None,
     };
-    let mut scratch = vec![0.0f32; model.describe_len().map_err(PlanError::Walk)?];
+    let mut scratch = vec![
+        0.0f32;
+        model
+            .describe_len()
+            .map_err(|e| PlanError::Walk(e.to_string()))?
+    ];
     model
         .describe(&mut scratch, &mut sink)
-        .map_err(PlanError::Walk)?;
+        .map_err(|e| PlanError::Walk(e.to_string()))?;
     match sink.error {
         Some(e) => Err(e.into()),
         None => Ok(sink.plan),
