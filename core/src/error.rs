@@ -105,12 +105,14 @@ pub enum Error {
     // --- inference ---
     /// Left and right images differ in size.
     PairMismatch { left: [usize; 2], right: [usize; 2] },
-    /// An image is too small, too large, or its buffer does not hold width × height × 3 bytes.
+    /// An image's buffer does not hold width × height × 3 bytes.
     InputSize {
         width: usize,
         height: usize,
         bytes: usize,
     },
+    /// An image side is 0 or above [`MAX_SIDE`](crate::MAX_SIDE).
+    ImageSides { width: usize, height: usize },
     /// The scratch buffer is smaller than `Model::scratch_bytes` says.
     ScratchTooSmall { needed: usize, got: usize },
     /// An output buffer has the wrong length.
@@ -199,7 +201,11 @@ impl fmt::Display for Error {
                 bytes,
             } => write!(
                 f,
-                "image {width}x{height} with {bytes} bytes: needs width × height × 3 bytes, sides 1..={}",
+                "image {width}x{height} with {bytes} bytes: needs width × height × 3 bytes"
+            ),
+            Error::ImageSides { width, height } => write!(
+                f,
+                "image {width}x{height}: each side must be 1 to {} pixels",
                 crate::MAX_SIDE
             ),
             Error::ScratchTooSmall { needed, got } => write!(

@@ -224,10 +224,18 @@ fn wrong_inputs_are_errors() {
         height: 0,
         rgb: &[],
     };
-    assert!(matches!(
-        run(&empty, &empty, &mut scratch, &mut disparity),
-        Err(Error::InputSize { .. })
-    ));
+    let e = run(&empty, &empty, &mut scratch, &mut disparity).unwrap_err();
+    assert_eq!(
+        e,
+        Error::ImageSides {
+            width: 0,
+            height: 0
+        }
+    );
+    assert_eq!(
+        e.to_string(),
+        "image 0x0: each side must be 1 to 8192 pixels"
+    );
     let n = scratch.len();
     assert!(matches!(
         run(&img, &img, &mut scratch[..n - 1], &mut disparity),

@@ -29,7 +29,7 @@ pub struct BenchArgs {
     #[arg(long = "size", value_parser = parse_size, default_values = ["1248x384", "640x192"])]
     pub sizes: Vec<(usize, usize)>,
     /// Timed runs per engine and size, after one warm-up run.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = crate::args::at_least_one)]
     pub runs: usize,
     /// An int8 file of the same network: one more row, the core's integer path.
     #[arg(long)]
@@ -198,7 +198,7 @@ pub fn run_with<'e>(
     let extra = extra(&bytes, &header).map_err(named)?;
     let mut engines = engines(&model, quant.as_ref().map(|q| &q.1), extra.engines);
     for (p, m, len) in &models {
-        println!(
+        outln!(
             "{}: {} {}, model {}",
             p.display(),
             m.config().task,
@@ -206,17 +206,17 @@ pub fn run_with<'e>(
             bytes_and_mib(*len),
         );
     }
-    println!("1 thread, {} runs after 1 warm-up", args.runs);
+    outln!("1 thread, {} runs after 1 warm-up", args.runs);
     for &(w, h) in &args.sizes {
         let note = (extra.size_note)(w, h).map_err(named)?;
         if !note.is_empty() {
-            println!("size {w}x{h}: {note}");
+            outln!("size {w}x{h}: {note}");
         }
         for (p, m, _) in &models {
             let scratch = m
                 .scratch_bytes(h, w)
                 .map_err(|e| format!("{}: at {w}x{h}: {e}", p.display()))?;
-            println!(
+            outln!(
                 "size {w}x{h}: {} scratch {}",
                 m.file().precision().name(),
                 bytes_and_mib(scratch)
@@ -234,9 +234,15 @@ pub fn run_with<'e>(
 
 /// The table of one size: the first row is the reference.
 pub fn print_rows(rows: &[Row]) {
-    println!(
+    outln!(
         "  {:<10} {:>8} {:>10} {:>10} {:>10} {:>9} {:>14}",
-        "engine", "fps", "p50 ms", "p99 ms", "min ms", "× ref", "max |Δd| px"
+        "engine",
+        "fps",
+        "p50 ms",
+        "p99 ms",
+        "min ms",
+        "× ref",
+        "max |Δd| px"
     );
     let Some(reference) = rows.first() else {
         return;
@@ -248,7 +254,7 @@ pub fn print_rows(rows: &[Row]) {
             (Some(a), Some(b)) => format!("{:.2e}", max_abs_difference(a, b)),
             _ => "-".into(),
         };
-        println!(
+        outln!(
             "  {:<10} {:>8.3} {:>10.1} {:>10.1} {:>10.1} {:>9.2} {:>14}",
             row.engine,
             1.0 / row.median().as_secs_f64().max(1e-12),

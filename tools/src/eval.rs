@@ -32,16 +32,16 @@ pub struct EvalArgs {
     #[arg(long, default_value = "kitti2015")]
     pub format: Format,
     /// Ground truth at or above this disparity is not counted (the paper's 192 px).
-    #[arg(long, default_value_t = MAX_DISPARITY)]
+    #[arg(long, default_value_t = MAX_DISPARITY, value_parser = crate::args::positive)]
     pub max_disparity: f32,
     /// Print one JSON object (the keys of `s3m score --json`) instead of the tables.
     #[arg(long)]
     pub json: bool,
     /// Only the first N samples, in the reader's order.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::args::at_least_one)]
     pub limit: Option<usize>,
     /// Frames run at once, each on one thread with its own scratch (default 1).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::args::at_least_one)]
     pub jobs: Option<usize>,
 }
 
@@ -99,14 +99,11 @@ pub fn evaluate(args: &EvalArgs) -> Result<(Scores, SetTiming), CliError> {
     };
     let set = data::open(args.format, &args.data)?;
     let frames = args.limit.map_or(set.len(), |n| n.min(set.len()));
-    if frames == 0 {
-        return Err("eval: --limit 0 leaves nothing to evaluate".into());
-    }
     let empty = Accumulators::new(
         task.has_stereo().then_some(args.max_disparity),
         task.has_semantics().then_some(classes.len()),
     )?;
-    let (mut total, timing) = over_set(
+    let (total, timing) = over_set(
         &model,
         set.as_ref(),
         frames,
@@ -125,16 +122,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<(Scores, SetTiming), CliError> {
         Accumulators::merge,
     )?;
     // A modality the set has no ground truth for is not scored (as in training validation).
-    let root = set.root().display();
-    if total.stereo.is_some_and(|a| a.metrics().pixels == 0) {
-        eprintln!("warning: {root}: no ground-truth disparity counted: stereo not scored");
-        total.stereo = None;
-    }
-    if total.seg.as_ref().is_some_and(|m| m.total() == 0) {
-        eprintln!("warning: {root}: no ground-truth labels counted: segmentation not scored");
-        total.seg = None;
-    }
-    Ok((total.scores(frames, classes), timing))
+    Ok((total.scores(frames, classes, set.root()), timing))
 }
 
 pub fn run(args: &EvalArgs) -> Result<(), CliError> {
@@ -143,7 +131,7 @@ pub fn run(args: &EvalArgs) -> Result<(), CliError> {
     // stdout stays one JSON object with --json.
     match args.json {
         true => eprintln!("{timing}"),
-        false => println!("{timing}"),
+        false => outln!("{timing}"),
     }
     Ok(())
 }

@@ -15,12 +15,16 @@
 
 use crate::CliError;
 use crate::inspect::{self, bytes_and_mib};
+use crate::memory::grow_scratch;
 use crate::score::{fold_frames, label_space, result_name};
 use clap::Args;
-use image::{GrayImage, ImageBuffer, RgbImage};
+use image::{GrayImage, RgbImage};
 use s3m_core::classes::{Class, cityscapes_label_id};
+use s3m_core::config::PAD_MULTIPLE;
+use s3m_core::file::Precision;
 use s3m_core::net::Outputs;
 use s3m_core::{Image, Model, Observer, Stage};
+use s3m_data::output::{output_folder, save_png};
 use s3m_data::pictures::{disparity_picture, label_picture, overlay};
 use s3m_data::results::kitti_disparity_image;
 use s3m_data::weights::Header;
@@ -49,10 +53,10 @@ pub struct InferArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Frames of --data run at once, each on one thread with its own scratch (default 1).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::args::at_least_one)]
     pub jobs: Option<usize>,
     /// Disparity (px) drawn at the warm end of disparity_color.png; default: the pair's maximum.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::args::positive)]
     pub disparity_max: Option<f32>,
 }
 
@@ -99,23 +103,23 @@ pub struct Prediction {
     pub labels: Option<Vec<u8>>,
 }
 
-/// Runs `model` on a pair with `scratch` (grown as needed) and `observer`.
-// The core's error carries a tensor name inline; it is returned once per inference.
-#[allow(clippy::result_large_err)]
+/// Runs `model` on a pair with `scratch` (grown as needed, once the memory is known to be
+/// there: [`grow_scratch`]) and `observer`.
 pub fn predict(
     model: &Model,
     left: &RgbImage,
     right: &RgbImage,
     scratch: &mut Vec<f32>,
     observer: &mut dyn Observer,
-) -> Result<Prediction, s3m_core::Error> {
+) -> Result<Prediction, CliError> {
     let (w, h) = left.dimensions();
-    let n = (w as usize) * (h as usize);
+    let (wu, hu) = (w as usize, h as usize);
+    let n = wu * hu;
     let task = model.config().task;
-    let needed = model.scratch_len(h as usize, w as usize)?;
-    if scratch.len() < needed {
-        scratch.resize(needed, 0.0);
-    }
+    let needed = model.scratch_len(hu, wu)?;
+    let smaller = || model.scratch_bytes(hu.div_ceil(2), wu.div_ceil(2)).ok();
+    let int8 = model.file().precision() == Precision::Int8;
+    grow_scratch(scratch, needed, &format!("{w}x{h}"), smaller, int8)?;
     let mut disparity = task.has_stereo().then(|| vec![0.0f32; n]);
     let mut labels = task.has_semantics().then(|| vec![0u8; n]);
     let mut outputs = Outputs {
@@ -136,19 +140,6 @@ pub fn predict(
         disparity,
         labels,
     })
-}
-
-fn save<P>(img: &ImageBuffer<P, Vec<P::Subpixel>>, path: &Path) -> Result<(), CliError>
-where
-    P: image::Pixel + image::PixelWithColorType,
-    [P::Subpixel]: image::EncodableLayout,
-{
-    img.save_with_format(path, image::ImageFormat::Png)
-        .map_err(|e| format!("{}: {e}", path.display()).into())
-}
-
-fn create_dir(dir: &Path) -> Result<(), CliError> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()).into())
 }
 
 fn read_image(path: &Path) -> Result<RgbImage, CliError> {
@@ -197,7 +188,15 @@ fn run_pair(
     let colors = header
         .color_table()
         .map_err(|e| format!("{}: {e}", args.model.display()))?;
+    output_folder(&args.out, &[])?;
     let (w, h) = left.dimensions();
+    if w.min(h) < PAD_MULTIPLE as u32 {
+        eprintln!(
+            "warning: {}: {w}x{h} is smaller than the network's coarsest stride ({PAD_MULTIPLE} px): \
+             the input is mostly padding and the results mean little",
+            left_path.display()
+        );
+    }
     let scratch_bytes = model
         .scratch_bytes(h as usize, w as usize)
         .map_err(|e| format!("{}: {e}", left_path.display()))?;
@@ -208,11 +207,10 @@ fn run_pair(
         .map_err(|e| format!("{}: {e}", left_path.display()))?;
     let end = Instant::now();
 
-    create_dir(&args.out)?;
     let mut written = Vec::new();
     if let Some(d) = &pred.disparity {
         let path = args.out.join("disparity.png");
-        save(&kitti_disparity_image(w, h, d), &path)?;
+        save_png(&kitti_disparity_image(w, h, d), &path)?;
         written.push(path);
         let max = args.disparity_max.unwrap_or_else(|| {
             d.iter()
@@ -221,38 +219,38 @@ fn run_pair(
                 .fold(1.0f32, f32::max)
         });
         let path = args.out.join("disparity_color.png");
-        save(&disparity_picture(w, h, d, None, max), &path)?;
+        save_png(&disparity_picture(w, h, d, None, max), &path)?;
         written.push(path);
     }
     if let Some(labels) = &pred.labels {
         let path = args.out.join("labels.png");
         let gray = GrayImage::from_raw(w, h, labels.clone()).expect("one id per pixel");
-        save(&gray, &path)?;
+        save_png(&gray, &path)?;
         written.push(path);
         let color = label_picture(w, h, labels, &colors);
         let path = args.out.join("labels_color.png");
-        save(&color, &path)?;
+        save_png(&color, &path)?;
         written.push(path);
         let path = args.out.join("overlay.png");
-        save(&overlay(&left, &color, 0.5), &path)?;
+        save_png(&overlay(&left, &color, 0.5), &path)?;
         written.push(path);
     }
 
-    println!(
+    outln!(
         "{}: {}x{}, {}",
         args.model.display(),
         w,
         h,
         model.config().task
     );
-    println!("  stage          ms");
+    outln!("  stage          ms");
     for (stage, d) in timer.durations(end) {
-        println!("  {:<12} {:>8.2}", format!("{stage:?}"), ms(d));
+        outln!("  {:<12} {:>8.2}", format!("{stage:?}"), ms(d));
     }
-    println!("  {:<12} {:>8.2}", "total", ms(end - start));
-    println!("scratch: {}", bytes_and_mib(scratch_bytes));
+    outln!("  {:<12} {:>8.2}", "total", ms(end - start));
+    outln!("scratch: {}", bytes_and_mib(scratch_bytes));
     for path in written {
-        println!("wrote {}", path.display());
+        outln!("wrote {}", path.display());
     }
     Ok(())
 }
@@ -317,8 +315,8 @@ impl std::fmt::Display for SetTiming {
     }
 }
 
-/// Runs `model` on samples `0..frames` of `set` with a progress bar, `jobs` (default 1) at
-/// once, each on one thread with its own scratch: `frame(acc, i, sample, prediction)` adds
+/// Runs `model` on samples `0..frames` of `set` with a progress bar, `jobs` (default 1, at
+/// most `frames`) at once, each on one thread with its own scratch: `frame(acc, i, sample, prediction)` adds
 /// sample `i` to a fresh `identity()`, and `merge` pools them. Returns the pooled value and
 /// the time it all took (reading the samples included).
 pub fn over_set<A: Send>(
@@ -330,7 +328,8 @@ pub fn over_set<A: Send>(
     frame: impl Fn(&mut A, usize, &Sample, &Prediction) -> Result<(), CliError> + Sync + Send,
     merge: impl Fn(A, A) -> Result<A, CliError> + Sync + Send,
 ) -> Result<(A, SetTiming), CliError> {
-    let jobs = jobs.unwrap_or(1).max(1);
+    // More threads than frames would only wait (`--jobs 20000` started 20000 of them).
+    let jobs = jobs.unwrap_or(1).clamp(1, frames.max(1));
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
         .build()
@@ -381,11 +380,12 @@ fn run_set(args: &InferArgs, model: &Model, header: &Header, root: &Path) -> Res
     };
     let disp_dir = args.out.join("disp_0");
     let sem_dir = args.out.join("semantic");
+    output_folder(&args.out, &[root])?;
     if task.has_stereo() {
-        create_dir(&disp_dir)?;
+        output_folder(&disp_dir, &[root])?;
     }
     if mapping.is_some() {
-        create_dir(&sem_dir)?;
+        output_folder(&sem_dir, &[root])?;
     }
     let ((), timing) = over_set(
         model,
@@ -397,27 +397,25 @@ fn run_set(args: &InferArgs, model: &Model, header: &Header, root: &Path) -> Res
             let name = result_name(format, set.as_ref(), i);
             let (w, h) = (pred.width, pred.height);
             if let Some(d) = &pred.disparity {
-                save(
-                    &kitti_disparity_image(w, h, d),
-                    &disp_dir.join(format!("{name}.png")),
-                )?;
+                let path = disp_dir.join(format!("{name}.png"));
+                save_png(&kitti_disparity_image(w, h, d), &path)?;
             }
             if let (Some(labels), Some(map)) = (&pred.labels, mapping) {
                 let ids = labels.iter().map(|&l| map(l)).collect();
                 let gray = GrayImage::from_raw(w, h, ids).expect("one id per pixel");
-                save(&gray, &sem_dir.join(format!("{name}.png")))?;
+                save_png(&gray, &sem_dir.join(format!("{name}.png")))?;
             }
             Ok(())
         },
         |(), ()| Ok(()),
     )?;
-    println!("{timing}");
+    outln!("{timing}");
     for (dir, wrote) in [
         (&disp_dir, task.has_stereo()),
         (&sem_dir, mapping.is_some()),
     ] {
         if wrote {
-            println!("wrote {}", dir.display());
+            outln!("wrote {}", dir.display());
         }
     }
     Ok(())

@@ -68,17 +68,17 @@ pub fn run(args: &InspectArgs) -> Result<(), CliError> {
     let file = model.file();
     let norm = file.normalisation();
 
-    println!("{}", path.display());
-    println!("  file           {}", bytes_and_mib(bytes.len()));
-    println!("  header         {} bytes", file.header_len());
-    println!(
+    outln!("{}", path.display());
+    outln!("  file           {}", bytes_and_mib(bytes.len()));
+    outln!("  header         {} bytes", file.header_len());
+    outln!(
         "  format         {} version {}",
         header.meta("format").map_err(name)?,
         header.meta("format_version").map_err(name)?
     );
-    println!("  precision      {}", file.precision().name());
-    println!("  checksum       crc32:{:08x} ok", file.checksum());
-    println!("  norm epsilon   {:e}", file.norm_epsilon());
+    outln!("  precision      {}", file.precision().name());
+    outln!("  checksum       crc32:{:08x} ok", file.checksum());
+    outln!("  norm epsilon   {:e}", file.norm_epsilon());
     let layout = header
         .meta_json::<serde_json::Value>("input_normalisation")
         .map_err(name)?["layout"]
@@ -86,7 +86,7 @@ pub fn run(args: &InspectArgs) -> Result<(), CliError> {
         .unwrap_or("?")
         .to_string();
     let sign = if norm.offset < 0.0 { '−' } else { '+' };
-    println!(
+    outln!(
         "  input          {layout}: f32(byte) · {} {sign} {} per channel",
         norm.scale,
         norm.offset.abs()
@@ -104,28 +104,30 @@ pub fn run(args: &InspectArgs) -> Result<(), CliError> {
         net: model.config(),
     };
     let config = serde_json::to_string_pretty(&shown).map_err(|e| name(e.to_string()))?;
-    println!("config:");
+    outln!("config:");
     for line in config.lines() {
-        println!("  {line}");
+        outln!("  {line}");
     }
 
     let classes = header.classes().map_err(name)?;
-    println!("classes ({}):", classes.len());
+    outln!("classes ({}):", classes.len());
     for (i, (class, [r, g, b])) in classes.iter().enumerate() {
-        println!("  {i:>3}  {class:<20} #{r:02x}{g:02x}{b:02x}  ({r}, {g}, {b})");
+        outln!("  {i:>3}  {class:<20} #{r:02x}{g:02x}{b:02x}  ({r}, {g}, {b})");
     }
 
     let tensors: Vec<_> = file.tensors().collect();
     let total: usize = tensors.iter().map(|t| t.data.len()).sum();
-    println!("tensors: {}, {}", tensors.len(), bytes_and_mib(total));
+    outln!("tensors: {}, {}", tensors.len(), bytes_and_mib(total));
     if args.tensors {
         let width = tensors.iter().map(|t| t.name.len()).max().unwrap_or(4);
-        println!(
+        outln!(
             "  {:<width$}  dtype  {:<18} {:>12}",
-            "name", "shape", "bytes"
+            "name",
+            "shape",
+            "bytes"
         );
         for t in &tensors {
-            println!(
+            outln!(
                 "  {:<width$}  {:<5}  {:<18} {:>12}",
                 t.name,
                 t.dtype.name(),
@@ -146,19 +148,21 @@ pub fn run(args: &InspectArgs) -> Result<(), CliError> {
             }
         }
         let width = rows.iter().map(|r| r.0.len()).max().unwrap_or(9).max(9);
-        println!(
+        outln!(
             "  {:<width$}  {:>7}  {:>12}",
-            "component", "tensors", "bytes"
+            "component",
+            "tensors",
+            "bytes"
         );
         for (c, n, b) in rows {
-            println!("  {c:<width$}  {n:>7}  {b:>12}");
+            outln!("  {c:<width$}  {n:>7}  {b:>12}");
         }
     }
     let (w, h) = args.size;
     let scratch = model
         .scratch_bytes(h, w)
         .map_err(|e| name(format!("at {w}x{h}: {e}")))?;
-    println!("scratch at {w}x{h}: {}", bytes_and_mib(scratch));
+    outln!("scratch at {w}x{h}: {}", bytes_and_mib(scratch));
     Ok(())
 }
 

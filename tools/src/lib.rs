@@ -1,9 +1,13 @@
 //! The `s3m` command line as a library, so that the cross-crate tests drive the same code.
 
+#[macro_use]
+pub mod out;
+pub mod args;
 pub mod bench;
 pub mod eval;
 pub mod infer;
 pub mod inspect;
+pub mod memory;
 pub mod parity;
 pub mod score;
 

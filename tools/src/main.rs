@@ -34,7 +34,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let result = match Cli::parse().command {
-        Command::Synth(args) => s3m_synth::run(&args),
+        Command::Synth(args) => s3m_synth::run(&args).map(|done| s3m::outln!("{done}")),
         Command::Score(args) => s3m::score::run(&args),
         Command::Eval(args) => s3m::eval::run(&args),
         Command::Inspect(args) => s3m::inspect::run(&args),
@@ -42,6 +42,10 @@ fn main() -> ExitCode {
         Command::Bench(args) => s3m::bench::run(&args),
         Command::Parity(args) => s3m::parity::run(&args),
     };
+    // Output lost to a write error (not a reader that went away) fails the command too.
+    let result = result.and_then(|()| {
+        s3m::out::finish().map_err(|e| format!("writing standard output: {e}").into())
+    });
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

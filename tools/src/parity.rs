@@ -33,10 +33,10 @@ pub struct ParityArgs {
     #[arg(long, default_value_t = 4)]
     pub layer_frames: usize,
     /// Only the first N samples for the end metrics.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::args::at_least_one)]
     pub limit: Option<usize>,
     /// Frames run at once for the end metrics.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::args::at_least_one)]
     pub jobs: Option<usize>,
     /// Print one JSON object instead of the tables.
     #[arg(long)]
@@ -310,20 +310,24 @@ pub fn run(args: &ParityArgs) -> Result<(), CliError> {
             "layers": rows,
             "metrics": {"float": to_json(&fm), "quant": to_json(&qm)},
         });
-        println!("{report}");
+        outln!("{report}");
         return Ok(());
     }
-    println!(
+    outln!(
         "per layer, int8 dequantised vs float ({} frames of {}):",
         args.layer_frames,
         args.data.display()
     );
-    println!(
+    outln!(
         "  {:<48} {:<26} {:>12} {:>12} {:>9}",
-        "layer", "int8 meaning", "max |err|", "mean |err|", "SQNR dB"
+        "layer",
+        "int8 meaning",
+        "max |err|",
+        "mean |err|",
+        "SQNR dB"
     );
     for (name, kind, d) in &layers {
-        println!(
+        outln!(
             "  {name:<48} {:<26} {:>12.4e} {:>12.4e} {:>9.2}",
             kind.label(),
             d.max_abs,
@@ -331,7 +335,7 @@ pub fn run(args: &ParityArgs) -> Result<(), CliError> {
             d.sqnr_db()
         );
     }
-    println!("\nfloat: {}\n{}", args.float.display(), Tables(&fm));
-    println!("int8: {}\n{}", args.quant.display(), Tables(&qm));
+    outln!("\nfloat: {}\n{}", args.float.display(), Tables(&fm));
+    outln!("int8: {}\n{}", args.quant.display(), Tables(&qm));
     Ok(())
 }

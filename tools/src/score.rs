@@ -31,7 +31,7 @@ pub struct ScoreArgs {
     #[arg(long, default_value = "kitti2015")]
     pub format: Format,
     /// Ground truth at or above this disparity is not counted (the paper's 192 px).
-    #[arg(long, default_value_t = MAX_DISPARITY)]
+    #[arg(long, default_value_t = MAX_DISPARITY, value_parser = crate::args::positive)]
     pub max_disparity: f32,
     /// Print one JSON object instead of the tables.
     #[arg(long)]
@@ -119,12 +119,23 @@ impl Accumulators {
         Ok(self)
     }
 
-    /// The scores of `frames` frames, the matrix's classes named by `classes`.
-    pub fn scores(self, frames: usize, classes: Vec<Class>) -> Scores {
+    /// The scores of `frames` frames of the set at `root`, the matrix's classes named by
+    /// `classes`. A modality that counted no ground-truth pixel (no usable disparity below the
+    /// limit, every label `ignore`) is left out with a warning: its metrics were never
+    /// computed, and a 0.0 would read as a perfect or a failed matcher.
+    pub fn scores(self, frames: usize, classes: Vec<Class>, root: &Path) -> Scores {
+        let root = root.display();
+        let stereo = self.stereo.map(|a| a.metrics());
+        if stereo.as_ref().is_some_and(|m| m.pixels == 0) {
+            eprintln!("warning: {root}: no ground-truth disparity counted: stereo not scored");
+        }
+        if self.seg.as_ref().is_some_and(|m| m.total() == 0) {
+            eprintln!("warning: {root}: no ground-truth labels counted: segmentation not scored");
+        }
         Scores {
             frames,
-            stereo: self.stereo.map(|a| a.metrics()),
-            segmentation: self.seg.map(|m| (m.metrics(), m)),
+            stereo: stereo.filter(|m| m.pixels > 0),
+            segmentation: self.seg.filter(|m| m.total() > 0).map(|m| (m.metrics(), m)),
             classes,
         }
     }
@@ -192,7 +203,16 @@ pub fn score(args: &ScoreArgs) -> Result<Scores, CliError> {
         |(), part, i| score_frame(args, set.as_ref(), i, &disp_dir, &sem_dir, part),
         Accumulators::merge,
     )?;
-    Ok(total.scores(set.len(), classes.to_vec()))
+    let scores = total.scores(set.len(), classes.to_vec(), set.root());
+    if scores.stereo.is_none() && scores.segmentation.is_none() {
+        return Err(format!(
+            "{}: no ground truth for the predictions in {}: nothing scored",
+            args.gt.display(),
+            args.pred.display()
+        )
+        .into());
+    }
+    Ok(scores)
 }
 
 fn score_frame(
@@ -310,9 +330,9 @@ impl Display for Tables<'_> {
 /// Prints one JSON object ([`to_json`]) or the tables ([`print_tables`]).
 pub fn print_scores(s: &Scores, json: bool) {
     if json {
-        println!("{}", to_json(s));
+        outln!("{}", to_json(s));
     } else {
-        print!("{}", Tables(s));
+        out!("{}", Tables(s));
     }
 }
 

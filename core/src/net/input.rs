@@ -34,11 +34,7 @@ fn split(n: usize) -> (usize, usize) {
 impl Padding {
     pub fn new(height: usize, width: usize) -> Result<Self, Error> {
         if !(1..=MAX_SIDE).contains(&height) || !(1..=MAX_SIDE).contains(&width) {
-            return Err(Error::InputSize {
-                width,
-                height,
-                bytes: 0,
-            });
+            return Err(Error::ImageSides { width, height });
         }
         let ((top, hp), (left, wp)) = (split(height), split(width));
         Ok(Self {

@@ -40,6 +40,10 @@ pub enum DataError {
     /// A dataset root without samples; `message` names the root and the layout looked for.
     #[error("{message}")]
     Empty { path: PathBuf, message: String },
+    /// An output cannot be written there: a file where a folder belongs, a folder over the
+    /// inputs, a name that is no file name.
+    #[error("{}: {message}", path.display())]
+    Output { path: PathBuf, message: String },
 }
 
 impl DataError {
@@ -47,6 +51,13 @@ impl DataError {
         DataError::Io {
             path: path.into(),
             source,
+        }
+    }
+
+    pub(crate) fn output(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
+        DataError::Output {
+            path: path.into(),
+            message: message.into(),
         }
     }
 

@@ -3,8 +3,8 @@
 
 use super::vkitti2::{ColorTable, read_depth_disparity};
 use super::{
-    DataError, Disparity, GroundTruth, Labels, Sample, StereoDataset, read_kitti_disparity,
-    read_pfm_disparity, read_png_u8_gray, read_rgb,
+    DataError, Disparity, GroundTruth, Labels, Sample, StereoDataset, image_size,
+    read_kitti_disparity, read_pfm_disparity, read_png_u8_gray, read_rgb,
 };
 use s3m_core::classes::cityscapes_train_id;
 use std::path::{Path, PathBuf};
@@ -89,9 +89,8 @@ impl StereoDataset for FileSet {
         let e = &self.entries[i];
         let left = read_rgb(&e.left)?;
         let right = read_rgb(&e.right)?;
-        let mut size = Some(left.dimensions());
-        check_size(&e.right, &mut size, right.dimensions())?;
-        let gt = read_ground_truth(e, size)?;
+        check_size(&e.right, left.dimensions(), right.dimensions())?;
+        let gt = read_ground_truth(e, left.dimensions())?;
         Ok(Sample {
             id: e.id.clone(),
             left,
@@ -101,7 +100,9 @@ impl StereoDataset for FileSet {
     }
 
     fn ground_truth(&self, i: usize) -> Result<GroundTruth, DataError> {
-        read_ground_truth(&self.entries[i], None)
+        // The left image's header sets the size, so a wrong-sized map is the one blamed.
+        let e = &self.entries[i];
+        read_ground_truth(e, image_size(&e.left)?)
     }
 
     fn root(&self) -> &Path {
@@ -109,13 +110,12 @@ impl StereoDataset for FileSet {
     }
 }
 
-/// Reads the ground truth of `e`, checking every part against `size` (the left image's), or
-/// against each other when the images are not read.
-fn read_ground_truth(e: &Entry, mut size: Option<(u32, u32)>) -> Result<GroundTruth, DataError> {
+/// Reads the ground truth of `e`, checking every part against `size` (the left image's).
+fn read_ground_truth(e: &Entry, size: (u32, u32)) -> Result<GroundTruth, DataError> {
     let disparity = match &e.disparity {
         Some(file) => {
             let d = file.read()?;
-            check_size(file.path(), &mut size, (d.width, d.height))?;
+            check_size(file.path(), size, (d.width, d.height))?;
             Some(d)
         }
         None => None,
@@ -123,7 +123,7 @@ fn read_ground_truth(e: &Entry, mut size: Option<(u32, u32)>) -> Result<GroundTr
     let labels = match &e.labels {
         Some(file) => {
             let l = file.read()?;
-            check_size(file.path(), &mut size, (l.width, l.height))?;
+            check_size(file.path(), size, (l.width, l.height))?;
             Some(l)
         }
         None => None,
@@ -131,23 +131,16 @@ fn read_ground_truth(e: &Entry, mut size: Option<(u32, u32)>) -> Result<GroundTr
     Ok(GroundTruth { disparity, labels })
 }
 
-/// Checks `found` against `expected`, or makes it the expectation when there is none yet.
-fn check_size(
-    path: &Path,
-    expected: &mut Option<(u32, u32)>,
-    found: (u32, u32),
-) -> Result<(), DataError> {
-    match *expected {
-        Some(e) if e != found => Err(DataError::SizeMismatch {
+/// Checks the size `found` of the file at `path` against the left image's.
+fn check_size(path: &Path, expected: (u32, u32), found: (u32, u32)) -> Result<(), DataError> {
+    if expected == found {
+        Ok(())
+    } else {
+        Err(DataError::SizeMismatch {
             path: path.into(),
-            expected: e,
+            expected,
             found,
-        }),
-        Some(_) => Ok(()),
-        None => {
-            *expected = Some(found);
-            Ok(())
-        }
+        })
     }
 }
 

@@ -3,7 +3,7 @@
 
 use super::DataError;
 use super::files::{DisparityFile, Entry, FileSet};
-use super::paths::{file_name, files_ending, find_dirs, folder_id, optional, require, stem};
+use super::paths::{file_name, files_ending, find_dirs, folder_id, ground_truth, require, stem};
 use std::path::Path;
 
 /// Which rendering of the frames to read.
@@ -45,16 +45,16 @@ impl FlyingThings3d {
             for seq in find_dirs(&frames, 3, &|d| d.join("left").is_dir())? {
                 let rel = seq.strip_prefix(&frames).unwrap_or(&seq);
                 let seq_id = folder_id(&frames, &seq);
+                let seq_disparity = disparity.join(rel).join("left");
+                let has_disparity = seq_disparity.is_dir();
                 for left in files_ending(&seq.join("left"), ".png")? {
                     let frame = stem(&left);
-                    let pfm = disparity
-                        .join(rel)
-                        .join("left")
-                        .join(format!("{frame}.pfm"));
+                    let pfm = seq_disparity.join(format!("{frame}.pfm"));
                     entries.push(Entry {
                         id: format!("{seq_id}/{frame}"),
                         right: require(seq.join("right").join(file_name(&left)), "right image")?,
-                        disparity: optional(pfm).map(DisparityFile::Pfm),
+                        disparity: ground_truth(has_disparity, pfm, "disparity (ground truth)")?
+                            .map(DisparityFile::Pfm),
                         labels: None,
                         left,
                     });

@@ -48,6 +48,19 @@ pub fn read_kitti_disparity(path: &Path) -> Result<Disparity, DataError> {
     ))
 }
 
+/// An image's width and height from its header, without decoding the pixels.
+pub fn image_size(path: &Path) -> Result<(u32, u32), DataError> {
+    ImageReader::open(path)
+        .map_err(|e| DataError::io(path, e))?
+        .with_guessed_format()
+        .map_err(|e| DataError::io(path, e))?
+        .into_dimensions()
+        .map_err(|e| DataError::Decode {
+            path: path.into(),
+            message: e.to_string(),
+        })
+}
+
 fn decode(path: &Path) -> Result<DynamicImage, DataError> {
     let bytes = std::fs::read(path).map_err(|e| DataError::io(path, e))?;
     let decode_error = |e: image::ImageError| DataError::Decode {

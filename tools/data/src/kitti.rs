@@ -4,7 +4,7 @@
 //! root is the folder holding the image folders, or its parent holding `training/`.
 
 use super::files::{DisparityFile, Entry, FileSet, LabelFile};
-use super::paths::{file_name, files_ending, optional, require, stem};
+use super::paths::{file_name, files_ending, ground_truth, require, stem};
 use super::{DataError, StereoDataset};
 use std::path::Path;
 
@@ -112,17 +112,26 @@ fn scan(layout: &Layout, root: &Path, map: DisparityMap) -> Result<FileSet, Data
         DisparityMap::Occ => layout.occ,
         DisparityMap::Noc => layout.noc,
     });
+    let sem_dir = layout.semantic.map(|s| base.join(s));
+    let has_sem = sem_dir.as_ref().is_some_and(|d| d.is_dir());
     let mut entries = Vec::with_capacity(lefts.len());
     for left in lefts {
         let name = file_name(&left);
+        let right = require(right_dir.join(&name), "right image")?;
+        let disparity = ground_truth(
+            disp_dir.is_dir(),
+            disp_dir.join(&name),
+            "ground-truth disparity",
+        )?;
+        let labels = match &sem_dir {
+            Some(d) => ground_truth(has_sem, d.join(&name), "ground-truth labels")?,
+            None => None,
+        };
         entries.push(Entry {
             id: stem(&left),
-            right: require(right_dir.join(&name), "right image")?,
-            disparity: optional(disp_dir.join(&name)).map(DisparityFile::Kitti),
-            labels: layout
-                .semantic
-                .and_then(|s| optional(base.join(s).join(&name)))
-                .map(LabelFile::Cityscapes),
+            right,
+            disparity: disparity.map(DisparityFile::Kitti),
+            labels: labels.map(LabelFile::Cityscapes),
             left,
         });
     }

@@ -1,6 +1,7 @@
 //! The files s3m reads and writes on the host. Stereo datasets in their real on-disk formats:
 //! vKITTI2, KITTI 2015/2012, FlyingThings3D, Middlebury and list files (this page); weight-file
-//! headers ([`weights`]); results in KITTI's layout ([`results`]) and pictures ([`pictures`]).
+//! headers ([`weights`]); results in KITTI's layout ([`results`]), pictures ([`pictures`]), and how all of it is
+//! written ([`output`]: atomically, never over the inputs).
 //!
 //! [`open`] scans a dataset folder once into a fixed, sorted list of samples; [`StereoDataset`]
 //! then decodes one sample (or only its ground truth) at a time. Ground truth is returned in
@@ -16,6 +17,7 @@ mod image_file;
 mod kitti;
 mod list;
 mod middlebury;
+pub mod output;
 mod paths;
 mod pfm;
 pub mod pictures;
@@ -30,7 +32,7 @@ pub use error::DataError;
 pub use files::FileSet;
 pub use flyingthings::{FlyingThings3d, Pass};
 pub use format::{Format, UnknownFormat};
-pub use image_file::{read_kitti_disparity, read_png_u8_gray, read_png_u16, read_rgb};
+pub use image_file::{image_size, read_kitti_disparity, read_png_u8_gray, read_png_u16, read_rgb};
 pub use kitti::{DisparityMap, Kitti2012, Kitti2015, open_kitti2015_noc};
 pub use list::ListFile;
 pub use middlebury::Middlebury;

@@ -44,9 +44,21 @@ pub(crate) fn require(path: PathBuf, what: &'static str) -> Result<PathBuf, Data
     }
 }
 
-/// `path` when it is a file (optional ground truth).
+/// `path` when it is a file (optional ground truth, e.g. Middlebury's test scenes have none).
 pub(crate) fn optional(path: PathBuf) -> Option<PathBuf> {
     path.is_file().then_some(path)
+}
+
+/// A frame's ground-truth file in a folder of them: `None` when the folder (`present`) is not
+/// there, the file when it is, and [`DataError::Missing`] when the folder lacks this frame's
+/// file. A set with ground truth for some frames only would be scored over those alone while
+/// reporting all of them.
+pub(crate) fn ground_truth(
+    present: bool,
+    path: PathBuf,
+    what: &'static str,
+) -> Result<Option<PathBuf>, DataError> {
+    present.then(|| require(path, what)).transpose()
 }
 
 /// The folders at depth 0 to `max_depth` under `root` (root itself is depth 0) for which

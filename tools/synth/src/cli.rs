@@ -106,7 +106,35 @@ fn parse_variations(s: &str) -> Result<Vec<Variation>, CliError> {
     Ok(list)
 }
 
-pub fn run(args: &SynthArgs) -> Result<(), CliError> {
+/// What `s3m synth` did: frames, pairs, size, time, threads, folder.
+pub struct Rendered {
+    frames: usize,
+    pairs: usize,
+    size: (u32, u32),
+    seconds: f64,
+    threads: usize,
+    out: PathBuf,
+}
+
+impl std::fmt::Display for Rendered {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "synth: {} frames ({} stereo pairs, {}x{}) in {:.1} s: {:.2} frames/s on {} threads -> {}",
+            self.frames,
+            self.pairs,
+            self.size.0,
+            self.size.1,
+            self.seconds,
+            self.frames as f64 / self.seconds.max(1e-9),
+            self.threads,
+            self.out.display()
+        )
+    }
+}
+
+/// Renders the frames `args` asks for; the caller prints what was done.
+pub fn run(args: &SynthArgs) -> Result<Rendered, CliError> {
     let rig = args.rig()?;
     let variations = parse_variations(&args.variation)?;
     let end = args
@@ -161,18 +189,14 @@ pub fn run(args: &SynthArgs) -> Result<(), CliError> {
         }
     }
     bar.finish_and_clear();
-    let seconds = started.elapsed().as_secs_f64();
-    let pairs: usize = indices.iter().map(|&i| shaded(i).len()).sum();
-    println!(
-        "synth: {} frames ({pairs} stereo pairs, {}x{}) in {seconds:.1} s: {:.2} frames/s on {} threads -> {}",
-        indices.len(),
-        rig.width,
-        rig.height,
-        indices.len() as f64 / seconds.max(1e-9),
-        rayon::current_num_threads(),
-        args.out.display()
-    );
-    Ok(())
+    Ok(Rendered {
+        frames: indices.len(),
+        pairs: indices.iter().map(|&i| shaded(i).len()).sum(),
+        size: (rig.width, rig.height),
+        seconds: started.elapsed().as_secs_f64(),
+        threads: rayon::current_num_threads(),
+        out: args.out.clone(),
+    })
 }
 
 #[cfg(test)]

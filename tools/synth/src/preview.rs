@@ -3,10 +3,10 @@
 use super::frame::Frame;
 use super::write::save;
 use crate::Error as CliError;
-use image::{GenericImage, ImageFormat, RgbImage};
+use image::{GenericImage, RgbImage};
 use s3m_core::classes::VKITTI2;
+use s3m_data::output::png_bytes;
 use s3m_data::pictures::{disparity_picture, label_picture};
-use std::io::Cursor;
 use std::path::Path;
 
 /// Disparity drawn at full colour from this many pixels on (about 3 m away at the default rig).
@@ -22,7 +22,5 @@ pub fn write_preview(path: &Path, frame: &Frame) -> Result<(), CliError> {
     for (i, panel) in [&frame.left, &disparity, &labels].into_iter().enumerate() {
         sheet.copy_from(panel, 0, i as u32 * h)?;
     }
-    let mut bytes = Vec::new();
-    sheet.write_to(&mut Cursor::new(&mut bytes), ImageFormat::Png)?;
-    save(path, bytes)
+    save(path, png_bytes(&sheet)?)
 }

@@ -7,10 +7,10 @@ use super::light::Variation;
 use super::rig::Rig;
 use crate::Error as CliError;
 use image::codecs::jpeg::JpegEncoder;
-use image::{GrayImage, ImageBuffer, ImageFormat, Luma, RgbImage};
+use image::{GrayImage, ImageBuffer, Luma, RgbImage};
 use s3m_core::classes::VKITTI2;
+use s3m_data::output::{png_bytes, replace};
 use std::fs;
-use std::io::Cursor;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -223,9 +223,7 @@ fn png<P: image::PixelWithColorType>(
 where
     [P::Subpixel]: image::EncodableLayout,
 {
-    let mut bytes = Vec::new();
-    img.write_to(&mut Cursor::new(&mut bytes), ImageFormat::Png)?;
-    Ok(bytes)
+    Ok(png_bytes(img)?)
 }
 
 fn jpeg(img: &RgbImage) -> Result<Vec<u8>, CliError> {
@@ -234,18 +232,10 @@ fn jpeg(img: &RgbImage) -> Result<Vec<u8>, CliError> {
     Ok(bytes)
 }
 
-/// Writes `bytes` to `path` atomically (a temporary file in the same folder, then a rename),
-/// creating the folder; errors name the path.
+/// Writes `bytes` to `path` atomically ([`replace`]), creating the folder; errors name the path.
 pub fn save(path: &Path, bytes: Vec<u8>) -> Result<(), CliError> {
     if let Some(dir) = path.parent() {
         fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     }
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    fs::write(&tmp, bytes)
-        .and_then(|()| fs::rename(&tmp, path))
-        .map_err(|e| {
-            let _ = fs::remove_file(&tmp);
-            format!("{}: {e}", path.display()).into()
-        })
+    Ok(replace(path, &bytes)?)
 }

@@ -20,9 +20,8 @@ use burn::module::{Module, ModuleMapper, Param};
 use burn::tensor::{Tensor, TensorData};
 use s3m_core::classes::{CITYSCAPES_TRAIN, Class, VKITTI2};
 use s3m_data::Format;
+use s3m_data::output::replace_durably;
 use std::fmt;
-use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
@@ -90,12 +89,8 @@ pub enum ExportError {
         table_len: usize,
         model: usize,
     },
-    #[error("{}: {action}: {source}", .path.display())]
-    Io {
-        path: PathBuf,
-        action: &'static str,
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Write(#[from] s3m_data::DataError),
 }
 
 /// The class names and colours (in logit order) of a model trained on `format` data:
@@ -150,34 +145,9 @@ pub fn export_file(
     })
 }
 
+/// Writes `bytes` to `out` durably through a temporary sibling ([`replace_durably`]).
 pub fn write_atomic(out: &Path, bytes: &[u8]) -> Result<(), ExportError> {
-    let err = |action| {
-        move |source| ExportError::Io {
-            path: out.to_path_buf(),
-            action,
-            source,
-        }
-    };
-    let name = out.file_name().ok_or_else(|| ExportError::Io {
-        path: out.to_path_buf(),
-        action: "not a file name",
-        source: std::io::Error::from(std::io::ErrorKind::InvalidInput),
-    })?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(".{}.tmp", std::process::id()));
-    let tmp = out.with_file_name(tmp_name);
-    let written = (|| {
-        let mut f = fs::File::create(&tmp).map_err(err("cannot create a temporary file"))?;
-        f.write_all(bytes).map_err(err("cannot write"))?;
-        f.sync_all().map_err(err("cannot sync"))?;
-        drop(f);
-        fs::rename(&tmp, out).map_err(err("cannot rename the temporary file into place"))
-    })();
-    if written.is_err() {
-        let _ = fs::remove_file(&tmp);
-    }
-    written
+    Ok(replace_durably(out, bytes)?)
 }
 
 /// The model's tensor names as the weight file holds them (ascending byte-wise order).
@@ -230,6 +200,7 @@ mod tests {
     use crate::config::Preset;
     use burn::tensor::Device;
     use std::collections::HashSet;
+    use std::fs;
 
     /// The format's metadata keys, as the core reads them.
     const KEYS: [&str; 10] = s3m_core::file::METADATA_KEYS;

@@ -6,7 +6,6 @@ use burn::module::Module;
 use burn::optim::ModuleOptimizer;
 use serde::{Deserialize, Serialize};
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Checkpoints kept on disk (older ones are pruned).
@@ -28,6 +27,8 @@ pub enum CheckpointError {
     },
     #[error("{path}: {message}")]
     Format { path: PathBuf, message: String },
+    #[error(transparent)]
+    Write(#[from] s3m_data::DataError),
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {
@@ -44,14 +45,9 @@ fn format_err(path: &Path, message: impl ToString) -> CheckpointError {
     }
 }
 
-/// Writes `bytes` to `path` through a temporary sibling and a rename.
+/// Writes `bytes` to `path` durably through a temporary sibling and a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
-    let tmp = path.with_extension("tmp");
-    let mut f = fs::File::create(&tmp).map_err(io(&tmp))?;
-    f.write_all(bytes)
-        .and_then(|_| f.sync_all())
-        .map_err(io(&tmp))?;
-    fs::rename(&tmp, path).map_err(io(path))
+    Ok(s3m_data::output::replace_durably(path, bytes)?)
 }
 
 fn dir_name(step: usize) -> String {

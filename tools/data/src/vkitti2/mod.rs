@@ -14,7 +14,7 @@ pub use depth::{DEFAULT_BASELINE_M, DEFAULT_FOCAL_PX};
 
 use super::DataError;
 use super::files::{DisparityFile, Entry, FileSet, LabelFile};
-use super::paths::{child_ci, file_name, files_ending, find_dirs, optional, require, stem};
+use super::paths::{child_ci, file_name, files_ending, find_dirs, require, stem};
 use std::path::Path;
 use std::sync::Arc;
 
@@ -75,20 +75,23 @@ fn scan_variation(
             continue;
         };
         let right = require(right_dir.join(file_name(&left)), "right image (Camera_1)")?;
-        let disparity = depth.as_ref().and_then(|(d, fb)| {
-            let path = optional(d.join(format!("depth_{frame}.png")))?;
-            Some(DisparityFile::Vkitti2Depth {
-                path,
+        let disparity = match &depth {
+            Some((d, fb)) => Some(DisparityFile::Vkitti2Depth {
+                path: require(d.join(format!("depth_{frame}.png")), "depth (ground truth)")?,
                 focal_baseline_cm: *fb,
-            })
-        });
-        let labels = classes.as_ref().and_then(|(c, table)| {
-            let path = optional(c.join(format!("classgt_{frame}.png")))?;
-            Some(LabelFile::Vkitti2Colors {
-                path,
+            }),
+            None => None,
+        };
+        let labels = match &classes {
+            Some((c, table)) => Some(LabelFile::Vkitti2Colors {
+                path: require(
+                    c.join(format!("classgt_{frame}.png")),
+                    "class labels (ground truth)",
+                )?,
                 table: table.clone(),
-            })
-        });
+            }),
+            None => None,
+        };
         entries.push(Entry {
             id: format!("{scene_variation}/{frame}"),
             left,

@@ -120,7 +120,8 @@ fn disparity_size_mismatch_names_the_disparity_map() {
     };
     names(&err, &dir.path().join("disp_occ_0/000000_10.png"));
     assert!(path.ends_with("disp_occ_0/000000_10.png"));
-    // Labels that disagree with the disparity are caught without reading the images too.
+    // Without reading the images, the left image's header still sets the size: the disparity
+    // map is blamed, not the labels that are right.
     png_gray(&dir.path().join("semantic/000000_10.png"), 4, 3, &[7; 12]);
     let set = s3m_data::open(Format::Kitti2015, dir.path()).unwrap(); // files are found when opening
     let err = set.ground_truth(0).unwrap_err();
@@ -128,14 +129,14 @@ fn disparity_size_mismatch_names_the_disparity_map() {
         matches!(
             err,
             DataError::SizeMismatch {
-                expected: (5, 3),
-                found: (4, 3),
+                expected: (4, 3),
+                found: (5, 3),
                 ..
             }
         ),
         "{err:?}"
     );
-    names(&err, &dir.path().join("semantic/000000_10.png"));
+    names(&err, &dir.path().join("disp_occ_0/000000_10.png"));
 }
 
 #[test]

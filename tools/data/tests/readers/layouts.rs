@@ -3,7 +3,9 @@
 
 use crate::fixtures::{pfm, png_gray, png_u16, raw_file, rgb, rgb_pixels};
 use s3m_core::classes::IGNORE;
-use s3m_data::{self, DisparityMap, FlyingThings3d, Format, Kitti2015, Pass, StereoDataset};
+use s3m_data::{
+    self, DataError, DisparityMap, FlyingThings3d, Format, Kitti2015, Pass, StereoDataset,
+};
 use std::path::Path;
 
 /// A vKITTI2 frame of 4×2 pixels: both RGB images and, where given, the depth map.
@@ -105,7 +107,7 @@ fn vkitti2_calibration_and_colours_come_from_the_text_files() {
 }
 
 #[test]
-fn kitti2015_options_and_optional_ground_truth() {
+fn kitti2015_options_and_ground_truth_folders_whole_or_absent() {
     let dir = tempfile::tempdir().unwrap();
     let t = dir.path().join("training");
     for name in ["000001_10", "000000_10", "000000_11"] {
@@ -130,6 +132,21 @@ fn kitti2015_options_and_optional_ground_truth() {
         3,
         &[7, 26, 14, 0, 7, 7, 7, 7, 7, 7, 7, 200],
     );
+    // A ground-truth folder that lacks a frame's file is an error naming that file: scoring
+    // the rest only would report the whole set.
+    let err = Kitti2015::open(dir.path()).unwrap_err();
+    assert!(
+        matches!(&err, DataError::Missing { path, .. } if path.ends_with("semantic/000000_10.png")),
+        "{err:?}"
+    );
+    png_gray(&t.join("semantic/000000_10.png"), 4, 3, &[255; 12]);
+    let err = Kitti2015::open(dir.path()).unwrap_err();
+    assert!(
+        matches!(&err, DataError::Missing { path, .. } if path.ends_with("disp_occ_0/000001_10.png")),
+        "{err:?}"
+    );
+    png_u16(&t.join("disp_occ_0/000001_10.png"), 4, 3, &[0; 12]);
+    png_u16(&t.join("disp_noc_0/000001_10.png"), 4, 3, &[0; 12]);
 
     let occ = Kitti2015::open(dir.path()).unwrap();
     assert_eq!(
@@ -142,9 +159,9 @@ fn kitti2015_options_and_optional_ground_truth() {
     assert_eq!(&d.values[..4], &[0.0, 1.0, 2.0, 0.25]);
     assert_eq!(d.valid_count(), 4, "sparse stays sparse");
     assert_eq!(d.get(3, 2), Some(65535.0 / 256.0));
-    assert_eq!(gt.labels, None);
+    assert_eq!(gt.labels.unwrap().ids, [IGNORE; 12]);
     let gt = occ.ground_truth(1).unwrap();
-    assert_eq!(gt.disparity, None);
+    assert_eq!(gt.disparity.unwrap().valid_count(), 0);
     // Cityscapes label ids → train ids: road 0, car 13, guard rail and unlabeled ignored, 200 unknown.
     assert_eq!(
         gt.labels.unwrap().ids,
@@ -165,6 +182,11 @@ fn kitti2015_options_and_optional_ground_truth() {
         noc.sample(0).unwrap().gt.disparity.unwrap().valid_count(),
         1
     );
+    // Without the folders there is no ground truth, for every frame alike.
+    std::fs::remove_dir_all(t.join("disp_occ_0")).unwrap();
+    std::fs::remove_dir_all(t.join("semantic")).unwrap();
+    let bare = Kitti2015::open(dir.path()).unwrap();
+    assert_eq!(bare.ground_truth(1).unwrap(), Default::default());
 }
 
 #[test]
@@ -196,16 +218,34 @@ fn flyingthings3d_final_pass_and_missing_disparity() {
         2,
         &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
     );
+    let err = FlyingThings3d::open(dir.path()).unwrap_err();
+    assert!(
+        matches!(&err, DataError::Missing { path, .. } if path.ends_with("TEST/C/0101/left/0007.pfm")),
+        "{err:?}"
+    );
+    std::fs::remove_dir_all(seq.join("left")).unwrap();
+    std::fs::remove_dir_all(seq.join("right")).unwrap();
+    for frame in ["0006"] {
+        rgb(&seq.join(format!("left/{frame}.png")), 3, 2);
+        rgb(&seq.join(format!("right/{frame}.png")), 3, 2);
+    }
+    let other = dir.path().join("frames_finalpass/TEST/C/0102");
+    rgb(&other.join("left/0001.png"), 3, 2);
+    rgb(&other.join("right/0001.png"), 3, 2);
     let set = s3m_data::open(Format::FlyingThings3d, dir.path()).unwrap();
     assert_eq!(
         (set.len(), set.id(0), set.id(1)),
-        (2, "TEST/C/0101/0006", "TEST/C/0101/0007")
+        (2, "TEST/C/0101/0006", "TEST/C/0102/0001")
     );
     assert_eq!(
         set.sample(0).unwrap().gt.disparity.unwrap().values,
         [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
     );
-    assert_eq!(set.sample(1).unwrap().gt.disparity, None);
+    assert_eq!(
+        set.sample(1).unwrap().gt.disparity,
+        None,
+        "a sequence without a disparity folder has none"
+    );
     assert!(
         FlyingThings3d::open_with(dir.path(), Pass::Clean).is_err(),
         "no clean pass here"
