@@ -60,35 +60,16 @@ pub fn run(package: &str, bin: &str, args: &[&str]) -> (bool, String, String) {
     )
 }
 
-/// The shared real-data folder (`../shared/data` next to the repository), or `None` with a
-/// visible note on stderr when it is absent (a user's fresh clone).
-pub fn shared_data() -> Option<PathBuf> {
-    let root = repo_root().join("../shared/data");
-    if root.join("README.md").is_file() {
-        Some(root)
-    } else {
-        eprintln!(
-            "SKIPPED: {} is absent; real-data checks need the shared samples",
-            root.display()
-        );
-        None
-    }
-}
+// The one lookup of the shared real samples (and its CI=true rule), from the readers' fixtures.
+#[allow(dead_code)]
+#[path = "../../tools/data/tests/readers/fixtures.rs"]
+mod fixtures;
+pub use fixtures::shared_data;
 
 /// Recomputes the checksum of an edited weight file (CRC-32 over the file without its 8
 /// digits, docs/weights-format.md), so a test can make one specific defect at a time.
 pub fn reseal(file: &mut [u8]) {
-    let key = b"\"checksum\":\"crc32:";
-    let at = file
-        .windows(key.len())
-        .position(|w| w == key)
-        .expect("weight files have a checksum")
-        + key.len();
-    let crc = s3m_core::file::crc32::update(
-        s3m_core::file::crc32::update(0, &file[..at]),
-        &file[at + 8..],
-    );
-    file[at..at + 8].copy_from_slice(format!("{crc:08x}").as_bytes());
+    s3m_core::file::crc32::seal(file).expect("weight files have a checksum");
 }
 
 /// The knobs the presets leave at one value, each varied on `base`: instance-norm matching

@@ -13,12 +13,32 @@ pub use s3m_core::config::{
 use std::ops::{Deref, DerefMut};
 
 /// The whole network: the core's geometry (one definition for the trainer, the exporter and
-/// the core) and the preset it started from, for people reading a weight file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// the core) and the preset it started from, for people reading a weight file. Stored as one
+/// object: `preset` beside the [`Config`]'s fields.
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ModelConfig {
     pub preset: String,
     #[serde(flatten)]
     pub net: Config,
+}
+
+/// Read through a JSON value rather than serde's `flatten`: `flatten` buffers the fields in
+/// serde's private `Content`, where serde_json's `arbitrary_precision` (which a workspace
+/// build switches on for every crate: firmware-sim/host's defmt-decoder asks for it) turns
+/// each number into a map, and every f32 of the config failed to read.
+impl<'de> Deserialize<'de> for ModelConfig {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let mut value = serde_json::Value::deserialize(d)?;
+        let preset = value
+            .as_object_mut()
+            .and_then(|o| o.remove("preset"))
+            .ok_or_else(|| D::Error::missing_field("preset"))?;
+        Ok(ModelConfig {
+            preset: String::deserialize(preset).map_err(D::Error::custom)?,
+            net: Config::deserialize(value).map_err(D::Error::custom)?,
+        })
+    }
 }
 
 impl Deref for ModelConfig {

@@ -402,11 +402,15 @@ fn run_eval(a: &EvalArgs) -> Result<(), Failure> {
 }
 
 fn run_export(a: &ExportArgs) -> Result<(), Failure> {
+    s3m_data::output::output_file(&a.out)?;
     if let Some(f) = &a.float {
         if a.precision != FilePrecision::Int8 {
             return Err(format!("{}: --float is for --precision int8", f.display()).into());
         }
         let bytes = std::fs::read(f).map_err(|e| format!("{}: {e}", f.display()))?;
+        // Refused before calibrating, as inspect and infer refuse it.
+        s3m_core::Model::new(&bytes)
+            .map_err(|e| format!("{}: not a weight file the core accepts: {e}", f.display()))?;
         return export_int8(a, &bytes, &f.display().to_string());
     }
     let checkpoint = a

@@ -29,8 +29,28 @@ pub fn crc32(bytes: &[u8]) -> u32 {
     CRC32.checksum(bytes)
 }
 
+/// Writes the checksum of a weight file whose content was edited: the CRC-32 of the file
+/// without the 8 digits of its first `"checksum":"crc32:` entry, in those digits as lowercase
+/// hex. For tools that edit a file on purpose (the tests and the fuzzer break one thing at a
+/// time and must get past the checksum). `None` when the file has no such entry.
+pub fn seal(file: &mut [u8]) -> Option<u32> {
+    const MARKER: &[u8] = br#""checksum":"crc32:"#;
+    let at = file.windows(MARKER.len()).position(|w| w == MARKER)? + MARKER.len();
+    let end = at.checked_add(8)?;
+    let (before, rest) = file.split_at_checked(at)?;
+    let after = rest.get(8..)?;
+    let crc = update(update(0, before), after);
+    let digits = file.get_mut(at..end)?;
+    for (i, d) in digits.iter_mut().enumerate() {
+        *d = char::from_digit((crc >> (28 - 4 * i)) & 0xf, 16)? as u8;
+    }
+    Some(crc)
+}
+
 #[cfg(test)]
 mod tests {
+    extern crate std;
+
     use super::*;
 
     #[test]
@@ -50,5 +70,17 @@ mod tests {
         for at in 0..=text.len() {
             assert_eq!(update(crc32(&text[..at]), &text[at..]), 0x414F_A339, "{at}");
         }
+    }
+
+    #[test]
+    fn sealing_writes_the_crc_around_its_own_digits() {
+        let mut file = *br#"{"checksum":"crc32:00000000","x":1}"#;
+        let crc = seal(&mut file).unwrap();
+        let digits = &file[19..27];
+        let expected = update(update(0, &file[..19]), &file[27..]);
+        assert_eq!(crc, expected);
+        assert_eq!(digits, std::format!("{crc:08x}").as_bytes());
+        assert_eq!(seal(&mut { *b"{}" }), None);
+        assert_eq!(seal(&mut { *br#""checksum":"crc32:0000"# }), None);
     }
 }

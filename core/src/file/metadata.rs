@@ -156,6 +156,47 @@ pub fn config(raw: &str) -> Result<Config, Error> {
     c.ok_or(Error::BadMetadata { key: "config" })
 }
 
+/// `classes` (a JSON array of names) and `class_colors` (of `[r, g, b]` triples of 0..=255):
+/// one of each per class of the config, so that every tool that names or colours a class id
+/// reads the same table the core accepted. `names` and `colors` are the values' text between
+/// their quotes, still escaped.
+pub fn class_table(names: &str, colors: &str, classes: usize) -> Result<(), Error> {
+    let mut buf = [0; MAX_DOCUMENT];
+    let n = read::<Count<&str>>(names, &mut buf).filter(|n| n.0 == classes);
+    n.ok_or(Error::BadMetadata { key: "classes" })?;
+    let n = read::<Count<[u8; 3]>>(colors, &mut buf).filter(|n| n.0 == classes);
+    n.ok_or(Error::BadMetadata {
+        key: "class_colors",
+    })?;
+    Ok(())
+}
+
+/// A JSON array whose every element is a `T`, counted without being kept (no allocator).
+struct Count<T>(usize, core::marker::PhantomData<T>);
+
+impl<'de, T: Deserialize<'de>> Deserialize<'de> for Count<T> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Elements<T>(core::marker::PhantomData<T>);
+        impl<'de, T: Deserialize<'de>> serde::de::Visitor<'de> for Elements<T> {
+            type Value = Count<T>;
+            fn expecting(&self, f: &mut core::fmt::Formatter) -> core::fmt::Result {
+                f.write_str("an array")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> Result<Self::Value, A::Error> {
+                let mut n = 0;
+                while seq.next_element::<T>()?.is_some() {
+                    n += 1;
+                }
+                Ok(Count(n, core::marker::PhantomData))
+            }
+        }
+        d.deserialize_seq(Elements(core::marker::PhantomData))
+    }
+}
+
 /// Unescapes `raw` into `buf`, checks its tokens and deserializes the whole document.
 fn read<'b, T: Deserialize<'b>>(raw: &str, buf: &'b mut [u8; MAX_DOCUMENT]) -> Option<T> {
     let doc = unescape(raw, buf)?;

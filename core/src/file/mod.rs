@@ -407,6 +407,11 @@ impl<'a> WeightFile<'a> {
         let order = r.check_tensors(precision)?;
         let config = metadata::config(r.get("config")?.0)?;
         config.validate()?;
+        metadata::class_table(
+            r.get("classes")?.0,
+            r.get("class_colors")?.0,
+            config.classes,
+        )?;
 
         Ok(Self {
             bytes,

@@ -9,17 +9,30 @@ use std::format;
 use std::string::String;
 use std::vec::Vec;
 
+/// The 19 class names and colours of the `edge` config, as stored (escaped).
+fn class_table() -> (String, String) {
+    let names: Vec<String> = (0..19).map(|i| format!(r#"\"class {i}\""#)).collect();
+    let colors: Vec<String> = (0..19).map(|i| format!("[{i},64,255]")).collect();
+    (
+        format!("[{}]", names.join(",")),
+        format!("[{}]", colors.join(",")),
+    )
+}
+
 /// The metadata of a valid file at `precision` (`"f32"`/`"f16"`).
 fn metadata(precision: &str) -> String {
+    let (names, colors) = class_table();
     format!(
         concat!(
             r#""__metadata__":{{"format":"s3m","format_version":"1","config":"{}","#,
-            r#""classes":"[\"road\",\"car\"]","class_colors":"[[128,64,128],[0,0,142]]","#,
+            r#""classes":"{}","class_colors":"{}","#,
             r#""input_normalisation":"{{\"layout\":\"rgb8\",\"scale\":0.007843138,\"offset\":-1.0}}","#,
             r#""norm_epsilon":"1e-5","precision":"{}","integer_scheme":"none","#,
             r#""checksum":"crc32:00000000"}}"#
         ),
         metadata::tests::EDGE,
+        names,
+        colors,
         precision
     )
 }
@@ -62,9 +75,7 @@ fn build(body: &str, data: &[u8]) -> Vec<u8> {
     file.extend_from_slice(&(header.len() as u64).to_le_bytes());
     file.extend_from_slice(header.as_bytes());
     file.extend_from_slice(data);
-    let p = file.windows(6).position(|w| w == b"crc32:").unwrap() + 6;
-    let crc = crc32::update(crc32::crc32(&file[..p]), &file[p + 8..]);
-    file[p..p + 8].copy_from_slice(format!("{crc:08x}").as_bytes());
+    crc32::seal(&mut file).expect("the header holds the checksum entry");
     file
 }
 
@@ -105,7 +116,7 @@ fn parses_a_valid_file_and_reads_its_tensors() {
         assert_eq!(f.normalisation().apply(0), -1.0);
         assert_eq!((8 + f.header_len()) % 8, 0);
         assert_eq!(f.metadata("format"), Some("s3m"));
-        assert_eq!(f.metadata("classes"), Some(r#"[\"road\",\"car\"]"#));
+        assert_eq!(f.metadata("classes"), Some(class_table().0.as_str()));
         assert_eq!(f.metadata("nope"), None);
         let stored = f.metadata("checksum").unwrap();
         assert_eq!(format!("crc32:{:08x}", f.checksum()), stored);
@@ -208,7 +219,7 @@ fn rejects_malformed_headers_at_their_offset() {
     assert_eq!(
         error(&file),
         Error::HeaderSyntax {
-            offset: at(&file, r#"[3,"#) + 3
+            offset: at(&file, r#""shape":[3,"#) + 11
         }
     );
     for (from, to) in [
@@ -308,6 +319,26 @@ fn rejects_other_versions_and_bad_metadata() {
     ];
     for (from, to, e) in cases {
         assert_eq!(error(&edited(from, to)), e, "{to}");
+    }
+    // The class table: one name and one colour of 0..=255 per class of the config.
+    let (names, colors) = class_table();
+    let classes = Error::BadMetadata { key: "classes" };
+    let class_colors = Error::BadMetadata {
+        key: "class_colors",
+    };
+    for (from, to, e) in [
+        (names.as_str(), "[]", &classes),
+        (names.as_str(), "null", &classes),
+        (names.as_str(), r#"[\"road\""#, &classes),
+        (r#"\"class 18\""#, r#"\"class 18\",\"class 19\""#, &classes),
+        (r#"\"class 3\""#, "3", &classes),
+        (colors.as_str(), "[]", &class_colors),
+        ("[3,64,255]", "[300,64,255]", &class_colors),
+        ("[3,64,255]", "[3,64]", &class_colors),
+        ("[3,64,255]", "[3,-1,255]", &class_colors),
+        ("[18,64,255]", "[18,64,255],[0,0,0]", &class_colors),
+    ] {
+        assert_eq!(&error(&edited(from, to)), e, "{to}");
     }
     let mut upper = valid("F32");
     let p = upper.windows(6).position(|w| w == b"crc32:").unwrap() + 6;

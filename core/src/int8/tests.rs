@@ -151,9 +151,7 @@ fn build_as(
     file.extend_from_slice(&(header.len() as u64).to_le_bytes());
     file.extend_from_slice(header.as_bytes());
     file.extend_from_slice(&data);
-    let p = file.windows(6).position(|w| w == b"crc32:").unwrap() + 6;
-    let crc = crc32::update(crc32::crc32(&file[..p]), &file[p + 8..]);
-    file[p..p + 8].copy_from_slice(format!("{crc:08x}").as_bytes());
+    crc32::seal(&mut file).expect("the header holds the checksum entry");
     file
 }
 

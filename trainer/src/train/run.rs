@@ -450,6 +450,12 @@ fn checkpoint_of(path: &Path) -> Result<(PathBuf, TrainConfig), TrainError> {
         })?;
         return Ok((dir, read_config(path)?));
     }
+    if !path.join("state.json").is_file() {
+        return Err(TrainError::Config(format!(
+            "{}: neither a training run (no config.json) nor a checkpoint folder (no state.json)",
+            path.display()
+        )));
+    }
     let run = path
         .parent()
         .and_then(Path::parent)
