@@ -11,7 +11,8 @@
 #    the cycle count is the instruction count), and compares the same way; then a copy of the
 #    image with one bit of its linked weights flipped must refuse to boot.
 # The model defaults to a random tiny int8 one. int8 results must be identical; f32 ones
-# within decision 18's tolerances of the host's. Exit 0 when everything that ran passed.
+# within decision 18's tolerances of the host's. Exit 0 when everything that ran passed; a
+# failed image build fails, and so (under CI=true) does an image that cannot be built or run.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 model="" pairs="" size="" frames=2 work=""
@@ -80,7 +81,20 @@ precision=$(awk '/boot ok:/ {print $9}' "$work/host/log.txt")
 compare host "$work/host" || verdict=1
 
 echo "== aarch64 image under QEMU"
-if elf=$(bash firmware-sim/build.sh "$model" "$width" "$height" | tail -1) && command -v qemu-system-aarch64 >/dev/null; then
+# A build that fails is a failure everywhere. A target or a QEMU that cannot be installed is a
+# skip on a user's machine, and a failure under CI=true: CI must not pass on an ECU build it
+# never made.
+built=0; elf=$(bash firmware-sim/build.sh "$model" "$width" "$height" | tail -1) || built=$?
+missing=""
+case $built in
+  0) command -v qemu-system-aarch64 >/dev/null || missing="QEMU (qemu-system-aarch64) cannot be installed" ;;
+  3) missing="the Rust target aarch64-unknown-none cannot be installed" ;;
+  *) echo "  FAILED: the aarch64 image does not build (build.sh exit status $built)"; verdict=1 ;;
+esac
+if [ -n "$missing" ] && [ "${CI:-}" = true ]; then
+  echo "  FAILED: $missing, and CI=true requires the image under QEMU"; verdict=1
+fi
+if [ "$built" = 0 ] && [ -z "$missing" ]; then
   size -A "$elf" | awk '$1 ~ /^\.(text|rodata|data|bss|stack)$/ {printf "  %-8s %10d B\n", $1, $2}'
   mem=${S3M_ECU_QEMU_MEM:-2G}
   qemu() { qemu-system-aarch64 -machine virt -cpu cortex-a53 -m "$mem" -nographic -nic none \
@@ -112,8 +126,8 @@ if elf=$(bash firmware-sim/build.sh "$model" "$width" "$height" | tail -1) && co
   else
     echo "  FAULT NOT CAUGHT (exit status $status)"; verdict=1
   fi
-else
-  echo "  SKIPPED: the aarch64 target or QEMU is not available here (see build.sh's messages)"
+elif [ -n "$missing" ] && [ "${CI:-}" != true ]; then
+  echo "  SKIPPED: $missing here (see build.sh's messages)"
 fi
 
 if [ $verdict = 0 ]; then echo "run.sh: all results identical (or within tolerance)"; else echo "run.sh: RESULTS DIFFER"; fi

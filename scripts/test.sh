@@ -10,6 +10,9 @@ if [ "${free_mb:-0}" -lt 4096 ]; then
     echo "warning: only ${free_mb} MB free on ${mount}; a cold test run writes about 2.2 GB under target/" >&2
 fi
 cargo fmt --all -- --check
+# Every crate's lints ([workspace.lints], and the core's no-panic denials), warnings as errors.
+cargo clippy "${MAIN_CRATES[@]}" --all-targets -- -D warnings
+CARGO_TARGET_DIR=target/ecu-host cargo clippy "${ECU_CRATES[@]}" --all-targets -- -D warnings
 # firmware-sim (the no_std image's logic) and its host build first: the ECU tests of
 # firmware-sim/tool (in the main run) reuse this build of the host image.
 CARGO_TARGET_DIR=target/ecu-host cargo test "${ECU_CRATES[@]}"

@@ -128,7 +128,7 @@ fn adversarial_inputs_are_bit_exact() {
 /// A 96×192 crop of the shared KITTI 2015 frame (the same window of both views).
 #[test]
 fn the_real_kitti_frame_is_bit_exact() {
-    let Some(root) = s3m_tests::shared_data() else {
+    let Some(root) = s3m_tests::shared_data("the_real_kitti_frame_is_bit_exact") else {
         return;
     };
     let dir = root.join("kitti2015/training");

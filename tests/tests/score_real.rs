@@ -8,7 +8,7 @@ use s3m_data::{Format, read_kitti_disparity};
 /// GT above 10 px — both strict subsets of this frame, so pooling and thresholds are exercised.
 #[test]
 fn scaled_ground_truth_on_the_real_frame() {
-    let Some(data) = s3m_tests::shared_data() else {
+    let Some(data) = s3m_tests::shared_data("scaled_ground_truth_on_the_real_frame") else {
         return;
     };
     let training = data.join("kitti2015/training");

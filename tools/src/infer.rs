@@ -15,13 +15,12 @@
 
 use crate::CliError;
 use crate::inspect::{self, bytes_and_mib};
-use crate::memory::grow_scratch;
+use crate::memory::scratch_for;
 use crate::score::{fold_frames, label_space, result_name};
 use clap::Args;
 use image::{GrayImage, RgbImage};
 use s3m_core::classes::{Class, cityscapes_label_id};
 use s3m_core::config::PAD_MULTIPLE;
-use s3m_core::file::Precision;
 use s3m_core::net::Outputs;
 use s3m_core::{Image, Model, Observer, Stage};
 use s3m_data::output::{output_folder, save_png};
@@ -104,7 +103,7 @@ pub struct Prediction {
 }
 
 /// Runs `model` on a pair with `scratch` (grown as needed, once the memory is known to be
-/// there: [`grow_scratch`]) and `observer`.
+/// there: [`scratch_for`]) and `observer`.
 pub fn predict(
     model: &Model,
     left: &RgbImage,
@@ -113,13 +112,9 @@ pub fn predict(
     observer: &mut dyn Observer,
 ) -> Result<Prediction, CliError> {
     let (w, h) = left.dimensions();
-    let (wu, hu) = (w as usize, h as usize);
-    let n = wu * hu;
+    let n = (w as usize) * (h as usize);
     let task = model.config().task;
-    let needed = model.scratch_len(hu, wu)?;
-    let smaller = || model.scratch_bytes(hu.div_ceil(2), wu.div_ceil(2)).ok();
-    let int8 = model.file().precision() == Precision::Int8;
-    grow_scratch(scratch, needed, &format!("{w}x{h}"), smaller, int8)?;
+    scratch_for(model, w as usize, h as usize, scratch)?;
     let mut disparity = task.has_stereo().then(|| vec![0.0f32; n]);
     let mut labels = task.has_semantics().then(|| vec![0u8; n]);
     let mut outputs = Outputs {

@@ -8,6 +8,8 @@
 
 use crate::CliError;
 use crate::inspect::bytes_and_mib;
+use s3m_core::Model;
+use s3m_core::file::Precision;
 use std::path::Path;
 
 /// The smallest of the memory limits this process can read, and which one it is; `None` where
@@ -24,6 +26,23 @@ pub fn available() -> Option<(u64, &'static str)> {
         .into_iter()
         .flatten()
         .min_by_key(|&(bytes, _)| bytes)
+}
+
+/// Grows `scratch` to what `model` needs for a `width`×`height` pair ([`grow_scratch`]).
+pub fn scratch_for(
+    model: &Model,
+    width: usize,
+    height: usize,
+    scratch: &mut Vec<f32>,
+) -> Result<(), CliError> {
+    let needed = model.scratch_len(height, width)?;
+    let smaller = || {
+        model
+            .scratch_bytes(height.div_ceil(2), width.div_ceil(2))
+            .ok()
+    };
+    let int8 = model.file().precision() == Precision::Int8;
+    grow_scratch(scratch, needed, &format!("{width}x{height}"), smaller, int8)
 }
 
 /// Grows `scratch` to `elements` f32s, or says why not: how much is needed, how much there is,

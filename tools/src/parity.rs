@@ -6,6 +6,7 @@
 use crate::CliError;
 use crate::eval::{EvalArgs, evaluate};
 use crate::inspect;
+use crate::memory::scratch_for;
 use crate::score::{Scores, Tables, to_json};
 use clap::Args;
 use s3m_core::{Image, Model, Observer, Outputs, Stage, TapData};
@@ -228,7 +229,8 @@ pub fn layers(
         let (l, r) = (image(s.left.as_raw()), image(s.right.as_raw()));
         let frame = |e: s3m_core::Error| format!("{}: frame {}: {e}", set.root().display(), s.id);
         let mut rec = Recorder::default();
-        let mut scratch = vec![0.0f32; float.scratch_len(h, w).map_err(frame)?];
+        let mut scratch = Vec::new();
+        scratch_for(float, w, h, &mut scratch).map_err(|e| format!("frame {}: {e}", s.id))?;
         float
             .infer(&l, &r, &mut scratch, &mut Outputs::default(), &mut rec)
             .map_err(frame)?;
@@ -239,7 +241,7 @@ pub fn layers(
             layers: &mut out,
             error: None,
         };
-        let mut scratch = vec![0.0f32; quant.scratch_len(h, w).map_err(frame)?];
+        scratch_for(quant, w, h, &mut scratch).map_err(|e| format!("frame {}: {e}", s.id))?;
         quant
             .infer(&l, &r, &mut scratch, &mut Outputs::default(), &mut cmp)
             .map_err(frame)?;

@@ -49,6 +49,24 @@ fn kitti_set(dir: &Path) -> PathBuf {
     gt.join("training")
 }
 
+/// [`kitti_set`] and the bundled int8 model's predictions of it in KITTI's result layout:
+/// (training folder, results folder).
+fn set_and_predictions(dir: &Path) -> (PathBuf, PathBuf) {
+    let training = kitti_set(dir);
+    let pred = dir.join("pred");
+    let r = s3m(&[
+        "infer",
+        "--model",
+        MODEL,
+        "--data",
+        s(&training),
+        "--out",
+        s(&pred),
+    ]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    (training, pred)
+}
+
 /// `s3m infer` of the bundled int8 model on frame 0 of `training` into `out`.
 fn infer_pair(training: &Path, out: &Path, extra: &[&str]) -> Output {
     let left = training.join("image_2/000000_10.png");
@@ -142,18 +160,7 @@ fn results_are_never_written_over_the_dataset() {
 #[test]
 fn metrics_never_computed_are_not_printed_as_zero() {
     let dir = tempfile::tempdir().unwrap();
-    let training = kitti_set(dir.path());
-    let pred = dir.path().join("pred");
-    let r = s3m(&[
-        "infer",
-        "--model",
-        MODEL,
-        "--data",
-        s(&training),
-        "--out",
-        s(&pred),
-    ]);
-    assert!(r.status.success(), "{}", stderr(&r));
+    let (training, pred) = set_and_predictions(dir.path());
     // No usable ground truth: every disparity 0 (no LiDAR point), every label ignore (255).
     for f in ["000000_10.png", "000001_10.png"] {
         let d = image::ImageBuffer::<image::Luma<u16>, _>::new(128, 64);
@@ -186,18 +193,7 @@ fn metrics_never_computed_are_not_printed_as_zero() {
 #[test]
 fn a_frame_missing_its_ground_truth_or_with_a_wrong_sized_one_is_named() {
     let dir = tempfile::tempdir().unwrap();
-    let training = kitti_set(dir.path());
-    let pred = dir.path().join("pred");
-    let r = s3m(&[
-        "infer",
-        "--model",
-        MODEL,
-        "--data",
-        s(&training),
-        "--out",
-        s(&pred),
-    ]);
-    assert!(r.status.success(), "{}", stderr(&r));
+    let (training, pred) = set_and_predictions(dir.path());
     let disp = training.join("disp_occ_0/000001_10.png");
 
     // A disparity map of another size than the frame: that file is blamed, not the labels.
@@ -365,4 +361,18 @@ fn values_the_commands_cannot_use_are_refused_by_name() {
     ]);
     assert!(r.status.success(), "{}", stderr(&r));
     assert!(stdout(&r).contains("2 jobs"), "{}", stdout(&r));
+}
+
+#[test]
+fn bench_runs_the_bundled_models() {
+    let f16 = MODEL.replace("int8", "f16");
+    let r = s3m(&[
+        "bench", "--model", &f16, "--quant", MODEL, "--size", "64x32", "--runs", "1",
+    ]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let out = stdout(&r);
+    assert!(
+        out.contains("core f16") && out.contains("core int8"),
+        "{out}"
+    );
 }

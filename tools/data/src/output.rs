@@ -98,6 +98,19 @@ pub fn output_folder(out: &Path, inputs: &[&Path]) -> Result<(), DataError> {
         .map_err(|e| DataError::output(out, format!("cannot be written: {e}")))
 }
 
+/// Makes `path` a place a file can be written before any work is done: not a folder, its
+/// folder created and writable (an export that calibrates for minutes must not fail at the
+/// end for a missing folder).
+pub fn output_file(path: &Path) -> Result<(), DataError> {
+    if path.is_dir() {
+        return Err(DataError::output(path, "is a folder, not a file name"));
+    }
+    match path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        Some(dir) => output_folder(dir, &[]),
+        None => output_folder(Path::new("."), &[]),
+    }
+}
+
 /// `path` made absolute with symbolic links resolved, also when (its tail) does not exist yet:
 /// the deepest existing ancestor is canonicalised and the rest appended.
 fn absolute(path: &Path) -> Result<PathBuf, DataError> {

@@ -4,7 +4,8 @@ use s3m_data::DataError;
 use std::path::{Path, PathBuf};
 
 /// `shared/data` next to the checkout, or `None` after printing why the test is skipped (a
-/// fresh clone has no real samples).
+/// user's fresh clone has no real samples). Under `CI=true` the samples are required: a CI
+/// run without them fails instead of passing on tests that checked nothing.
 pub fn shared_data(test: &str) -> Option<PathBuf> {
     // The workspace root (the folder with Cargo.lock) is a different number of levels up from
     // each crate that includes this file.
@@ -13,9 +14,19 @@ pub fn shared_data(test: &str) -> Option<PathBuf> {
         .ancestors()
         .find(|d| d.join("Cargo.lock").is_file())
         .unwrap_or(crate_dir);
-    let dir = root.join("../shared/data");
+    let ci = std::env::var("CI").is_ok_and(|v| v == "true");
+    samples_at(test, root.join("../shared/data"), ci)
+}
+
+/// `dir` if it is there; else a panic under CI (`ci`), or `None` after saying so.
+pub fn samples_at(test: &str, dir: PathBuf, ci: bool) -> Option<PathBuf> {
     if dir.is_dir() {
         Some(dir)
+    } else if ci {
+        panic!(
+            "{test}: CI=true needs the real samples at {}",
+            dir.display()
+        );
     } else {
         // Straight to stderr: eprintln! would be captured and hidden by the test harness.
         let line = format!("SKIPPED: {test}: no real samples at {}\n", dir.display());

@@ -166,3 +166,14 @@ fn kitti_semantics_folder_has_no_stereo_pairs() {
     let message = crate::fixtures::names(&err, &root.join("training/image_3"));
     assert!(message.contains("left images only"), "{message}");
 }
+
+#[test]
+fn missing_samples_fail_under_ci_and_are_skipped_aloud_elsewhere() {
+    let absent = std::path::PathBuf::from("/nonexistent/shared/data");
+    assert_eq!(
+        crate::fixtures::samples_at("t", absent.clone(), false),
+        None
+    );
+    let ci = std::panic::catch_unwind(|| crate::fixtures::samples_at("t", absent, true));
+    assert!(ci.is_err(), "CI=true without the samples must fail");
+}
