@@ -225,10 +225,8 @@ fn flyingthings3d_final_pass_and_missing_disparity() {
     );
     std::fs::remove_dir_all(seq.join("left")).unwrap();
     std::fs::remove_dir_all(seq.join("right")).unwrap();
-    for frame in ["0006"] {
-        rgb(&seq.join(format!("left/{frame}.png")), 3, 2);
-        rgb(&seq.join(format!("right/{frame}.png")), 3, 2);
-    }
+    rgb(&seq.join("left/0006.png"), 3, 2);
+    rgb(&seq.join("right/0006.png"), 3, 2);
     let other = dir.path().join("frames_finalpass/TEST/C/0102");
     rgb(&other.join("left/0001.png"), 3, 2);
     rgb(&other.join("right/0001.png"), 3, 2);
