@@ -81,20 +81,15 @@ precision=$(awk '/boot ok:/ {print $9}' "$work/host/log.txt")
 compare host "$work/host" || verdict=1
 
 echo "== aarch64 image under QEMU"
-# A build that fails is a failure everywhere. A target or a QEMU that cannot be installed is a
-# skip on a user's machine, and a failure under CI=true: CI must not pass on an ECU build it
-# never made.
 built=0; elf=$(bash firmware-sim/build.sh "$model" "$width" "$height" | tail -1) || built=$?
-missing=""
-case $built in
-  0) command -v qemu-system-aarch64 >/dev/null || missing="QEMU (qemu-system-aarch64) cannot be installed" ;;
-  3) missing="the Rust target aarch64-unknown-none cannot be installed" ;;
-  *) echo "  FAILED: the aarch64 image does not build (build.sh exit status $built)"; verdict=1 ;;
+qemu_here=$(command -v qemu-system-aarch64 >/dev/null && echo yes || echo no)
+. firmware-sim/image-decision.sh
+decision=$(image_decision "$built" "$qemu_here")
+case $decision in
+  fail:*) echo "  FAILED: ${decision#fail: }"; verdict=1 ;;
+  skip:*) echo "  SKIPPED: ${decision#skip: }" ;;
 esac
-if [ -n "$missing" ] && [ "${CI:-}" = true ]; then
-  echo "  FAILED: $missing, and CI=true requires the image under QEMU"; verdict=1
-fi
-if [ "$built" = 0 ] && [ -z "$missing" ]; then
+if [ "$decision" = run ]; then
   size -A "$elf" | awk '$1 ~ /^\.(text|rodata|data|bss|stack)$/ {printf "  %-8s %10d B\n", $1, $2}'
   mem=${S3M_ECU_QEMU_MEM:-2G}
   qemu() { qemu-system-aarch64 -machine virt -cpu cortex-a53 -m "$mem" -nographic -nic none \
@@ -126,8 +121,6 @@ if [ "$built" = 0 ] && [ -z "$missing" ]; then
   else
     echo "  FAULT NOT CAUGHT (exit status $status)"; verdict=1
   fi
-elif [ -n "$missing" ] && [ "${CI:-}" != true ]; then
-  echo "  SKIPPED: $missing here (see build.sh's messages)"
 fi
 
 if [ $verdict = 0 ]; then echo "run.sh: all results identical (or within tolerance)"; else echo "run.sh: RESULTS DIFFER"; fi
