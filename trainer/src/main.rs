@@ -10,7 +10,6 @@ use s3m_trainer::quant::calibrate::RangeMethod;
 use s3m_trainer::quant::export::{Options, WeightClip};
 use s3m_trainer::quant::int8_from_float;
 use s3m_trainer::train::run::{OptimConfig, RunOptions, Start, TrainConfig, load_model, train};
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -285,7 +284,7 @@ fn main() -> ExitCode {
                 args.steps as usize,
                 &s3m_trainer::cpu_device(),
             );
-            println!(
+            s3m::outln!(
                 "{} {} training at {}x{}, batch {}, {} threads: {:.3} s/step, {:.3} steps/s, {:.0} pixels/s\n  forward {:.3} s, loss {:.3} s, backward+clip {:.3} s, AdamW {:.3} s",
                 preset,
                 args.task,
@@ -308,7 +307,12 @@ fn main() -> ExitCode {
 
 type Failure = Box<dyn std::error::Error>;
 
+/// The exit status of a command; output lost to a write error fails it too (a reader that
+/// went away, as in `| head`, does not: s3m::out).
 fn report(result: Result<(), Failure>) -> ExitCode {
+    let result = result.and_then(|()| {
+        s3m::out::finish().map_err(|e| format!("writing standard output: {e}").into())
+    });
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -320,8 +324,8 @@ fn report(result: Result<(), Failure>) -> ExitCode {
 
 fn run_random(a: &RandomArgs) -> Result<(), Failure> {
     let bytes = weights::random_model(a.preset, a.seed, a.int8)?;
-    std::fs::write(&a.out, &bytes).map_err(|e| format!("{}: {e}", a.out.display()))?;
-    println!("wrote {} ({} bytes)", a.out.display(), bytes.len());
+    weights::write_atomic(&a.out, &bytes)?;
+    s3m::outln!("wrote {} ({} bytes)", a.out.display(), bytes.len());
     Ok(())
 }
 
@@ -390,13 +394,13 @@ fn run_eval(a: &EvalArgs) -> Result<(), Failure> {
     let n = a.limit.map_or(set.len(), |l| l.min(set.len()));
     let frames: Vec<usize> = (0..n).collect();
     let ev = s3m_trainer::train::evaluate::evaluate(&model, set.as_ref(), &frames, &device)?;
-    println!("{} frames of {}", ev.frames, a.data.display());
+    s3m::outln!("{} frames of {}", ev.frames, a.data.display());
     if let Some(m) = ev.stereo {
-        println!("{m}");
+        s3m::outln!("{m}");
     }
     if let Some((m, matrix)) = &ev.segmentation {
         let classes = a.format.classes().unwrap_or(&[]);
-        println!("{m}\n{}", s3m_core::metrics::ClassIou { matrix, classes });
+        s3m::outln!("{m}\n{}", s3m_core::metrics::ClassIou { matrix, classes });
     }
     Ok(())
 }
@@ -436,7 +440,7 @@ fn run_export(a: &ExportArgs) -> Result<(), Failure> {
         }
     };
     let w = weights::export_file(&model, classes, precision, &a.out)?;
-    println!(
+    s3m::outln!(
         "wrote {}: {} tensors, {} bytes, {} ({} {} classes), checksum crc32:{:08x}",
         w.path.display(),
         w.tensors,
@@ -475,7 +479,7 @@ fn export_int8(a: &ExportArgs, float: &[u8], from: &str) -> Result<(), Failure> 
     .map_err(|e| format!("{from}: {e}"))?;
     bar.finish_and_clear();
     weights::write_atomic(&a.out, &exported.bytes)?;
-    println!(
+    s3m::outln!(
         "wrote {}: int8 ({}), {} tensors, {} bytes, calibrated on {} frames of {}, checksum crc32:{:08x}",
         a.out.display(),
         s3m_trainer::quant::export::INTEGER_SCHEME,
@@ -493,18 +497,20 @@ fn run_inspect(a: &InspectArgs) -> Result<(), Failure> {
     cfg.task = a.task;
     let model = s3m_trainer::model::network::S3mNet::new(&cfg, &s3m_trainer::cpu_device())?;
     let (rows, total) = s3m_trainer::inspect::parameters(&model);
-    println!(
+    s3m::outln!(
         "{} ({:?}, {} classes): trainable parameters",
-        a.preset, a.task, a.classes
+        a.preset,
+        a.task,
+        a.classes
     );
     for (name, n) in rows {
-        println!("  {name:<24} {n:>12}");
+        s3m::outln!("  {name:<24} {n:>12}");
     }
-    println!("  {:<24} {total:>12}", "total");
+    s3m::outln!("  {:<24} {total:>12}", "total");
     let [h, w] = a.size;
     let m = s3m_trainer::inspect::macs(&cfg, h, w, &s3m_trainer::cpu_device())?;
     let g = |n: u64| n as f64 / 1e9;
-    println!(
+    s3m::outln!(
         "MACs at {h}x{w} (padded {}x{}), {} test iterations: {:.2} G  ({:.2} G per iteration, correlation volume {:.2} G)",
         m.padded[0],
         m.padded[1],
@@ -544,10 +550,8 @@ fn run_data(args: &DataArgs) -> ExitCode {
         args.data.display(),
         set.len()
     );
-    // Written by hand: print! panics when stdout is a closed pipe (`| head`).
-    if let Err(e) = std::io::stdout().write_all(report.as_bytes())
-        && e.kind() != std::io::ErrorKind::BrokenPipe
-    {
+    s3m::out!("{report}");
+    if let Err(e) = s3m::out::finish() {
         eprintln!("error: cannot write the summary: {e}");
         return ExitCode::FAILURE;
     }
