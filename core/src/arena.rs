@@ -92,7 +92,7 @@ impl<T: Elem> Map<T> {
     /// Channels `first..first + n` as a map of their own (they are contiguous).
     pub fn channels(&self, first: usize, n: usize) -> Result<Self, Error> {
         if first + n > self.c {
-            return Err(Error::Layout);
+            return Err(Error::LAYOUT);
         }
         Ok(Self::new(
             self.off + first * self.plane() * size_of::<T>(),
@@ -109,13 +109,13 @@ impl<T: Elem> Map<T> {
 
 /// The elements of `m` inside `buf` (which starts at offset 0).
 pub fn view<T: Elem>(buf: &[u8], m: Map<T>) -> Result<&[T], Error> {
-    let bytes = buf.get(m.off..m.end()).ok_or(Error::Layout)?;
-    bytemuck::try_cast_slice(bytes).map_err(|_| Error::Layout)
+    let bytes = buf.get(m.off..m.end()).ok_or(Error::LAYOUT)?;
+    bytemuck::try_cast_slice(bytes).map_err(|_| Error::LAYOUT)
 }
 
 fn view_mut<T: Elem>(buf: &mut [u8], m: Map<T>) -> Result<&mut [T], Error> {
-    let bytes = buf.get_mut(m.off..m.end()).ok_or(Error::Layout)?;
-    bytemuck::try_cast_slice_mut(bytes).map_err(|_| Error::Layout)
+    let bytes = buf.get_mut(m.off..m.end()).ok_or(Error::LAYOUT)?;
+    bytemuck::try_cast_slice_mut(bytes).map_err(|_| Error::LAYOUT)
 }
 
 /// The bytes below an output, the output, and a second output above it.
@@ -174,8 +174,8 @@ impl<'s> Arena<'s> {
             .and_then(|n| n.checked_mul(w))
             .and_then(|n| n.checked_mul(size_of::<T>()))
             .and_then(|n| self.aligned(n))
-            .ok_or(Error::Layout)?;
-        let end = self.top.checked_add(bytes).ok_or(Error::Layout)?;
+            .ok_or(Error::LAYOUT)?;
+        let end = self.top.checked_add(bytes).ok_or(Error::LAYOUT)?;
         if !self.planning && end > self.buf.len() {
             return Err(Error::ScratchTooSmall {
                 needed: end,
@@ -210,15 +210,15 @@ impl<'s> Arena<'s> {
     /// block's output outlives its temporaries.
     pub fn keep<T: Elem>(&mut self, mark: usize, m: Map<T>) -> Result<Map<T>, Error> {
         if m.off < mark || m.end() > self.top || !mark.is_multiple_of(self.granule) {
-            return Err(Error::Layout);
+            return Err(Error::LAYOUT);
         }
         if !self.planning && m.off != mark {
             if m.end() > self.buf.len() {
-                return Err(Error::Layout);
+                return Err(Error::LAYOUT);
             }
             self.buf.copy_within(m.off..m.end(), mark);
         }
-        self.top = mark + self.aligned(m.bytes()).ok_or(Error::Layout)?;
+        self.top = mark + self.aligned(m.bytes()).ok_or(Error::LAYOUT)?;
         Ok(m.at(mark))
     }
 
@@ -226,11 +226,11 @@ impl<'s> Arena<'s> {
     /// what lies between); returns how far (in bytes, a multiple of the granule) they moved.
     pub fn keep_span(&mut self, mark: usize, start: usize) -> Result<usize, Error> {
         if start < mark || start > self.top || !(start - mark).is_multiple_of(self.granule) {
-            return Err(Error::Layout);
+            return Err(Error::LAYOUT);
         }
         if !self.planning && start != mark {
             if self.top > self.buf.len() {
-                return Err(Error::Layout);
+                return Err(Error::LAYOUT);
             }
             self.buf.copy_within(start..self.top, mark);
         }
@@ -241,11 +241,11 @@ impl<'s> Arena<'s> {
     /// Copies `src` into `dst` (same length, any positions).
     pub fn copy<T: Elem>(&mut self, src: Map<T>, dst: Map<T>) -> Result<(), Error> {
         if src.len() != dst.len() {
-            return Err(Error::Layout);
+            return Err(Error::LAYOUT);
         }
         if !self.planning {
             if src.end() > self.buf.len() || dst.end() > self.buf.len() {
-                return Err(Error::Layout);
+                return Err(Error::LAYOUT);
             }
             self.buf.copy_within(src.off..src.end(), dst.off);
         }
@@ -268,7 +268,7 @@ impl<'s> Arena<'s> {
         f: impl Fn(T, U) -> T,
     ) -> Result<(), Error> {
         if dst.len() != src.len() {
-            return Err(Error::Layout);
+            return Err(Error::LAYOUT);
         }
         if !self.planning {
             let (d, s) = self.pair(dst, src)?;
@@ -293,7 +293,7 @@ impl<'s> Arena<'s> {
     /// Everything below `out` (where a kernel's inputs live, read with [`view`]) and `out`.
     pub fn io<T: Elem>(&mut self, out: Map<T>) -> Result<(&[u8], &mut [T]), Error> {
         if out.end() > self.buf.len() {
-            return Err(Error::Layout);
+            return Err(Error::LAYOUT);
         }
         let (lo, hi) = self.buf.split_at_mut(out.off);
         Ok((lo, view_mut(hi, out.at(0))?))
@@ -306,7 +306,7 @@ impl<'s> Arena<'s> {
         tmp: Map<U>,
     ) -> Result<Io2<'_, T, U>, Error> {
         if out.end() > tmp.off || tmp.end() > self.buf.len() {
-            return Err(Error::Layout);
+            return Err(Error::LAYOUT);
         }
         let (lo, hi) = self.buf.split_at_mut(out.off);
         let (o, t) = hi.split_at_mut(tmp.off - out.off);
@@ -328,7 +328,7 @@ impl<'s> Arena<'s> {
         src: Map<U>,
     ) -> Result<(&mut [T], &[U]), Error> {
         if dst.end() > self.buf.len() || src.end() > self.buf.len() {
-            return Err(Error::Layout);
+            return Err(Error::LAYOUT);
         }
         if src.end() <= dst.off {
             let (lo, hi) = self.buf.split_at_mut(dst.off);
@@ -337,7 +337,7 @@ impl<'s> Arena<'s> {
             let (lo, hi) = self.buf.split_at_mut(src.off);
             Ok((view_mut(lo, dst)?, view(hi, src.at(0))?))
         } else {
-            Err(Error::Layout)
+            Err(Error::LAYOUT)
         }
     }
 }
@@ -396,7 +396,7 @@ mod tests {
             })
         );
         // A map that starts at an odd byte cannot be viewed as i32: an error, not a panic.
-        assert_eq!(a.get(Map::<i32>::new(1, 1, 1, 2)), Err(Error::Layout));
-        assert_eq!(a.get(Map::<i8>::new(60, 1, 1, 8)), Err(Error::Layout));
+        assert_eq!(a.get(Map::<i32>::new(1, 1, 1, 2)), Err(Error::LAYOUT));
+        assert_eq!(a.get(Map::<i8>::new(60, 1, 1, 8)), Err(Error::LAYOUT));
     }
 }

@@ -113,37 +113,38 @@ pub const CITYSCAPES_LABELS: [CityscapesLabel; 34] = [
 /// The 19 Cityscapes train classes (the network's outputs on KITTI), indexed by train id.
 pub const CITYSCAPES_TRAIN: [Class; 19] = {
     let mut out = [c("", 0, 0, 0); 19];
-    let mut i = 0;
-    while i < CITYSCAPES_LABELS.len() {
-        let label = CITYSCAPES_LABELS[i];
-        if label.train_id != IGNORE {
-            out[label.train_id as usize] = Class {
+    // Slice patterns: const fns have no iterators, and indexing could panic.
+    let mut rest: &[CityscapesLabel] = &CITYSCAPES_LABELS;
+    while let [label, tail @ ..] = rest {
+        if let Some(slot) = out.split_at_mut_checked(label.train_id as usize)
+            && let [slot, ..] = slot.1
+        {
+            *slot = Class {
                 name: label.name,
                 color: label.color,
             };
         }
-        i += 1;
+        rest = tail;
     }
     out
 };
 
 /// Train id of a Cityscapes label id; unknown ids (and ids without a train id) are [`IGNORE`].
 pub const fn cityscapes_train_id(label_id: u8) -> u8 {
-    if (label_id as usize) < CITYSCAPES_LABELS.len() {
-        CITYSCAPES_LABELS[label_id as usize].train_id
-    } else {
-        IGNORE
+    match CITYSCAPES_LABELS.split_at_checked(label_id as usize) {
+        Some((_, [label, ..])) => label.train_id,
+        _ => IGNORE,
     }
 }
 
 /// Label id of a Cityscapes train id (the inverse of [`cityscapes_train_id`]); `None` for ignore.
 pub const fn cityscapes_label_id(train_id: u8) -> Option<u8> {
-    let mut i = 0;
-    while i < CITYSCAPES_LABELS.len() {
-        if CITYSCAPES_LABELS[i].train_id == train_id && train_id != IGNORE {
-            return Some(CITYSCAPES_LABELS[i].id);
+    let mut rest: &[CityscapesLabel] = &CITYSCAPES_LABELS;
+    while let [label, tail @ ..] = rest {
+        if label.train_id == train_id && train_id != IGNORE {
+            return Some(label.id);
         }
-        i += 1;
+        rest = tail;
     }
     None
 }

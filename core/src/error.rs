@@ -2,6 +2,7 @@
 
 use crate::config::ConfigError;
 use crate::name::Name;
+use crate::net::Stage;
 use core::fmt;
 
 /// A tensor shape of rank ≤ 4 (unused trailing dimensions are 0).
@@ -22,7 +23,7 @@ impl Shape {
     }
 
     pub fn as_slice(&self) -> &[usize] {
-        &self.dims[..self.rank]
+        self.dims.get(..self.rank).unwrap_or(&self.dims)
     }
 
     /// Number of elements; `None` on overflow.
@@ -120,8 +121,24 @@ pub enum Error {
         got: usize,
     },
     /// A feature map outside the scratch layout or of an unexpected size: a core defect,
-    /// reported instead of a panic.
-    Layout,
+    /// reported instead of a panic, with where in the forward pass it was found.
+    Layout(Site),
+}
+
+/// Where a broken internal invariant was found: the forward pass's stage and the last layer
+/// it named (by the tensor it read or the output it tapped); unknown outside a forward pass.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Site {
+    pub stage: Option<Stage>,
+    pub layer: Name,
+}
+
+impl Error {
+    /// A layout violation not yet located; the forward pass fills in its [`Site`].
+    pub const LAYOUT: Error = Error::Layout(Site {
+        stage: None,
+        layer: Name::new(),
+    });
 }
 
 impl fmt::Display for Error {
@@ -214,7 +231,16 @@ impl fmt::Display for Error {
                 f,
                 "output `{what}` holds {got} elements, the input needs {expected}"
             ),
-            Error::Layout => f.write_str("internal scratch layout violated (a defect of s3m-core)"),
+            Error::Layout(Site { stage, layer }) => {
+                f.write_str("internal scratch layout violated (a defect of s3m-core)")?;
+                if let Some(stage) = stage {
+                    write!(f, " in stage {stage:?}")?;
+                }
+                if !layer.as_str().is_empty() {
+                    write!(f, " at layer `{layer}`")?;
+                }
+                Ok(())
+            }
         }
     }
 }

@@ -1,5 +1,14 @@
 #![no_std]
 #![deny(unsafe_code)]
+#![cfg_attr(
+    not(test),
+    deny(
+        clippy::indexing_slicing,
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic
+    )
+)]
 // Errors carry the tensor name inline (there is no allocator to hold it elsewhere); they are
 // returned once per layer, never per element, so their size costs nothing measurable.
 #![allow(clippy::result_large_err)]

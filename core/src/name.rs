@@ -46,18 +46,18 @@ impl Name {
 
     /// Appends a decimal number.
     pub fn push_index(&mut self, mut i: usize) -> &mut Self {
+        // usize::MAX has 20 digits, written from the end.
         let mut digits = [0u8; 20];
         let mut n = 0;
-        loop {
-            digits[n] = b'0' + (i % 10) as u8;
+        for d in digits.iter_mut().rev() {
+            *d = b'0' + (i % 10) as u8;
             n += 1;
             i /= 10;
             if i == 0 {
                 break;
             }
         }
-        digits[..n].reverse();
-        self.push_bytes(&digits[..n])
+        self.push_bytes(digits.get(digits.len() - n..).unwrap_or(&[]))
     }
 
     /// `self` + "." + `part`.
@@ -82,7 +82,7 @@ impl Name {
 
     fn push_bytes(&mut self, b: &[u8]) -> &mut Self {
         let start = self.len as usize;
-        match self.bytes.get_mut(start..start + b.len()) {
+        match self.bytes.get_mut(start..start.saturating_add(b.len())) {
             Some(dst) if !self.overflow => {
                 dst.copy_from_slice(b);
                 self.len += b.len() as u8;
@@ -93,7 +93,7 @@ impl Name {
     }
 
     pub fn as_bytes(&self) -> &[u8] {
-        &self.bytes[..self.len as usize]
+        self.bytes.get(..self.len as usize).unwrap_or(&[])
     }
 
     /// Whether a part did not fit.

@@ -84,7 +84,7 @@ fn id(ctx: &Ctx, m: M) -> R<u32> {
     if ctx.arena.planning() {
         return Ok(0);
     }
-    let v = ctx.arena.get(m)?.first().copied().ok_or(Error::Layout)?;
+    let v = ctx.arena.get(m)?.first().copied().ok_or(Error::LAYOUT)?;
     Ok(v as u32)
 }
 
@@ -109,13 +109,13 @@ fn conv_as(
     (out, factor): (ConvOut, f32),
 ) -> R<M> {
     let mut ids = [0u32; MAX_INPUTS];
-    let slots = ids.get_mut(..inputs.len()).ok_or(Error::Layout)?;
+    let slots = ids.get_mut(..inputs.len()).ok_or(Error::LAYOUT)?;
     for (slot, m) in slots.iter_mut().zip(inputs) {
         *slot = id(ctx, *m)?;
     }
     let y = F32::conv(ctx, name, inputs, conv.untapped())?;
     let norm = conv.norm.map(|(n, kind)| (n.as_str(), kind));
-    let inputs = ids.get(..inputs.len()).ok_or(Error::Layout)?;
+    let inputs = ids.get(..inputs.len()).ok_or(Error::LAYOUT)?;
     let op = QuantOp::Conv {
         name: name.as_str(),
         inputs,

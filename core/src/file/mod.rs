@@ -253,7 +253,7 @@ impl<'a> Tensor<'a> {
     pub fn i16_at(&self, i: usize) -> Result<i16, Error> {
         self.expect(DType::I16)?;
         let b = self.span(i, i.saturating_add(1))?;
-        let b = b.first_chunk::<2>().ok_or(Error::Layout)?;
+        let b = b.first_chunk::<2>().ok_or(Error::LAYOUT)?;
         Ok(i16::from_le_bytes(*b))
     }
 
@@ -261,7 +261,7 @@ impl<'a> Tensor<'a> {
     pub fn i32_at(&self, i: usize) -> Result<i32, Error> {
         self.expect(DType::I32)?;
         let b = self.span(i, i.saturating_add(1))?;
-        let b = b.first_chunk::<4>().ok_or(Error::Layout)?;
+        let b = b.first_chunk::<4>().ok_or(Error::LAYOUT)?;
         Ok(i32::from_le_bytes(*b))
     }
 }

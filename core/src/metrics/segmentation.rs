@@ -82,7 +82,13 @@ impl ConfusionMatrix {
         if gt == IGNORE || g >= self.classes {
             return;
         }
-        self.counts[g][p.min(self.classes)] += 1;
+        if let Some(n) = self
+            .counts
+            .get_mut(g)
+            .and_then(|r| r.get_mut(p.min(self.classes)))
+        {
+            *n += 1;
+        }
     }
 
     /// Adds a frame of ground-truth and predicted label ids.
@@ -118,13 +124,15 @@ impl ConfusionMatrix {
     pub fn support(&self, c: usize) -> u64 {
         self.counts
             .get(c)
-            .map_or(0, |r| r[..=self.classes].iter().sum())
+            .and_then(|r| r.get(..=self.classes))
+            .map_or(0, |r| r.iter().sum())
     }
 
     /// Predicted count p_c.
     pub fn predicted(&self, c: usize) -> u64 {
-        self.counts[..self.classes]
+        self.counts
             .iter()
+            .take(self.classes)
             .map(|r| r.get(c).copied().unwrap_or(0))
             .sum()
     }

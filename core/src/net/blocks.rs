@@ -7,18 +7,20 @@ use crate::Error;
 use crate::arena::{Arena, Elem, Map};
 use crate::arith::{Arith, Conv, Feat, QuantOp};
 use crate::config::{BlockKind, Norm};
+use crate::error::Site;
 use crate::file::{Reads, Tensor, WeightFile};
 use crate::name::Name;
 use crate::net::{Observer, Stage};
 
 /// What every stage of the forward pass works with: the weights, the scratch stack, which
-/// tensors were read (so loading can refuse a file with weights the config does not use) and
-/// the caller's observer.
+/// tensors were read (so loading can refuse a file with weights the config does not use),
+/// the caller's observer, and where the pass is (for [`Error::Layout`]).
 pub struct Ctx<'f, 's, 'o> {
     pub file: &'f WeightFile<'f>,
     pub arena: Arena<'s>,
     reads: Reads,
     observer: &'o mut dyn Observer,
+    site: Site,
 }
 
 impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
@@ -28,15 +30,30 @@ impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
             arena,
             reads: Reads::default(),
             observer,
+            site: Site {
+                stage: None,
+                layer: Name::new(),
+            },
         }
     }
 
     pub fn stage(&mut self, stage: Stage) {
+        self.site.stage = Some(stage);
         self.observer.stage(stage);
+    }
+
+    /// `e` with the stage and last named layer of the pass filled in, if it is a layout
+    /// violation not yet located (kernels know neither).
+    pub fn locate(&self, e: Error) -> Error {
+        match e {
+            Error::Layout(Site { stage: None, .. }) => Error::Layout(self.site),
+            e => e,
+        }
     }
 
     /// Hands layer `name`'s output `m` to an observer that wants taps (docs/int8-scheme.md).
     pub fn tap<T: Elem>(&mut self, name: &Name, m: Map<T>) -> Result<(), Error> {
+        self.site.layer = *name;
         if self.arena.planning() || !self.observer.wants_taps() {
             return Ok(());
         }
@@ -53,6 +70,7 @@ impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
 
     /// The tensor `name` of exactly `shape`, marked as read.
     pub fn tensor(&mut self, name: &Name, shape: &[usize]) -> Result<Tensor<'f>, Error> {
+        self.site.layer = *name;
         self.reads.tensor(self.file, name, shape)
     }
 

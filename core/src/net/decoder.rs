@@ -30,25 +30,37 @@ pub fn logits<A: Arith>(
     for (row, x) in grid.iter_mut().zip(fused) {
         row[0] = Some(x);
     }
+    let node_at = |grid: &[[Option<Feat<A>>; LEVELS]; LEVELS], i: usize, j: usize| {
+        grid.get(i).and_then(|r| r.get(j)).copied().flatten()
+    };
     for (k, (i, j)) in node_order().enumerate() {
         let node = p.join("nodes").index(k);
         let mut inputs = [fused[0]; LEVELS + 1];
-        for (slot, x) in inputs.iter_mut().zip(&grid[i - 1][..j]) {
-            *slot = x.ok_or(Error::Layout)?;
+        let row = grid
+            .get(i - 1)
+            .and_then(|r| r.get(..j))
+            .ok_or(Error::LAYOUT)?;
+        for (slot, x) in inputs.iter_mut().zip(row) {
+            *slot = x.ok_or(Error::LAYOUT)?;
         }
-        let (skip, below) = (inputs[0], grid[i][j - 1].ok_or(Error::Layout)?);
+        let (skip, below) = (inputs[0], node_at(&grid, i, j - 1).ok_or(Error::LAYOUT)?);
         let mark = ctx.arena.mark();
         let up = resize::<A>(ctx, below, skip.h, skip.w)?;
-        let shape = (f[i - 1], 3, 1);
+        let shape = (*f.get(i - 1).ok_or(Error::LAYOUT)?, 3, 1);
         let block = |ctx: &mut Ctx, name: &str, inputs: &[Feat<A>]| {
             conv_norm_relu::<A>(ctx, &node.join(name), inputs, shape, Norm::Batch)
         };
-        inputs[j] = block(ctx, "up", &[up])?;
-        let x = block(ctx, "conv1", &inputs[..=j])?;
+        *inputs.get_mut(j).ok_or(Error::LAYOUT)? = block(ctx, "up", &[up])?;
+        let concat = inputs.get(..=j).ok_or(Error::LAYOUT)?;
+        let x = block(ctx, "conv1", concat)?;
         let x = block(ctx, "conv2", &[x])?;
-        grid[i - 1][j] = Some(ctx.arena.keep(mark, x)?);
+        let out = grid
+            .get_mut(i - 1)
+            .and_then(|r| r.get_mut(j))
+            .ok_or(Error::LAYOUT)?;
+        *out = Some(ctx.arena.keep(mark, x)?);
     }
-    let top = grid[0][LEVELS - 1].ok_or(Error::Layout)?;
+    let top = node_at(&grid, 0, LEVELS - 1).ok_or(Error::LAYOUT)?;
     classifier::<A>(ctx, cfg, &p.join("classifier"), top)
 }
 
@@ -81,9 +93,9 @@ fn classifier<A: Arith>(
                 .chunks_exact_mut(h * w)
                 .zip(src.chunks_exact((b - a) * w))
             {
-                let rows = s.get((start - a) * w..(end - a) * w).ok_or(Error::Layout)?;
+                let rows = s.get((start - a) * w..(end - a) * w).ok_or(Error::LAYOUT)?;
                 d.get_mut(start * w..end * w)
-                    .ok_or(Error::Layout)?
+                    .ok_or(Error::LAYOUT)?
                     .copy_from_slice(rows);
             }
         }

@@ -30,14 +30,14 @@ pub fn backbone<A: Arith>(
     let mut mark = ctx.arena.mark();
     let stem = prefix.join("stem");
     let mut x = conv_norm_relu::<A>(ctx, &stem, &[image], (w[0], 7, cfg.layer_stride(0)), e.norm)?;
-    for k in 1..=deepest.min(5) {
-        let layer = prefix.join(LAYERS[k - 1]);
-        let width = widths[k - 1];
+    let layers = LAYERS.iter().zip(widths).zip(f.iter_mut());
+    for (k, ((layer, width), out)) in (1..=deepest.min(5)).zip(layers) {
+        let layer = prefix.join(layer);
         let shape = (width, cfg.layer_stride(k));
         let y = residual_block::<A>(ctx, &layer.index(0), x, shape, e.norm)?;
         let y = residual_block::<A>(ctx, &layer.index(1), y, (width, 1), e.norm)?;
         x = ctx.arena.keep(mark, y)?;
-        f[k - 1] = Some(x);
+        *out = Some(x);
         mark = ctx.arena.mark();
     }
     Ok(f)
@@ -57,7 +57,7 @@ pub fn right_layer3<A: Arith>(
 ) -> Result<Feat<A>, Error> {
     let mark = ctx.arena.mark();
     let f = backbone::<A>(ctx, cfg, prefix, image, 3)?;
-    let f3 = f[2].ok_or(Error::Layout)?;
+    let f3 = f[2].ok_or(Error::LAYOUT)?;
     ctx.arena.keep(mark, f3)
 }
 

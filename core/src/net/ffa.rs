@@ -34,20 +34,22 @@ fn disparity_encoder<A: Arith>(
     let mut out = [stem; LEVELS];
     let mark = ctx.arena.mark();
     let mut x = A::max_pool(ctx, stem)?;
-    for s in 0..4 {
+    // E^D_{s+2} is kept at the stage's start (the max-pooled map is dead after stage 0), where
+    // the next allocation after E^D_{s+1} starts.
+    let mut start = mark;
+    let stages = e.blocks.iter().zip(&e.widths).zip(out.iter_mut().skip(1));
+    for (s, ((&blocks, &width), kept)) in stages.enumerate() {
         let stage = p.join("stages").index(s);
-        for b in 0..e.blocks[s] {
+        for b in 0..blocks {
             let stride = if s > 0 && b == 0 { 2 } else { 1 };
             let name = stage.index(b);
-            x = resnet_block::<A>(ctx, &name, x, e.block, (e.widths[s], stride))?;
+            x = resnet_block::<A>(ctx, &name, x, e.block, (width, stride))?;
         }
-        // Keep E^D_{s+2} (at the stage's start: the max-pooled map is dead after stage 0),
-        // where the next allocation after E^D_{s+1} starts.
-        let start = if s == 0 { mark } else { out[s].end() };
         x = ctx
             .arena
-            .keep(ctx.arena.aligned(start).ok_or(Error::Layout)?, x)?;
-        out[s + 1] = x;
+            .keep(ctx.arena.aligned(start).ok_or(Error::LAYOUT)?, x)?;
+        *kept = x;
+        start = x.end();
     }
     Ok(out)
 }
@@ -67,51 +69,58 @@ pub fn fuse<A: Arith>(
     };
     let p = Name::from("ffa");
     let mut fused: [Option<Feat<A>>; LEVELS] = [None; LEVELS];
-    for level in 0..LEVELS {
+    let mut above = None;
+    for (level, (slot, &c)) in fused.iter_mut().zip(&ch).enumerate() {
         let mark = ctx.arena.mark();
         let adapted = match level {
             0..3 => {
-                let tap = cfg.ffa.taps[level];
+                let tap = *cfg.ffa.taps.get(level).ok_or(Error::LAYOUT)?;
                 let f = features
                     .get(tap.wrapping_sub(1))
                     .copied()
                     .flatten()
-                    .ok_or(Error::Layout)?;
+                    .ok_or(Error::LAYOUT)?;
                 let stride = if cfg.feature_scale(tap) * 2 == 2 << level {
                     2
                 } else {
                     1
                 };
                 let name = p.join("remap").index(level);
-                conv_norm_relu::<A>(ctx, &name, &[f], (ch[level], 3, stride), Norm::Batch)?
+                conv_norm_relu::<A>(ctx, &name, &[f], (c, 3, stride), Norm::Batch)?
             }
             _ => {
-                let above = fused[level - 1].ok_or(Error::Layout)?;
+                let above = above.ok_or(Error::LAYOUT)?;
                 let block = cfg.ffa.disparity_encoder.block;
                 let width = match block {
-                    BlockKind::Basic => ch[level],
-                    BlockKind::Bottleneck => ch[level] / 4,
+                    BlockKind::Basic => c,
+                    BlockKind::Bottleneck => c / 4,
                 };
                 let name = p.join("encode").index(level - 3);
                 resnet_block::<A>(ctx, &name, above, block, (width, 2))?
             }
         };
-        let out = match (&encoded, cfg.ffa.fusion) {
+        let e = match &encoded {
+            Some(e) => Some(*e.get(level).ok_or(Error::LAYOUT)?),
+            None => None,
+        };
+        let out = match (e, cfg.ffa.fusion) {
             (None, _) => adapted,
             (Some(e), Fusion::Add) => {
                 let name = p.join("add").index(level);
-                A::add(ctx, &name, (adapted, e[level]), true, false)?
+                A::add(ctx, &name, (adapted, e), true, false)?
             }
             (Some(e), Fusion::Concat) => {
                 let name = p.join("fuse").index(level);
-                A::conv(ctx, &name, &[adapted, e[level]], Conv::new(ch[level], 1))?
+                A::conv(ctx, &name, &[adapted, e], Conv::new(c, 1))?
             }
         };
-        fused[level] = Some(ctx.arena.keep(mark, out)?);
+        let out = ctx.arena.keep(mark, out)?;
+        *slot = Some(out);
+        above = Some(out);
     }
     let mut out = [Map::new(0, 0, 0, 0); LEVELS];
     for (o, f) in out.iter_mut().zip(fused) {
-        *o = f.ok_or(Error::Layout)?;
+        *o = f.ok_or(Error::LAYOUT)?;
     }
     Ok(out)
 }

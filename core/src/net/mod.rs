@@ -239,15 +239,25 @@ fn infer<A: Arith>(
     let used = ctx.arena.high_water();
     // The run allocates exactly what the plan did.
     if used != needed {
-        return Err(Error::Layout);
+        return Err(ctx.locate(Error::LAYOUT));
     }
     Ok(Stats {
         scratch_high_water: used,
     })
 }
 
-/// The forward pass; with `pair` and `outputs` absent it only plans (same allocations).
+/// The forward pass; with `pair` and `outputs` absent it only plans (same allocations). A
+/// layout violation comes back with the stage and layer it was found in.
 fn forward<A: Arith>(
+    ctx: &mut Ctx,
+    pad: &Padding,
+    pair: Option<(&Image, &Image)>,
+    outputs: Option<&mut Outputs>,
+) -> Result<(), Error> {
+    stages::<A>(ctx, pad, pair, outputs).map_err(|e| ctx.locate(e))
+}
+
+fn stages<A: Arith>(
     ctx: &mut Ctx,
     pad: &Padding,
     pair: Option<(&Image, &Image)>,
@@ -306,7 +316,7 @@ fn compact<A: Arith>(
         None => None,
     };
     let base = match moved {
-        Some(d) => ctx.arena.aligned(d.end()).ok_or(Error::Layout)?,
+        Some(d) => ctx.arena.aligned(d.end()).ok_or(Error::LAYOUT)?,
         None => 0,
     };
     let shift = ctx.arena.keep_span(base, fused[0].off)?;
@@ -329,7 +339,7 @@ fn stereo_branch<A: Arith>(
     let f3r = encoder::right_layer3::<A>(ctx, cfg, prefix, right)?;
     let fmap2 = encoder::matching::<A>(ctx, cfg, prefix, f3r)?;
     let fmap2 = ctx.arena.keep(mark, fmap2)?;
-    let f3 = features[2].ok_or(Error::Layout)?;
+    let f3 = features[2].ok_or(Error::LAYOUT)?;
     let fmap1 = encoder::matching::<A>(ctx, cfg, prefix, f3)?;
     ctx.stage(Stage::Correlation);
     let start = ctx.arena.mark();
@@ -342,15 +352,18 @@ fn stereo_branch<A: Arith>(
         context: [None; update::MAX_LEVELS],
         levels: cfg.update.gru_levels,
     };
-    for k in 0..cfg.update.gru_levels {
+    let levels = cfg.update.gru_levels;
+    let hidden = state.hidden.get_mut(..levels).ok_or(Error::LAYOUT)?;
+    let context = state.context.get_mut(..levels).ok_or(Error::LAYOUT)?;
+    for (k, (hidden, context)) in hidden.iter_mut().zip(context).enumerate() {
         let f = features
             .get(2 + k)
             .copied()
             .flatten()
-            .ok_or(Error::Layout)?;
+            .ok_or(Error::LAYOUT)?;
         let (h, c) = encoder::context_level::<A>(ctx, cfg, prefix, k, f)?;
-        state.hidden[k] = Some(h);
-        state.context[k] = Some(c);
+        *hidden = Some(h);
+        *context = Some(c);
     }
     ctx.stage(Stage::Update);
     let d = stereo::iterate::<A>(ctx, cfg, &pyramid, &state)?;

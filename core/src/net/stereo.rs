@@ -24,7 +24,7 @@ pub fn iterate<A: Arith>(
         .copied()
         .flatten()
         .map(|m| (m.h, m.w))
-        .ok_or(Error::Layout)?;
+        .ok_or(Error::LAYOUT)?;
     let up = A::upsampling(ctx)?;
     let flow = ctx.arena.filled(1, h, w, A::Disp::default())?;
     let iters = cfg.update.test_iters;
@@ -52,5 +52,5 @@ pub fn iterate<A: Arith>(
             None => ctx.arena.release(mark),
         }
     }
-    Err(Error::Layout)
+    Err(Error::LAYOUT)
 }

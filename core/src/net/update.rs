@@ -71,11 +71,10 @@ fn gru<A: Arith>(
 ) -> Result<(), Error> {
     let n = h.c;
     let mut hx = [h8; 4];
-    let parts = inputs.len() + 1;
-    if parts > hx.len() {
-        return Err(Error::Layout);
+    let hx = hx.get_mut(..inputs.len() + 1).ok_or(Error::LAYOUT)?;
+    for (d, &s) in hx.iter_mut().skip(1).zip(inputs) {
+        *d = s;
     }
-    hx[1..parts].copy_from_slice(inputs);
     let gates = A::gates(ctx)?;
     let mark = ctx.arena.mark();
     let gate = |ctx: &mut Ctx, conv: &str, hx: &[Feat<A>], i: usize, act: Gate| {
@@ -83,10 +82,10 @@ fn gru<A: Arith>(
         A::activate(ctx, &gates, g, context.channels(i * n, n)?, act)?;
         Ok::<_, Error>(g)
     };
-    let z = gate(ctx, "convz", &hx[..parts], 0, Gate::Sigmoid)?;
-    let r = gate(ctx, "convr", &hx[..parts], 1, Gate::Sigmoid)?;
-    hx[0] = A::reset(ctx, r, h, &scale)?;
-    let q = gate(ctx, "convq", &hx[..parts], 2, Gate::Tanh)?;
+    let z = gate(ctx, "convz", hx, 0, Gate::Sigmoid)?;
+    let r = gate(ctx, "convr", hx, 1, Gate::Sigmoid)?;
+    *hx.first_mut().ok_or(Error::LAYOUT)? = A::reset(ctx, r, h, &scale)?;
+    let q = gate(ctx, "convq", hx, 2, Gate::Tanh)?;
     A::blend(ctx, q, h, z)?;
     ctx.arena.copy(q, h)?;
     ctx.tap(name, h)?;
@@ -98,7 +97,7 @@ impl<A: Arith> State<A> {
     fn level(&self, k: usize) -> Result<(StateMap<A>, StateMap<A>), Error> {
         match (self.hidden.get(k), self.context.get(k)) {
             (Some(Some(h)), Some(Some(c))) => Ok((*h, *c)),
-            _ => Err(Error::Layout),
+            _ => Err(Error::LAYOUT),
         }
     }
 
@@ -110,15 +109,19 @@ impl<A: Arith> State<A> {
         let mark = ctx.arena.mark();
         let (h8, scale) = A::state_features(ctx, &name, h)?;
         let mut inputs = [h8; 3];
-        let nb = below.len().min(2);
-        inputs[..nb].copy_from_slice(&below[..nb]);
-        let mut n = nb;
-        if k + 1 < self.levels {
-            let (above, _) = self.level(k + 1)?;
-            inputs[n] = A::resize_state(ctx, above, (h.h, h.w), &scale)?;
+        let mut n = 0;
+        for (d, &s) in inputs.iter_mut().zip(below.iter().take(2)) {
+            *d = s;
             n += 1;
         }
-        gru::<A>(ctx, &name, (h, h8, scale), c, &inputs[..n])?;
+        if k + 1 < self.levels {
+            let (above, _) = self.level(k + 1)?;
+            *inputs.get_mut(n).ok_or(Error::LAYOUT)? =
+                A::resize_state(ctx, above, (h.h, h.w), &scale)?;
+            n += 1;
+        }
+        let inputs = inputs.get(..n).ok_or(Error::LAYOUT)?;
+        gru::<A>(ctx, &name, (h, h8, scale), c, inputs)?;
         ctx.arena.release(mark);
         Ok(())
     }

@@ -18,7 +18,7 @@ pub fn disparity<A: Arith>(
 ) -> Result<Disp<A>, Error> {
     let (h, w) = (flow.h, flow.w);
     if mask.c != 9 * f * f || !mask.same_size(&flow) || flow.c != 1 {
-        return Err(Error::Layout);
+        return Err(Error::LAYOUT);
     }
     let out = arena.alloc::<A::Disp>(1, f * h, f * w)?;
     if arena.planning() {
@@ -35,18 +35,18 @@ pub fn disparity<A: Arith>(
             for (k, v) in nb.iter_mut().enumerate() {
                 let (yy, xx) = ((y + k / 3).wrapping_sub(1), (x + k % 3).wrapping_sub(1));
                 if yy < h && xx < w {
-                    *v = flow.get(yy * w + xx).copied().ok_or(Error::Layout)?;
+                    *v = flow.get(yy * w + xx).copied().ok_or(Error::LAYOUT)?;
                 }
             }
             for s in 0..f * f {
                 let mut logits = [A::Feat::default(); 9];
                 for (k, l) in logits.iter_mut().enumerate() {
                     let at = (k * f * f + s) * plane + p;
-                    *l = mask.get(at).copied().ok_or(Error::Layout)?;
+                    *l = mask.get(at).copied().ok_or(Error::LAYOUT)?;
                 }
                 let (i, j) = (s / f, s % f);
                 let at = (y * f + i) * f * w + x * f + j;
-                *dst.get_mut(at).ok_or(Error::Layout)? = A::convex(up, f, &nb, &logits);
+                *dst.get_mut(at).ok_or(Error::LAYOUT)? = A::convex(up, f, &nb, &logits);
             }
         }
     }

@@ -21,7 +21,7 @@ pub fn conv2d(
     stride: usize,
 ) -> Result<Map<f32>, Error> {
     let [cout, cin, kh, kw] = weight.shape.dims;
-    let first = inputs.first().ok_or(Error::Layout)?;
+    let first = inputs.first().ok_or(Error::LAYOUT)?;
     let (h, w) = (first.h, first.w);
     let given: usize = inputs.iter().map(|m| m.c).sum();
     if kh != kw
@@ -30,11 +30,11 @@ pub fn conv2d(
         || given != cin
         || inputs.iter().any(|m| !m.same_size(first))
     {
-        return Err(Error::Layout);
+        return Err(Error::LAYOUT);
     }
     let k = kh;
     if h + 2 * (k / 2) < k || w + 2 * (k / 2) < k {
-        return Err(Error::Layout);
+        return Err(Error::LAYOUT);
     }
     let (ho, wo) = (out_side(h, k, stride), out_side(w, k, stride));
     let out = arena.alloc::<f32>(cout, ho, wo)?;
@@ -51,10 +51,10 @@ pub fn conv2d(
     let g = Geometry { w, wo, k, stride };
     for o0 in (0..cout).step_by(block) {
         let n = block.min(cout - o0);
-        weight.read(o0 * wlen, weights.get_mut(..n * wlen).ok_or(Error::Layout)?)?;
+        weight.read(o0 * wlen, weights.get_mut(..n * wlen).ok_or(Error::LAYOUT)?)?;
         let mut b = [0.0f32; BLOCK];
         if let Some(bias) = bias {
-            bias.read(o0, b.get_mut(..n).ok_or(Error::Layout)?)?;
+            bias.read(o0, b.get_mut(..n).ok_or(Error::LAYOUT)?)?;
         }
         for oy in 0..ho {
             for (a, &b) in acc.chunks_exact_mut(wo).zip(&b).take(n) {
@@ -68,10 +68,10 @@ pub fn conv2d(
                         else {
                             continue;
                         };
-                        let row = plane.get(iy * w..(iy + 1) * w).ok_or(Error::Layout)?;
+                        let row = plane.get(iy * w..(iy + 1) * w).ok_or(Error::LAYOUT)?;
                         for (j, a) in acc.chunks_exact_mut(wo).take(n).enumerate() {
                             let at = j * wlen + (ci * k + ky) * k;
-                            let taps = weights.get(at..at + k).ok_or(Error::Layout)?;
+                            let taps = weights.get(at..at + k).ok_or(Error::LAYOUT)?;
                             accumulate_row(a, row, taps, &g);
                         }
                     }
@@ -81,7 +81,7 @@ pub fn conv2d(
             for (j, a) in acc.chunks_exact(wo).take(n).enumerate() {
                 let at = ((o0 + j) * ho + oy) * wo;
                 dst.get_mut(at..at + wo)
-                    .ok_or(Error::Layout)?
+                    .ok_or(Error::LAYOUT)?
                     .copy_from_slice(a);
             }
         }

@@ -29,7 +29,7 @@ pub fn pyramid(
 ) -> Result<Pyramid, Error> {
     let (d, h, w) = (fmap1.c, fmap1.h, fmap1.w);
     if fmap2 != fmap1.at(fmap2.off) {
-        return Err(Error::Layout);
+        return Err(Error::LAYOUT);
     }
     let mut levels = [None; MAX_CORR_LEVELS];
     let volume = arena.alloc::<f32>(1, h * w, w)?;
@@ -39,14 +39,18 @@ pub fn pyramid(
         let (lo, out) = arena.io(volume)?;
         let (f1, f2) = (view(lo, fmap1)?, view(lo, fmap2)?);
         out.fill(0.0);
-        for y in 0..h {
-            for c in 0..d {
-                let row2 = &f2[(c * h + y) * w..(c * h + y + 1) * w];
-                for x1 in 0..w {
-                    let a = f1[(c * h + y) * w + x1];
-                    let dst = &mut out[(y * w + x1) * w..(y * w + x1 + 1) * w];
-                    for (o, &b) in dst.iter_mut().zip(row2) {
-                        *o += a * b;
+        if w > 0 {
+            // Row y of every channel of both maps against the volume's rows (y, x1).
+            for (y, rows) in out.chunks_exact_mut(w * w).enumerate().take(h) {
+                for c in 0..d {
+                    let at = (c * h + y) * w;
+                    let (Some(row1), Some(row2)) = (f1.get(at..at + w), f2.get(at..at + w)) else {
+                        return Err(Error::LAYOUT);
+                    };
+                    for (&a, dst) in row1.iter().zip(rows.chunks_exact_mut(w)) {
+                        for (o, &b) in dst.iter_mut().zip(row2) {
+                            *o += a * b;
+                        }
                     }
                 }
             }
@@ -98,22 +102,25 @@ impl Pyramid {
             let wk = level.w;
             let last = wk as f32 - 1.0;
             let divisor = (1u32 << k) as f32;
-            for p in 0..h * w {
-                let row = &volume[p * wk..(p + 1) * wk];
-                let x = ((p % w) as f32 + flow[p]) / divisor;
+            if wk == 0 || w == 0 {
+                return Err(Error::LAYOUT);
+            }
+            let planes = dst.get_mut(k * taps * h * w..).ok_or(Error::LAYOUT)?;
+            let pixels = volume.chunks_exact(wk).zip(flow).take(h * w);
+            for (p, (row, &f)) in pixels.enumerate() {
+                let x = ((p % w) as f32 + f) / divisor;
                 let base = libm::floorf(x);
                 let frac = x - base;
-                let column = |c: f32| {
-                    if c >= 0.0 && c <= last {
-                        row[c as usize]
-                    } else {
-                        0.0
-                    }
+                let column = |c: f32| match c >= 0.0 && c <= last {
+                    true => row.get(c as usize).copied().unwrap_or(0.0),
+                    false => 0.0,
                 };
-                for t in 0..taps {
+                for (t, plane) in planes.chunks_exact_mut(h * w).take(taps).enumerate() {
                     let c = base + t as f32 - r as f32;
                     let v = column(c) * (1.0 - frac) + column(c + 1.0) * frac;
-                    dst[(k * taps + t) * h * w + p] = v;
+                    if let Some(d) = plane.get_mut(p) {
+                        *d = v;
+                    }
                 }
             }
         }

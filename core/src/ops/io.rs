@@ -25,10 +25,11 @@ pub fn load(
             let px = image
                 .rgb
                 .get((sy * pad.width + sx) * 3..)
-                .ok_or(Error::Layout)?;
+                .ok_or(Error::LAYOUT)?;
             for c in 0..3 {
-                let v = f32::from(px.get(c).copied().ok_or(Error::Layout)?);
-                dst[(c * hp + y) * wp + x] = v * norm.scale + norm.offset;
+                let v = f32::from(px.get(c).copied().ok_or(Error::LAYOUT)?);
+                *dst.get_mut((c * hp + y) * wp + x).ok_or(Error::LAYOUT)? =
+                    v * norm.scale + norm.offset;
             }
         }
     }
@@ -48,9 +49,9 @@ pub fn write_outputs(
     let crop = |m: Map<f32>, c: usize, y: usize| -> Result<&[f32], Error> {
         let plane = view(buf, m)?
             .get(c * m.plane()..(c + 1) * m.plane())
-            .ok_or(Error::Layout)?;
+            .ok_or(Error::LAYOUT)?;
         let start = (y + pad.top) * wp + pad.left;
-        plane.get(start..start + w).ok_or(Error::Layout)
+        plane.get(start..start + w).ok_or(Error::LAYOUT)
     };
     if let (Some(d), Some(dst)) = (disparity, out.disparity.as_deref_mut()) {
         for (y, row) in dst.chunks_exact_mut(w).enumerate().take(h) {
@@ -69,7 +70,7 @@ pub fn write_outputs(
                 let mut best = f32::NEG_INFINITY;
                 *label = 0;
                 for c in 0..l.c {
-                    let v = crop(l, c, y)?.get(x).copied().ok_or(Error::Layout)?;
+                    let v = crop(l, c, y)?.get(x).copied().ok_or(Error::LAYOUT)?;
                     // The first maximum wins, as Burn's argmax; NaN never wins.
                     if v > best {
                         best = v;

@@ -24,11 +24,11 @@ fn pool3x3s2(arena: &mut Arena, x: Map<f32>, max: bool) -> Result<Map<f32>, Erro
                 let mut acc = if max { f32::NEG_INFINITY } else { 0.0 };
                 for iy in (2 * oy).saturating_sub(1)..(2 * oy + 2).min(x.h) {
                     for ix in (2 * ox).saturating_sub(1)..(2 * ox + 2).min(x.w) {
-                        let v = i[iy * x.w + ix];
+                        let v = *i.get(iy * x.w + ix).ok_or(Error::LAYOUT)?;
                         acc = if max { acc.max(v) } else { acc + v };
                     }
                 }
-                o[oy * wo + ox] = if max { acc } else { acc / 9.0 };
+                *o.get_mut(oy * wo + ox).ok_or(Error::LAYOUT)? = if max { acc } else { acc / 9.0 };
             }
         }
     }
@@ -54,8 +54,8 @@ pub fn halve_width(arena: &mut Arena, x: Map<f32>) -> Result<Map<f32>, Error> {
     let (lo, dst) = arena.io(out)?;
     let src = view(lo, x)?;
     for (i, o) in src.chunks_exact(x.w).zip(dst.chunks_exact_mut(wo)) {
-        for (o, pair) in o.iter_mut().zip(i.chunks_exact(2)) {
-            *o = (pair[0] + pair[1]) / 2.0;
+        for (o, &[a, b]) in o.iter_mut().zip(i.as_chunks::<2>().0) {
+            *o = (a + b) / 2.0;
         }
     }
     Ok(out)

@@ -29,7 +29,7 @@ pub fn bilinear_rows(
     rows: core::ops::Range<usize>,
 ) -> Result<Map<f32>, Error> {
     if x.h == 0 || x.w == 0 || rows.end > h || rows.start > rows.end {
-        return Err(Error::Layout);
+        return Err(Error::LAYOUT);
     }
     let n = rows.end - rows.start;
     let out = arena.alloc::<f32>(x.c, n, w)?;
@@ -41,11 +41,15 @@ pub fn bilinear_rows(
     for (i, o) in src.chunks_exact(x.plane()).zip(dst.chunks_exact_mut(n * w)) {
         for (r, oy) in rows.clone().enumerate() {
             let (y0, y1, wy) = source(oy, x.h, h);
-            for ox in 0..w {
+            let row = |y: usize| i.get(y * x.w..(y + 1) * x.w).ok_or(Error::LAYOUT);
+            let (row0, row1) = (row(y0)?, row(y1)?);
+            let out = o.get_mut(r * w..(r + 1) * w).ok_or(Error::LAYOUT)?;
+            for (ox, o) in out.iter_mut().enumerate() {
                 let (x0, x1, wx) = source(ox, x.w, w);
-                let (a, b) = (i[y0 * x.w + x0], i[y0 * x.w + x1]);
-                let (c, d) = (i[y1 * x.w + x0], i[y1 * x.w + x1]);
-                o[r * w + ox] = a * (1.0 - wx) * (1.0 - wy)
+                let at = |row: &[f32], x: usize| row.get(x).copied().ok_or(Error::LAYOUT);
+                let (a, b) = (at(row0, x0)?, at(row0, x1)?);
+                let (c, d) = (at(row1, x0)?, at(row1, x1)?);
+                *o = a * (1.0 - wx) * (1.0 - wy)
                     + b * wx * (1.0 - wy)
                     + c * (1.0 - wx) * wy
                     + d * wx * wy;

@@ -94,8 +94,14 @@ pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
     // smull, SSE2's pmullw); a pair's sum needs the i32. The sums cannot overflow; wrapping
     // adds only keep the debug build's overflow checks out of the loop.
     let t = |x: i8, w: i8| i32::from(i16::from(x).wrapping_mul(i16::from(w)));
-    for (pair, wi) in rows.offs.chunks_exact(2).zip(w.chunks_exact(k * n)) {
-        let (Some(a), Some(b)) = (rows.row(pair[0]), rows.row(pair[1])) else {
+    for (&[pa, pb], wi) in rows
+        .offs
+        .as_chunks::<2>()
+        .0
+        .iter()
+        .zip(w.chunks_exact(k * n))
+    {
+        let (Some(a), Some(b)) = (rows.row(pa), rows.row(pb)) else {
             continue;
         };
         for (j, out) in acc.chunks_exact_mut(g.rw).take(n).enumerate() {
@@ -140,7 +146,7 @@ pub fn conv<T: Int>(
     out: impl Fn(i64) -> T,
     simd: bool,
 ) -> Result<Map<T>, Error> {
-    let first = inputs.first().ok_or(Error::Layout)?;
+    let first = inputs.first().ok_or(Error::LAYOUT)?;
     let (h, w, k, cin) = (first.h, first.w, p.k, p.cin);
     let given: usize = inputs.iter().map(|m| m.c).sum();
     if k == 0
@@ -151,9 +157,9 @@ pub fn conv<T: Int>(
         || h + 2 * (k / 2) < k
         || w + 2 * (k / 2) < k
     {
-        return Err(Error::Layout);
+        return Err(Error::LAYOUT);
     }
-    let fill = i8::try_from(p.fill).map_err(|_| Error::Layout)?;
+    let fill = i8::try_from(p.fill).map_err(|_| Error::LAYOUT)?;
     let (ho, wo) = (out_side(h, k, stride), out_side(w, k, stride));
     let dst_map = arena.alloc::<T>(p.cout, ho, wo)?;
     let block = BLOCK.min(p.cout).max(1);
@@ -161,7 +167,7 @@ pub fn conv<T: Int>(
     // Padded rows hold every column a tile reads (s·rw + k − 1 ≥ w + 2·pad) and 8 bytes of
     // slack for the SIMD kernel's 16-byte loads.
     let rw = wo.div_ceil(TILE) * TILE;
-    let len = mul(stride, rw)?.checked_add(k + 7).ok_or(Error::Layout)?;
+    let len = mul(stride, rw)?.checked_add(k + 7).ok_or(Error::LAYOUT)?;
     let nrows = mul(k, cin)?;
     let pairs = nrows.div_ceil(2);
     // i32 words: accumulators, packed weights, the row table (u32), the ring of k·cin rows
@@ -173,32 +179,32 @@ pub fn conv<T: Int>(
     let total = [n_acc, n_w, n_offs, ring_bytes.div_ceil(4)]
         .iter()
         .try_fold(0usize, |a, &b| a.checked_add(b))
-        .ok_or(Error::Layout)?;
+        .ok_or(Error::LAYOUT)?;
     let tmp = arena.alloc::<i32>(1, 1, total)?;
     if arena.planning() {
         arena.release(tmp.off);
         return Ok(dst_map);
     }
     let (lo, dst, tmp_buf) = arena.io2(dst_map, tmp)?;
-    let (acc, rest) = tmp_buf.split_at_mut_checked(n_acc).ok_or(Error::Layout)?;
-    let (wbuf, rest) = rest.split_at_mut_checked(n_w).ok_or(Error::Layout)?;
-    let (offs, ring) = rest.split_at_mut_checked(n_offs).ok_or(Error::Layout)?;
+    let (acc, rest) = tmp_buf.split_at_mut_checked(n_acc).ok_or(Error::LAYOUT)?;
+    let (wbuf, rest) = rest.split_at_mut_checked(n_w).ok_or(Error::LAYOUT)?;
+    let (offs, ring) = rest.split_at_mut_checked(n_offs).ok_or(Error::LAYOUT)?;
     let offs: &mut [u32] = bytemuck::cast_slice_mut(offs);
-    let offs = offs.get_mut(..2 * pairs).ok_or(Error::Layout)?;
+    let offs = offs.get_mut(..2 * pairs).ok_or(Error::LAYOUT)?;
     let ring: &mut [i8] = bytemuck::cast_slice_mut(ring);
-    let ring = ring.get_mut(..ring_bytes).ok_or(Error::Layout)?;
+    let ring = ring.get_mut(..ring_bytes).ok_or(Error::LAYOUT)?;
     let fill_at = nrows * len;
-    ring.get_mut(fill_at..).ok_or(Error::Layout)?.fill(fill);
-    let fill_off = u32::try_from(fill_at).map_err(|_| Error::Layout)?;
+    ring.get_mut(fill_at..).ok_or(Error::LAYOUT)?.fill(fill);
+    let fill_off = u32::try_from(fill_at).map_err(|_| Error::LAYOUT)?;
     for o0 in (0..p.cout).step_by(block) {
         let n = block.min(p.cout - o0);
-        let wbuf = wbuf.get_mut(..pairs * k * n).ok_or(Error::Layout)?;
+        let wbuf = wbuf.get_mut(..pairs * k * n).ok_or(Error::LAYOUT)?;
         pack(wbuf, p, o0, n)?;
         let mut bias = [0i32; BLOCK];
         let mut rq = [None; BLOCK];
-        for j in 0..n {
-            bias[j] = p.bias.i32_at(o0 + j)?;
-            rq[j] = Some(p.requant(o0 + j)?);
+        for ((b, q), o) in bias.iter_mut().zip(&mut rq).zip(o0..o0 + n) {
+            *b = p.bias.i32_at(o)?;
+            *q = Some(p.requant(o)?);
         }
         let g = Kern {
             n,
@@ -212,7 +218,7 @@ pub fn conv<T: Int>(
                 let at = ky * cin;
                 let Some(iy) = (oy * stride + ky).checked_sub(pad).filter(|&y| y < h) else {
                     offs.get_mut(at..at + cin)
-                        .ok_or(Error::Layout)?
+                        .ok_or(Error::LAYOUT)?
                         .fill(fill_off);
                     continue;
                 };
@@ -220,16 +226,16 @@ pub fn conv<T: Int>(
                 // already there unless it was outside the previous output row's window.
                 let slot = iy % k;
                 if oy == 0 || ky + stride >= k {
-                    let mut dst_row = ring.get_mut(slot * cin * len..).ok_or(Error::Layout)?;
+                    let mut dst_row = ring.get_mut(slot * cin * len..).ok_or(Error::LAYOUT)?;
                     for m in inputs {
                         for plane in view(lo, *m)?.chunks_exact(m.plane().max(1)) {
                             let (row, rest) =
-                                dst_row.split_at_mut_checked(len).ok_or(Error::Layout)?;
-                            let src = plane.get(iy * w..(iy + 1) * w).ok_or(Error::Layout)?;
+                                dst_row.split_at_mut_checked(len).ok_or(Error::LAYOUT)?;
+                            let src = plane.get(iy * w..(iy + 1) * w).ok_or(Error::LAYOUT)?;
                             let (left, right) =
-                                row.split_at_mut_checked(pad).ok_or(Error::Layout)?;
+                                row.split_at_mut_checked(pad).ok_or(Error::LAYOUT)?;
                             let (mid, right) =
-                                right.split_at_mut_checked(w).ok_or(Error::Layout)?;
+                                right.split_at_mut_checked(w).ok_or(Error::LAYOUT)?;
                             left.fill(fill);
                             mid.copy_from_slice(src);
                             right.fill(fill);
@@ -239,11 +245,11 @@ pub fn conv<T: Int>(
                 }
                 for (ci, o) in offs
                     .get_mut(at..at + cin)
-                    .ok_or(Error::Layout)?
+                    .ok_or(Error::LAYOUT)?
                     .iter_mut()
                     .enumerate()
                 {
-                    *o = u32::try_from((slot * cin + ci) * len).map_err(|_| Error::Layout)?;
+                    *o = u32::try_from((slot * cin + ci) * len).map_err(|_| Error::LAYOUT)?;
                 }
             }
             if let Some(o) = offs.get_mut(nrows) {
@@ -260,12 +266,12 @@ pub fn conv<T: Int>(
             if !(simd && super::simd::rows(acc, &rows, wbuf, &g)) {
                 rows_portable(acc, &rows, wbuf, &g);
             }
-            for (j, a) in acc.chunks_exact(rw).take(n).enumerate() {
-                let Some(q) = rq[j] else {
-                    return Err(Error::Layout);
+            for ((j, a), q) in acc.chunks_exact(rw).take(n).enumerate().zip(&rq) {
+                let Some(q) = q else {
+                    return Err(Error::LAYOUT);
                 };
                 let at = ((o0 + j) * ho + oy) * wo;
-                let row = dst.get_mut(at..at + wo).ok_or(Error::Layout)?;
+                let row = dst.get_mut(at..at + wo).ok_or(Error::LAYOUT)?;
                 for (d, &a) in row.iter_mut().zip(a) {
                     *d = out(q.apply(a));
                 }
@@ -277,7 +283,7 @@ pub fn conv<T: Int>(
 }
 
 fn mul(a: usize, b: usize) -> Result<usize, Error> {
-    a.checked_mul(b).ok_or(Error::Layout)
+    a.checked_mul(b).ok_or(Error::LAYOUT)
 }
 
 /// Output channels o0..o0 + n's weights in the kernel's order: row r = ky·cin + ci (the
@@ -288,7 +294,7 @@ fn pack(wbuf: &mut [i32], p: &ConvParams, o0: usize, n: usize) -> Result<(), Err
     let wlen = cin * k * k;
     for j in 0..n {
         let at = (o0 + j) * wlen;
-        let wrow = p.weight.get(at..at + wlen).ok_or(Error::Layout)?;
+        let wrow = p.weight.get(at..at + wlen).ok_or(Error::LAYOUT)?;
         let taps = |r: usize| -> &[i8] {
             if r >= k * cin {
                 return &[];
@@ -507,7 +513,7 @@ mod tests {
         p.cin = 3;
         assert_eq!(
             conv(&mut arena, &[x], &p, 1, |v| v as i32, true),
-            Err(Error::Layout)
+            Err(Error::LAYOUT)
         );
     }
 }

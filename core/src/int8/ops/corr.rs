@@ -34,7 +34,7 @@ pub fn pyramid(
 ) -> Result<Pyramid, Error> {
     let (d, h, w) = (fmap1.c, fmap1.h, fmap1.w);
     if fmap2 != fmap1.at(fmap2.off) {
-        return Err(Error::Layout);
+        return Err(Error::LAYOUT);
     }
     let mut widths = [0; MAX_CORR_LEVELS];
     for (k, width) in widths.iter_mut().enumerate().take(cfg.levels) {
@@ -51,11 +51,11 @@ pub fn pyramid(
         for y in 0..h {
             for c in 0..d {
                 let at = (c * h + y) * w;
-                let row2 = f2.get(at..at + w).ok_or(Error::Layout)?;
-                let row1 = f1.get(at..at + w).ok_or(Error::Layout)?;
+                let row2 = f2.get(at..at + w).ok_or(Error::LAYOUT)?;
+                let row1 = f1.get(at..at + w).ok_or(Error::LAYOUT)?;
                 for (x1, &a) in row1.iter().enumerate() {
                     let at = (y * w + x1) * cols + 1;
-                    let dst = out.get_mut(at..at + w).ok_or(Error::Layout)?;
+                    let dst = out.get_mut(at..at + w).ok_or(Error::LAYOUT)?;
                     let a = i32::from(a);
                     for (o, &b) in dst.iter_mut().zip(row2) {
                         *o = o.wrapping_add(a * i32::from(b));
@@ -106,7 +106,7 @@ pub fn lookup(
     let taps = 2 * r + 1;
     let out = arena.alloc::<i8>(pyramid.cfg.channels(), h, w)?;
     if flow.len() != h * w {
-        return Err(Error::Layout);
+        return Err(Error::LAYOUT);
     }
     if arena.planning() {
         return Ok(out);
@@ -115,13 +115,13 @@ pub fn lookup(
     let (flow, volume) = (view(lo, flow)?, view(lo, pyramid.volume)?);
     let (plane, cols) = (h * w, w + 1);
     for k in 0..pyramid.cfg.levels {
-        let point = points.get(k).copied().flatten().ok_or(Error::Layout)?;
+        let point = points.get(k).copied().flatten().ok_or(Error::LAYOUT)?;
         let wk = pyramid.widths.get(k).copied().unwrap_or(0) as i64;
         let outk = dst
             .get_mut(k * taps * plane..(k + 1) * taps * plane)
-            .ok_or(Error::Layout)?;
+            .ok_or(Error::LAYOUT)?;
         for (p, &f) in flow.iter().enumerate() {
-            let row = volume.get(p * cols..(p + 1) * cols).ok_or(Error::Layout)?;
+            let row = volume.get(p * cols..(p + 1) * cols).ok_or(Error::LAYOUT)?;
             let prefix = |j: i64| row.get((j << k) as usize).copied().unwrap_or(0);
             let column = |j: i64| -> i64 {
                 match (0..wk).contains(&j) {

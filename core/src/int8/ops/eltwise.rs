@@ -70,7 +70,7 @@ pub fn add(
     relu: bool,
 ) -> Result<Map<i8>, Error> {
     if x.len() != y.len() {
-        return Err(Error::Layout);
+        return Err(Error::LAYOUT);
     }
     let lo = if relu { p.zo } else { -128 };
     if arena.planning() {

@@ -24,9 +24,9 @@ pub fn load(arena: &mut Arena, pad: &Padding, image: Option<&Image>) -> Result<M
         for x in 0..wp {
             let sx = source(x, pad.left, pad.width);
             let at = (sy * pad.width + sx) * 3;
-            let px = image.rgb.get(at..at + 3).ok_or(Error::Layout)?;
+            let px = image.rgb.get(at..at + 3).ok_or(Error::LAYOUT)?;
             for (c, &v) in px.iter().enumerate() {
-                *dst.get_mut((c * hp + y) * wp + x).ok_or(Error::Layout)? = (v ^ 0x80) as i8;
+                *dst.get_mut((c * hp + y) * wp + x).ok_or(Error::LAYOUT)? = (v ^ 0x80) as i8;
             }
         }
     }
@@ -48,7 +48,7 @@ pub fn write_outputs(
     if let (Some(d), Some(dst)) = (disparity, out.disparity.as_deref_mut()) {
         let d = view(buf, d)?;
         for (y, row) in dst.chunks_exact_mut(w).enumerate().take(h) {
-            let src = d.get(start(y)..start(y) + w).ok_or(Error::Layout)?;
+            let src = d.get(start(y)..start(y) + w).ok_or(Error::LAYOUT)?;
             for (o, &q) in row.iter_mut().zip(src) {
                 // q / 2^16: exact up to f32's 24 bits, then one rounding.
                 *o = q as f32 / 65536.0;
@@ -64,7 +64,7 @@ pub fn write_outputs(
         for (i, row) in dst.chunks_exact_mut(w).enumerate() {
             let (c, y) = (i / h, i % h);
             let at = c * plane + start(y);
-            let src = logits.get(at..at + w).ok_or(Error::Layout)?;
+            let src = logits.get(at..at + w).ok_or(Error::LAYOUT)?;
             for (o, &q) in row.iter_mut().zip(src) {
                 *o = (i32::from(q) - zero) as f32;
             }

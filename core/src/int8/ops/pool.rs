@@ -28,13 +28,13 @@ fn pool3x3s2<T: Int, U: Int>(
             for ox in 0..wo {
                 let mut acc = init;
                 for iy in (2 * oy).saturating_sub(1)..(2 * oy + 2).min(x.h) {
-                    let row = i.get(iy * x.w..(iy + 1) * x.w).ok_or(Error::Layout)?;
+                    let row = i.get(iy * x.w..(iy + 1) * x.w).ok_or(Error::LAYOUT)?;
                     let cols = (2 * ox).saturating_sub(1)..(2 * ox + 2).min(x.w);
-                    for &v in row.get(cols).ok_or(Error::Layout)? {
+                    for &v in row.get(cols).ok_or(Error::LAYOUT)? {
                         acc = fold(acc, v);
                     }
                 }
-                *o.get_mut(oy * wo + ox).ok_or(Error::Layout)? = acc;
+                *o.get_mut(oy * wo + ox).ok_or(Error::LAYOUT)? = acc;
             }
         }
     }

@@ -49,7 +49,7 @@ pub fn bilinear_rows<T: Int>(
     rows: core::ops::Range<usize>,
 ) -> Result<Map<T>, Error> {
     if x.h == 0 || x.w == 0 || rows.end > h || rows.start > rows.end {
-        return Err(Error::Layout);
+        return Err(Error::LAYOUT);
     }
     let n = rows.end - rows.start;
     let out = arena.alloc::<T>(x.c, n, w)?;
@@ -59,7 +59,7 @@ pub fn bilinear_rows<T: Int>(
     let (lo, dst) = arena.io(out)?;
     let src = view(lo, x)?;
     let at = |p: &[T], y: usize, x0: usize| -> Result<i64, Error> {
-        p.get(y * x.w + x0).map(|&v| v.into()).ok_or(Error::Layout)
+        p.get(y * x.w + x0).map(|&v| v.into()).ok_or(Error::LAYOUT)
     };
     for (p, o) in src.chunks_exact(x.plane()).zip(dst.chunks_exact_mut(n * w)) {
         for (r, oy) in rows.clone().enumerate() {
@@ -68,7 +68,7 @@ pub fn bilinear_rows<T: Int>(
                 let (x0, x1, wx) = axis(ox, x.w, w);
                 let top = lerp(at(p, y0, x0)?, at(p, y0, x1)?, wx);
                 let bottom = lerp(at(p, y1, x0)?, at(p, y1, x1)?, wx);
-                *o.get_mut(r * w + ox).ok_or(Error::Layout)? = T::sat(lerp(top, bottom, wy));
+                *o.get_mut(r * w + ox).ok_or(Error::LAYOUT)? = T::sat(lerp(top, bottom, wy));
             }
         }
     }

@@ -29,7 +29,7 @@ impl Table {
         let mut v = [0i16; ENTRIES];
         match fill(&mut v, t.i16s()?) {
             ENTRIES => Ok(Self(v)),
-            _ => Err(Error::Layout),
+            _ => Err(Error::LAYOUT),
         }
     }
 
@@ -66,13 +66,15 @@ impl ExpTable {
     }
 
     pub fn new(entries: [i32; EXP_ENTRIES]) -> Option<Self> {
-        let ok = entries[0] == 1 << 16 && entries.iter().all(|e| (0..=1 << 16).contains(e));
+        let ok = entries.first() == Some(&(1 << 16))
+            && entries.iter().all(|e| (0..=1 << 16).contains(e));
         ok.then_some(Self(entries))
     }
 
     /// E[d] for d = max − x_k ∈ [0, 255].
     pub fn get(&self, d: u8) -> i64 {
-        i64::from(self.0[usize::from(d)])
+        // Always present (256 entries): the optimiser drops the check.
+        self.0.get(usize::from(d)).map_or(0, |&e| i64::from(e))
     }
 }
 
