@@ -33,7 +33,8 @@ pub mod name;
 pub mod net;
 pub mod ops;
 
-pub use error::{Error, Shape};
+pub use error::{Error, Shape, Site};
+pub use file::TensorTable;
 pub use int8::Int8Model;
 pub use net::input::Image;
 pub use net::{Model, Observer, Outputs, Stage, Stats, TapData};

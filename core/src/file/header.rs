@@ -14,17 +14,18 @@ fn syntax(e: SyntaxError) -> Error {
 
 /// State while the header is read. Problems that are not JSON syntax are `deferred` (the
 /// first one is kept) until the checksum has been verified.
-pub(super) struct Reader<'a> {
+pub(super) struct Reader<'a, 't> {
     pub header: &'a str,
     pub data_len: usize,
     /// Raw text and file offset of each of [`KEYS`].
     pub meta: [Option<(&'a str, usize)>; KEYS.len()],
     pub seen_metadata: bool,
-    pub entries: Vec<Entry, MAX_TENSORS>,
+    /// The caller's table (`TensorTable::entries`), filled in place.
+    pub entries: &'t mut Vec<Entry, MAX_TENSORS>,
     pub deferred: Option<Error>,
 }
 
-impl<'a> Reader<'a> {
+impl<'a> Reader<'a, '_> {
     fn defer(&mut self, e: Error) {
         self.deferred.get_or_insert(e);
     }
@@ -148,8 +149,13 @@ impl<'a> Reader<'a> {
         self.entries.push(entry).map_err(|_| too_many)
     }
 
-    /// Checks dtypes, names and offsets; sorts the table by name and returns the data order.
-    pub fn check_tensors(&mut self, precision: Precision) -> Result<Vec<u16, MAX_TENSORS>, Error> {
+    /// Checks dtypes, names and offsets; sorts the table by name and writes the data order
+    /// into `order` (empty).
+    pub fn check_tensors(
+        &mut self,
+        precision: Precision,
+        order: &mut Vec<u16, MAX_TENSORS>,
+    ) -> Result<(), Error> {
         let header = self.header;
         let err_name = |e: &Entry| Name::from(e.name(header));
         let entries = self.entries.as_mut_slice();
@@ -165,7 +171,6 @@ impl<'a> Reader<'a> {
             }
         }
 
-        let mut order = Vec::<u16, MAX_TENSORS>::new();
         for i in 0..entries.len() {
             // entries.len() <= MAX_TENSORS = the capacity, and MAX_TENSORS fits u16.
             let i = u16::try_from(i).map_err(|_| Error::TooManyTensors { max: MAX_TENSORS })?;
@@ -191,7 +196,7 @@ impl<'a> Reader<'a> {
         if next != self.data_len {
             return Err(Error::TensorOffsets { name: last });
         }
-        Ok(order)
+        Ok(())
     }
 }
 

@@ -3,8 +3,10 @@
 //! [`WeightFile::parse`] validates everything once (layout, header JSON, metadata, version,
 //! checksum, dtypes, offsets, names, config) so that the forward pass can trust what it gets;
 //! afterwards a lookup is a binary search in a fixed table and a tensor is a slice of the
-//! caller's bytes. Nothing is allocated; the table is a fixed-capacity `heapless::Vec` inside
-//! the [`WeightFile`] (about 70 KiB), which is why the number of tensors is bounded.
+//! caller's bytes. Nothing is allocated; the table is a fixed-capacity [`TensorTable`] (about
+//! 70 KiB, which is why the number of tensors is bounded) that the caller owns and the
+//! [`WeightFile`] borrows, so that it is never moved or copied on the stack: an ECU keeps it
+//! in a static, and `Model::new` then needs a few KiB of stack.
 //!
 //! Checks run in an order that names the real cause: the length prefix and the JSON syntax
 //! first (nothing can be read without them), then the format and its version (a future
@@ -307,7 +309,31 @@ impl Entry {
     }
 }
 
-/// A validated weight file, borrowing its bytes.
+/// The tensor table a [`WeightFile`] is parsed into and borrows (see the module
+/// documentation); reused by each parse.
+pub struct TensorTable {
+    /// Sorted by name.
+    entries: Vec<Entry, MAX_TENSORS>,
+    /// Indices into `entries`, in data-offset order.
+    order: Vec<u16, MAX_TENSORS>,
+}
+
+impl TensorTable {
+    pub const fn new() -> Self {
+        Self {
+            entries: Vec::new(),
+            order: Vec::new(),
+        }
+    }
+}
+
+impl Default for TensorTable {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// A validated weight file, borrowing its bytes and its tensor table.
 pub struct WeightFile<'a> {
     bytes: &'a [u8],
     header: &'a str,
@@ -318,14 +344,17 @@ pub struct WeightFile<'a> {
     checksum: u32,
     meta: [Option<&'a str>; KEYS.len()],
     /// Sorted by name.
-    entries: Vec<Entry, MAX_TENSORS>,
+    entries: &'a [Entry],
     /// Indices into `entries`, in data-offset order.
-    order: Vec<u16, MAX_TENSORS>,
+    order: &'a [u16],
 }
 
 impl<'a> WeightFile<'a> {
-    /// Validates the whole file (see the module documentation for the order of the checks).
-    pub fn parse(bytes: &'a [u8]) -> Result<Self, Error> {
+    /// Validates the whole file (see the module documentation for the order of the checks)
+    /// into `table`, which the file then borrows.
+    pub fn parse(bytes: &'a [u8], table: &'a mut TensorTable) -> Result<Self, Error> {
+        table.entries.clear();
+        table.order.clear();
         let len = bytes.len();
         let prefix = bytes.first_chunk::<PREFIX>().ok_or(Error::Truncated {
             needed: PREFIX as u64,
@@ -348,7 +377,7 @@ impl<'a> WeightFile<'a> {
             data_len: len.saturating_sub(data_start),
             meta: [None; KEYS.len()],
             seen_metadata: false,
-            entries: Vec::new(),
+            entries: &mut table.entries,
             deferred: None,
         };
         r.read()?;
@@ -404,9 +433,11 @@ impl<'a> WeightFile<'a> {
         }
         let norm_epsilon = metadata::epsilon(r.get("norm_epsilon")?.0)?;
         let normalisation = metadata::normalisation(r.get("input_normalisation")?.0)?;
-        let order = r.check_tensors(precision)?;
+        r.check_tensors(precision, &mut table.order)?;
         let config = metadata::config(r.get("config")?.0)?;
         config.validate()?;
+        let meta = r.meta.map(|m| m.map(|(text, _)| text));
+        let table: &'a TensorTable = table;
 
         Ok(Self {
             bytes,
@@ -416,9 +447,9 @@ impl<'a> WeightFile<'a> {
             normalisation,
             norm_epsilon,
             checksum: stored,
-            meta: r.meta.map(|m| m.map(|(text, _)| text)),
-            entries: r.entries,
-            order,
+            meta,
+            entries: &table.entries,
+            order: &table.order,
         })
     }
 
@@ -447,8 +478,8 @@ impl<'a> WeightFile<'a> {
         self.entries.len()
     }
 
-    fn entries(&self) -> &[Entry] {
-        &self.entries
+    fn entries(&self) -> &'a [Entry] {
+        self.entries
     }
 
     /// Position of `name` in the table (0..tensor_count, in name order).

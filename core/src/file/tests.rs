@@ -84,7 +84,7 @@ fn edited(from: &str, to: &str) -> Vec<u8> {
 }
 
 fn error(file: &[u8]) -> Error {
-    WeightFile::parse(file).unwrap_err()
+    WeightFile::parse(file, &mut TensorTable::new()).unwrap_err()
 }
 
 fn name(s: &str) -> Name {
@@ -95,7 +95,8 @@ fn name(s: &str) -> Name {
 fn parses_a_valid_file_and_reads_its_tensors() {
     for dtype in ["F32", "F16"] {
         let bytes = valid(dtype);
-        let f = WeightFile::parse(&bytes).unwrap();
+        let mut table = TensorTable::new();
+        let f = WeightFile::parse(&bytes, &mut table).unwrap();
         assert_eq!(f.tensor_count(), 3);
         assert_eq!(f.config().classes, 19);
         assert_eq!(f.config().encoder.n_downsample, 3);
@@ -143,7 +144,8 @@ fn parses_a_valid_file_and_reads_its_tensors() {
 #[test]
 fn reports_missing_tensors_and_wrong_shapes() {
     let bytes = valid("F32");
-    let f = WeightFile::parse(&bytes).unwrap();
+    let mut table = TensorTable::new();
+    let f = WeightFile::parse(&bytes, &mut table).unwrap();
     assert_eq!(
         f.tensor("a.weight", &[3, 2]).unwrap_err(),
         Error::TensorShape {
@@ -344,7 +346,10 @@ fn detects_corruption() {
     for bit in 0..bytes.len() * 8 {
         let mut f = bytes.clone();
         f[bit / 8] ^= 1 << (bit % 8);
-        assert!(WeightFile::parse(&f).is_err(), "bit {bit} undetected");
+        assert!(
+            WeightFile::parse(&f, &mut TensorTable::new()).is_err(),
+            "bit {bit} undetected"
+        );
     }
 }
 
@@ -414,7 +419,7 @@ fn bounds_names_and_the_table() {
             ));
         }
         let file = build(&body, &[]);
-        match WeightFile::parse(&file) {
+        match WeightFile::parse(&file, &mut TensorTable::new()) {
             Ok(f) => {
                 assert!(ok);
                 assert_eq!(f.tensor_count(), n);
@@ -457,7 +462,8 @@ fn int8_file(scheme: &str, extra: &str) -> Vec<u8> {
 #[test]
 fn reads_int8_files_and_their_integer_tensors() {
     let bytes = int8_file(INTEGER_SCHEME, "");
-    let f = WeightFile::parse(&bytes).unwrap();
+    let mut table = TensorTable::new();
+    let f = WeightFile::parse(&bytes, &mut table).unwrap();
     assert_eq!(f.precision(), Precision::Int8);
     let w = f.tensor("w.weight", &[2, 2]).unwrap();
     assert_eq!(w.i8s().unwrap(), &[-128, -1, 0, 127]);

@@ -12,7 +12,7 @@ pub mod ops;
 mod tests;
 
 use crate::Error;
-use crate::file::{Precision, WeightFile};
+use crate::file::{Precision, TensorTable, WeightFile};
 use crate::net::Model;
 use core::ops::Deref;
 
@@ -28,8 +28,8 @@ pub struct Int8Model<'a> {
 
 impl<'a> Int8Model<'a> {
     /// Validates the whole file once, as [`Model::new`], and that it is an int8 file.
-    pub fn new(bytes: &'a [u8]) -> Result<Self, Error> {
-        Self::from_file(WeightFile::parse(bytes)?)
+    pub fn new(bytes: &'a [u8], table: &'a mut TensorTable) -> Result<Self, Error> {
+        Self::from_file(WeightFile::parse(bytes, table)?)
     }
 
     /// [`Int8Model::new`] of an already parsed file.

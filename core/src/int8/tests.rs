@@ -163,7 +163,7 @@ fn tensors_for(config: &str, seed: u64) -> BTreeMap<String, Spec> {
     let mut t: BTreeMap<String, Spec> = BTreeMap::new();
     for _ in 0..10_000 {
         let file = build(config, &t, INTEGER_SCHEME);
-        match Int8Model::new(&file) {
+        match Int8Model::new(&file, &mut TensorTable::new()) {
             Ok(_) => return t,
             Err(Error::TensorMissing { name }) => {
                 let name = name.as_str().to_string();
@@ -313,7 +313,8 @@ fn run(model: &Int8Model, h: usize, w: usize) -> Run {
 fn a_stereo_file_loads_runs_and_taps_every_layer_in_order() {
     let tensors = tensors_for(STEREO, 1);
     let file = build(STEREO, &tensors, INTEGER_SCHEME);
-    let model = Int8Model::new(&file).unwrap();
+    let mut table = TensorTable::new();
+    let model = Int8Model::new(&file, &mut table).unwrap();
     let (h, w) = (45, 70);
     let r = run(&model, h, w);
     let bytes = model.scratch_bytes(h, w).unwrap();
@@ -403,8 +404,9 @@ fn a_stereo_file_loads_runs_and_taps_every_layer_in_order() {
 #[test]
 fn loading_names_what_is_missing_unused_or_out_of_range() {
     let tensors = tensors_for(STEREO, 2);
-    let error =
-        |t: &BTreeMap<String, Spec>| Int8Model::new(&build(STEREO, t, INTEGER_SCHEME)).unwrap_err();
+    let error = |t: &BTreeMap<String, Spec>| {
+        Int8Model::new(&build(STEREO, t, INTEGER_SCHEME), &mut TensorTable::new()).unwrap_err()
+    };
     let name = |s: &str| Name::from(s);
 
     let mut missing = tensors.clone();
@@ -478,7 +480,11 @@ fn loading_names_what_is_missing_unused_or_out_of_range() {
     );
 
     assert_eq!(
-        Int8Model::new(&build(STEREO, &tensors, "s3m-int8/0")).unwrap_err(),
+        Int8Model::new(
+            &build(STEREO, &tensors, "s3m-int8/0"),
+            &mut TensorTable::new()
+        )
+        .unwrap_err(),
         Error::IntegerScheme {
             found: name("s3m-int8/0"),
             supported: INTEGER_SCHEME
@@ -490,7 +496,10 @@ fn loading_names_what_is_missing_unused_or_out_of_range() {
         r#""matching_norm":"instance""#,
     );
     assert!(matches!(
-        Int8Model::new(&build(&paper, &tensors, INTEGER_SCHEME)),
+        Int8Model::new(
+            &build(&paper, &tensors, INTEGER_SCHEME),
+            &mut TensorTable::new()
+        ),
         Err(Error::Unsupported { .. })
     ));
 }
@@ -511,7 +520,8 @@ fn every_task_and_knob_runs_with_the_planned_scratch() {
     for (i, config) in configs.iter().enumerate() {
         let tensors = tensors_for(config, 10 + i as u64);
         let file = build(config, &tensors, INTEGER_SCHEME);
-        let model = Int8Model::new(&file).unwrap();
+        let mut table = TensorTable::new();
+        let model = Int8Model::new(&file, &mut table).unwrap();
         let (h, w) = (33, 64);
         let r = run(&model, h, w);
         assert_eq!(
@@ -559,11 +569,13 @@ fn every_task_and_knob_runs_with_the_planned_scratch() {
 fn a_float_file_is_not_an_int8_model() {
     let file = build_as(STEREO, &BTreeMap::new(), "f32", "none");
     assert_eq!(
-        WeightFile::parse(&file).unwrap().precision(),
+        WeightFile::parse(&file, &mut TensorTable::new())
+            .unwrap()
+            .precision(),
         Precision::F32
     );
     assert_eq!(
-        Int8Model::new(&file).unwrap_err(),
+        Int8Model::new(&file, &mut TensorTable::new()).unwrap_err(),
         Error::BadMetadata { key: "precision" }
     );
 }

@@ -184,3 +184,56 @@ pub fn resnet_block<A: Arith>(
     let s = shortcut::<A>(ctx, name, x, (cout, stride), (false, Norm::Batch))?;
     join::<A>(ctx, name, mark, s, y)
 }
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use super::*;
+    use crate::Model;
+    use crate::error::Site;
+    use crate::file::TensorTable;
+    use std::string::ToString;
+
+    fn bundled(name: &str) -> std::vec::Vec<u8> {
+        let path = std::format!("{}/../models/{name}", env!("CARGO_MANIFEST_DIR"));
+        std::fs::read(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
+    }
+
+    #[test]
+    fn layout_errors_carry_the_stage_and_layer() {
+        let bytes = bundled("edge-synthetic-int8.safetensors");
+        let mut table = TensorTable::new();
+        let file = WeightFile::parse(&bytes, &mut table).unwrap();
+        let mut quiet = ();
+        let mut ctx = Ctx::new(&file, Arena::planner(4), &mut quiet);
+        assert_eq!(ctx.locate(Error::LAYOUT), Error::LAYOUT);
+        ctx.stage(Stage::Decoder);
+        let layer = Name::from("decoder.nodes.3.conv1");
+        ctx.tap(&layer, Map::<f32>::new(0, 1, 1, 1)).unwrap();
+        let site = Site {
+            stage: Some(Stage::Decoder),
+            layer,
+        };
+        assert_eq!(ctx.locate(Error::LAYOUT), Error::Layout(site));
+        // Located once, where it happened; other errors pass through.
+        ctx.stage(Stage::Output);
+        assert_eq!(ctx.locate(Error::Layout(site)), Error::Layout(site));
+        assert_eq!(ctx.locate(Error::NoClasses), Error::NoClasses);
+        assert_eq!(
+            Error::Layout(site).to_string(),
+            "internal scratch layout violated (a defect of s3m-core) in stage Decoder at layer \
+             `decoder.nodes.3.conv1`"
+        );
+    }
+
+    /// `Model::new` keeps only small values on the stack: the 70 KiB table is the caller's.
+    #[test]
+    fn a_model_is_small_and_its_table_is_borrowed() {
+        assert!(size_of::<TensorTable>() > 64 * 1024);
+        assert!(size_of::<Model>() <= 2048, "{} B", size_of::<Model>());
+        let bytes = bundled("edge-synthetic-f16.safetensors");
+        let mut table = TensorTable::new();
+        let model = Model::new(&bytes, &mut table).unwrap();
+        assert!(model.file().tensor_count() > 100);
+    }
+}

@@ -18,7 +18,7 @@ use crate::Error;
 use crate::arena::Arena;
 use crate::arith::{Arith, Describe, Disp, F32, Feat, Int8, Pyramid, QuantOp};
 use crate::config::Config;
-use crate::file::{Precision, WeightFile};
+use crate::file::{Precision, TensorTable, WeightFile};
 use crate::name::Name;
 use blocks::Ctx;
 use input::{Image, Padding};
@@ -95,7 +95,8 @@ pub struct Stats {
 }
 
 /// A validated weight file, ready to run: f32 and f16 files run the float arithmetic, int8
-/// files the integer one ([`crate::int8`]). Borrows the file's bytes; nothing is copied.
+/// files the integer one ([`crate::int8`]). Borrows the file's bytes and its
+/// [`TensorTable`]; nothing is copied.
 #[derive(Debug)]
 pub struct Model<'a> {
     file: WeightFile<'a>,
@@ -117,9 +118,10 @@ macro_rules! by_precision {
 impl<'a> Model<'a> {
     /// Validates the whole file once: header, metadata, checksum, config, and the presence,
     /// dtype, shape (and for int8, range) of every tensor the configured network reads (by
-    /// planning a forward), and that it reads every tensor of the file.
-    pub fn new(bytes: &'a [u8]) -> Result<Self, Error> {
-        Self::from_file(WeightFile::parse(bytes)?)
+    /// planning a forward), and that it reads every tensor of the file. The tensor table
+    /// goes into the caller's `table` (70 KiB: a static on an ECU), which the model borrows.
+    pub fn new(bytes: &'a [u8], table: &'a mut TensorTable) -> Result<Self, Error> {
+        Self::from_file(WeightFile::parse(bytes, table)?)
     }
 
     /// [`Model::new`] of an already parsed file.
