@@ -62,8 +62,9 @@ fn linked() -> String {
     let scratch = match env::var("S3M_ECU_SCRATCH_LEN") {
         Ok(v) => parse(&v, "S3M_ECU_SCRATCH_LEN"),
         Err(_) => {
-            let m =
-                s3m_core::Model::new(&bytes).unwrap_or_else(|e| panic!("{}: {e}", model.display()));
+            let mut table = s3m_core::TensorTable::new();
+            let m = s3m_core::Model::new(&bytes, &mut table)
+                .unwrap_or_else(|e| panic!("{}: {e}", model.display()));
             m.scratch_len(h, w)
                 .unwrap_or_else(|e| panic!("{} at {w}x{h}: {e}", model.display()))
         }

@@ -3,7 +3,9 @@
 #   firmware-sim/build.sh MODEL WIDTH HEIGHT
 # Installs the Rust target (rustup) and QEMU (apt-get, Debian's qemu-system-arm) when they are
 # missing and it can; says clearly when it cannot. Prints the ELF's path last.
-# Exit: 0 built; 3 the target cannot be installed (nothing built); 1 build error.
+# Then proves that no panic path is left in the image (panic-paths.py, on its disassembly).
+# Exit: 0 built and panic-free; 3 the target cannot be installed (nothing built); 1 build
+# error or a panic path left.
 # S3M_ECU_NO_QEMU=1 skips the QEMU install (the image still builds).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -31,4 +33,10 @@ fi
 
 S3M_ECU_MODEL="$model" S3M_ECU_WIDTH="$width" S3M_ECU_HEIGHT="$height" \
   cargo build -q --release --locked --target "$target" -p s3m-firmware-sim --bin s3m-ecu --features image >&2
-echo "target/$target/release/s3m-ecu"
+elf="target/$target/release/s3m-ecu"
+if ! command -v llvm-objdump >/dev/null && ! find "$(rustc --print sysroot)" -name llvm-objdump | grep -q .; then
+  echo "build.sh: installing llvm-objdump for the panic-path check (rustup component add llvm-tools)" >&2
+  rustup component add llvm-tools >&2 || { echo "build.sh: CANNOT install llvm-objdump: the image is not checked" >&2; exit 1; }
+fi
+python3 firmware-sim/panic-paths.py "$elf" >&2
+echo "$elf"

@@ -8,6 +8,9 @@
 //! granule: the f32 network's is 4 (its maps are packed, as one `[f32]` stack), the int8
 //! network's 16 (`int8::ALIGN`). The buffer's start is 4-aligned and a granule is a multiple
 //! of 4, so every map can be viewed as a slice of its element type.
+//!
+//! Kernels split maps with `chunks_exact(n.max(1))`: `chunks_exact(0)` panics, and the map of an
+//! empty shape has an empty buffer, so both give no chunk.
 
 use crate::Error;
 use crate::net::TapData;
@@ -118,6 +121,45 @@ fn view_mut<T: Elem>(buf: &mut [u8], m: Map<T>) -> Result<&mut [T], Error> {
     bytemuck::try_cast_slice_mut(bytes).map_err(|_| Error::LAYOUT)
 }
 
+/// `dst.copy_from_slice(src)` without its panic: `Error::Layout` for different lengths.
+pub fn copy_slice<T: Copy>(dst: &mut [T], src: &[T]) -> Result<(), Error> {
+    if dst.len() != src.len() {
+        return Err(Error::LAYOUT);
+    }
+    dst.copy_from_slice(src);
+    Ok(())
+}
+
+/// `buf.copy_within(src, dst)` without its panics: `Error::Layout` out of range. The
+/// optimiser reassociates checks made beforehand and then keeps `copy_within`'s own (and its
+/// panic), so a move down runs inside the window from `dst`, to the window's start (nothing
+/// left to check), and a move up (no map moves up over itself) copies pieces of at most the
+/// distance, top first, each to bytes above it.
+fn move_bytes(buf: &mut [u8], src: core::ops::Range<usize>, dst: usize) -> Result<(), Error> {
+    if src.start > src.end {
+        return Err(Error::LAYOUT);
+    }
+    if dst <= src.start {
+        let window = buf.get_mut(dst..src.end).ok_or(Error::LAYOUT)?;
+        let from = window.get(src.start - dst..).ok_or(Error::LAYOUT)?.len();
+        window.copy_within(window.len() - from.., 0);
+        return Ok(());
+    }
+    let gap = dst - src.start;
+    let mut end = src.end;
+    while end > src.start {
+        let from = end.saturating_sub(gap).max(src.start);
+        let (lo, hi) = buf.split_at_mut_checked(end).ok_or(Error::LAYOUT)?;
+        let to = (from + gap - end)..(gap);
+        copy_slice(
+            hi.get_mut(to).ok_or(Error::LAYOUT)?,
+            lo.get(from..end).ok_or(Error::LAYOUT)?,
+        )?;
+        end = from;
+    }
+    Ok(())
+}
+
 /// The bytes below an output, the output, and a second output above it.
 pub type Io2<'b, T, U> = (&'b [u8], &'b mut [T], &'b mut [U]);
 
@@ -213,10 +255,7 @@ impl<'s> Arena<'s> {
             return Err(Error::LAYOUT);
         }
         if !self.planning && m.off != mark {
-            if m.end() > self.buf.len() {
-                return Err(Error::LAYOUT);
-            }
-            self.buf.copy_within(m.off..m.end(), mark);
+            move_bytes(self.buf, m.off..m.end(), mark)?;
         }
         self.top = mark + self.aligned(m.bytes()).ok_or(Error::LAYOUT)?;
         Ok(m.at(mark))
@@ -229,10 +268,7 @@ impl<'s> Arena<'s> {
             return Err(Error::LAYOUT);
         }
         if !self.planning && start != mark {
-            if self.top > self.buf.len() {
-                return Err(Error::LAYOUT);
-            }
-            self.buf.copy_within(start..self.top, mark);
+            move_bytes(self.buf, start..self.top, mark)?;
         }
         self.top -= start - mark;
         Ok(start - mark)
@@ -244,10 +280,7 @@ impl<'s> Arena<'s> {
             return Err(Error::LAYOUT);
         }
         if !self.planning {
-            if src.end() > self.buf.len() || dst.end() > self.buf.len() {
-                return Err(Error::LAYOUT);
-            }
-            self.buf.copy_within(src.off..src.end(), dst.off);
+            move_bytes(self.buf, src.off..src.end(), dst.off)?;
         }
         Ok(())
     }
@@ -292,10 +325,7 @@ impl<'s> Arena<'s> {
 
     /// Everything below `out` (where a kernel's inputs live, read with [`view`]) and `out`.
     pub fn io<T: Elem>(&mut self, out: Map<T>) -> Result<(&[u8], &mut [T]), Error> {
-        if out.end() > self.buf.len() {
-            return Err(Error::LAYOUT);
-        }
-        let (lo, hi) = self.buf.split_at_mut(out.off);
+        let (lo, hi) = self.buf.split_at_mut_checked(out.off).ok_or(Error::LAYOUT)?;
         Ok((lo, view_mut(hi, out.at(0))?))
     }
 
@@ -305,11 +335,13 @@ impl<'s> Arena<'s> {
         out: Map<T>,
         tmp: Map<U>,
     ) -> Result<Io2<'_, T, U>, Error> {
-        if out.end() > tmp.off || tmp.end() > self.buf.len() {
+        if out.end() > tmp.off {
             return Err(Error::LAYOUT);
         }
-        let (lo, hi) = self.buf.split_at_mut(out.off);
-        let (o, t) = hi.split_at_mut(tmp.off - out.off);
+        let (lo, hi) = self.buf.split_at_mut_checked(out.off).ok_or(Error::LAYOUT)?;
+        let (o, t) = hi
+            .split_at_mut_checked(tmp.off - out.off)
+            .ok_or(Error::LAYOUT)?;
         Ok((lo, view_mut(o, out.at(0))?, view_mut(t, tmp.at(0))?))
     }
 
@@ -327,14 +359,11 @@ impl<'s> Arena<'s> {
         dst: Map<T>,
         src: Map<U>,
     ) -> Result<(&mut [T], &[U]), Error> {
-        if dst.end() > self.buf.len() || src.end() > self.buf.len() {
-            return Err(Error::LAYOUT);
-        }
         if src.end() <= dst.off {
-            let (lo, hi) = self.buf.split_at_mut(dst.off);
+            let (lo, hi) = self.buf.split_at_mut_checked(dst.off).ok_or(Error::LAYOUT)?;
             Ok((view_mut(hi, dst.at(0))?, view(lo, src)?))
         } else if dst.end() <= src.off {
-            let (lo, hi) = self.buf.split_at_mut(src.off);
+            let (lo, hi) = self.buf.split_at_mut_checked(src.off).ok_or(Error::LAYOUT)?;
             Ok((view_mut(lo, dst)?, view(hi, src.at(0))?))
         } else {
             Err(Error::LAYOUT)

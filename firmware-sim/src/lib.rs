@@ -23,7 +23,7 @@ compile_error!("the result stream holds the disparity's f32 bytes as little-endi
 
 use frame::{FRAME_HEADER, FrameHeader, HAS_DISPARITY, HAS_LABELS, ResultHeader, frame_len};
 use s3m_core::file::Precision;
-use s3m_core::{Error, Image, Model, Outputs};
+use s3m_core::{Error, Image, Model, Outputs, TensorTable};
 
 /// What the image was built for: the camera resolution and the static scratch sized for it
 /// (by build.rs, with the core's planner on the linked weights).
@@ -104,6 +104,8 @@ pub trait Platform {
     fn write_result(&mut self, parts: &[&[u8]]) -> Result<(), IoError>;
     /// The counters now.
     fn counters(&mut self) -> Counters;
+    /// Told once, after the first inference (the image logs its stack high-water mark).
+    fn first_inference_done(&mut self) {}
 }
 
 /// Why the image refused to start.
@@ -142,13 +144,15 @@ fn precision_name(p: Precision) -> &'static str {
 
 /// The boot-time self-check: the linked weights load (header, CRC-32 checksum, config, every
 /// tensor), the model runs at the compiled resolution, and the static scratch and buffers are
-/// exactly what it needs there. Logs the outcome either way.
+/// exactly what it needs there. Logs the outcome either way. The tensor table goes into
+/// `table` (the image's static: it is too large for the stack).
 pub fn boot<'w>(
     weights: &'w [u8],
+    table: &'w mut TensorTable,
     compiled: &Compiled,
     buffers: &Buffers,
 ) -> Result<Model<'w>, BootError> {
-    let model = match Model::new(weights) {
+    let model = match Model::new(weights, table) {
         Ok(m) => m,
         Err(e) => {
             error!(
@@ -258,7 +262,8 @@ pub fn run<P: Platform>(
                 continue;
             }
         };
-        let Some(h) = FrameHeader::decode(&buffers.frame[..read.read]) else {
+        let head = buffers.frame.get(..read.read).unwrap_or_default();
+        let Some(h) = FrameHeader::decode(head) else {
             warn!(
                 "frame #{=u32}: rejected: not a frame file ({=usize} B)",
                 entry, read.len
@@ -287,8 +292,13 @@ pub fn run<P: Platform>(
             s.rejected += 1;
             continue;
         }
-        let pixels = &buffers.frame[FRAME_HEADER..expected];
-        let (left, right) = pixels.split_at(3 * n);
+        let pair = buffers.frame.get(FRAME_HEADER..expected);
+        // The checks above leave this `Some`; `get` keeps the image free of panic paths.
+        let Some((left, right)) = pair.and_then(|p| p.split_at_checked(3 * n)) else {
+            error!("frame {=u32}: the frame buffer is not sized for it", h.id);
+            s.failed += 1;
+            continue;
+        };
         let image = |rgb| Image {
             width: compiled.width,
             height: compiled.height,
@@ -308,6 +318,9 @@ pub fn run<P: Platform>(
             &mut (),
         );
         let took = platform.counters().since(&start);
+        if s.ok + s.failed == 0 {
+            platform.first_inference_done();
+        }
         let stats = match ran {
             Ok(stats) => stats,
             Err(e) => {

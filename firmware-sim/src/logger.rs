@@ -84,17 +84,20 @@ pub fn install(sink: Sink) -> bool {
 
 fn emit(buf: &mut [u8; CAP], used: &mut usize, sink: Option<Sink>, bytes: &[u8]) {
     for &b in bytes {
-        if *used == CAP {
+        if *used >= CAP {
             drain(buf, used, sink);
         }
-        buf[*used] = b;
-        *used += 1;
+        // Always a slot after the drain; `get_mut` keeps the image free of panic paths.
+        if let Some(slot) = buf.get_mut(*used) {
+            *slot = b;
+            *used += 1;
+        }
     }
 }
 
 fn drain(buf: &[u8; CAP], used: &mut usize, sink: Option<Sink>) {
     if let Some(sink) = sink {
-        sink(&buf[..*used]);
+        sink(buf.get(..*used).unwrap_or(buf));
     }
     *used = 0;
 }

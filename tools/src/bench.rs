@@ -171,7 +171,8 @@ pub fn run_with<'e>(
 ) -> Result<(), CliError> {
     let path = &args.model;
     let bytes = inspect::read_file(path)?;
-    let model = inspect::load_model(path, &bytes)?;
+    let mut table = s3m_core::TensorTable::new();
+    let model = inspect::load_model(path, &bytes, &mut table)?;
     let header = Header::read(path, &bytes)?;
     let named = |e: CliError| -> CliError { format!("{}: {e}", path.display()).into() };
     let qbytes = args
@@ -179,8 +180,9 @@ pub fn run_with<'e>(
         .as_ref()
         .map(|q| inspect::read_file(q))
         .transpose()?;
+    let mut qtable = s3m_core::TensorTable::new();
     let quant = match (&args.quant, &qbytes) {
-        (Some(q), Some(b)) => Some((q, inspect::load_model(q, b)?)),
+        (Some(q), Some(b)) => Some((q, inspect::load_model(q, b, &mut qtable)?)),
         _ => None,
     };
     if let Some((q, m)) = &quant

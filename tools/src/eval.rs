@@ -85,7 +85,8 @@ fn model_classes(
 pub fn evaluate(args: &EvalArgs) -> Result<(Scores, SetTiming), CliError> {
     let space = label_space("eval", args.format)?;
     let bytes = inspect::read_file(&args.model)?;
-    let model = inspect::load_model(&args.model, &bytes)?;
+    let mut table = s3m_core::TensorTable::new();
+    let model = inspect::load_model(&args.model, &bytes, &mut table)?;
     let header = Header::read(&args.model, &bytes)?;
     let task = model.config().task;
     let classes = match task.has_semantics() {

@@ -164,7 +164,8 @@ pub fn run(args: &InferArgs) -> Result<(), CliError> {
         return Err("infer: --disparity-max applies to one pair (--left, --right) only".into());
     }
     let bytes = inspect::read_file(&args.model)?;
-    let model = inspect::load_model(&args.model, &bytes)?;
+    let mut table = s3m_core::TensorTable::new();
+    let model = inspect::load_model(&args.model, &bytes, &mut table)?;
     let header = Header::read(&args.model, &bytes)?;
     match (&args.data, &args.left, &args.right) {
         (Some(data), _, _) => run_set(args, &model, &header, data),

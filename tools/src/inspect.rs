@@ -8,7 +8,7 @@
 
 use crate::CliError;
 use clap::Args;
-use s3m_core::Model;
+use s3m_core::{Model, TensorTable};
 use s3m_data::weights::Header;
 use std::path::{Path, PathBuf};
 
@@ -39,9 +39,13 @@ pub fn read_file(path: &Path) -> Result<Vec<u8>, CliError> {
     std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()).into())
 }
 
-/// Validates weight-file bytes with the core; the error names the file.
-pub fn load_model<'a>(path: &Path, bytes: &'a [u8]) -> Result<Model<'a>, CliError> {
-    Model::new(bytes).map_err(|e| format!("{}: {e}", path.display()).into())
+/// Validates weight-file bytes with the core into `table`; the error names the file.
+pub fn load_model<'a>(
+    path: &Path,
+    bytes: &'a [u8],
+    table: &'a mut TensorTable,
+) -> Result<Model<'a>, CliError> {
+    Model::new(bytes, table).map_err(|e| format!("{}: {e}", path.display()).into())
 }
 
 const MIB: f64 = 1024.0 * 1024.0;
@@ -62,7 +66,8 @@ fn component(name: &str) -> &str {
 pub fn run(args: &InspectArgs) -> Result<(), CliError> {
     let path = &args.model;
     let bytes = read_file(path)?;
-    let model = load_model(path, &bytes)?;
+    let mut table = TensorTable::new();
+    let model = load_model(path, &bytes, &mut table)?;
     let header = Header::read(path, &bytes)?;
     let name = |e: String| -> CliError { format!("{}: {e}", path.display()).into() };
     let file = model.file();

@@ -276,8 +276,9 @@ fn metrics(args: &ParityArgs, model: &std::path::Path) -> Result<Scores, CliErro
 pub fn run(args: &ParityArgs) -> Result<(), CliError> {
     let fbytes = inspect::read_file(&args.float)?;
     let qbytes = inspect::read_file(&args.quant)?;
-    let float = inspect::load_model(&args.float, &fbytes)?;
-    let quant = inspect::load_model(&args.quant, &qbytes)?;
+    let (mut ftable, mut qtable) = (s3m_core::TensorTable::new(), s3m_core::TensorTable::new());
+    let float = inspect::load_model(&args.float, &fbytes, &mut ftable)?;
+    let quant = inspect::load_model(&args.quant, &qbytes, &mut qtable)?;
     if float.config() != quant.config() {
         return Err(format!(
             "{} and {} are different networks (their configs differ)",

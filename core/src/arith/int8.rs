@@ -50,7 +50,8 @@ enum Kind {
 /// The int8 output rule: `clamp(v + z_out, lo, 127)`, lo = z_out after a ReLU, else −128.
 fn int8(v: i64, z_out: i32, relu: bool) -> i8 {
     let lo = if relu { z_out } else { -128 };
-    v.saturating_add(z_out.into()).clamp(lo.into(), 127) as i8
+    // max/min, not clamp: clamp panics for lo > 127 (the scheme's checks exclude it).
+    v.saturating_add(z_out.into()).max(lo.into()).min(127) as i8
 }
 
 /// Conv `name`'s integers over `cin` input channels, every value checked (also when

@@ -5,6 +5,7 @@
 //! side, and resizes keep their input's scale.
 
 use crate::Error;
+use crate::arena::copy_slice;
 use crate::arith::{Arith, Conv, Feat};
 use crate::config::{Config, Norm};
 use crate::name::Name;
@@ -89,14 +90,12 @@ fn classifier<A: Arith>(
         let band = A::conv(ctx, name, &[up], Conv::new(cfg.classes, 3).untapped())?;
         if !ctx.arena.planning() {
             let (dst, src) = ctx.arena.pair(map, band)?;
-            for (d, s) in dst
-                .chunks_exact_mut(h * w)
-                .zip(src.chunks_exact((b - a) * w))
-            {
-                let rows = s.get((start - a) * w..(end - a) * w).ok_or(Error::LAYOUT)?;
-                d.get_mut(start * w..end * w)
-                    .ok_or(Error::LAYOUT)?
-                    .copy_from_slice(rows);
+            // Rows start..end of each class's plane (the band's planes hold rows a..b).
+            for c in 0..map.c {
+                let (d, s) = (c * h + start, c * (b - a) + start - a);
+                let n = end - start;
+                let rows = src.get(s * w..(s + n) * w).ok_or(Error::LAYOUT)?;
+                copy_slice(dst.get_mut(d * w..(d + n) * w).ok_or(Error::LAYOUT)?, rows)?;
             }
         }
         ctx.arena.release(mark);

@@ -44,7 +44,7 @@ pub fn disparity<A: Arith>(
                     let at = (k * f * f + s) * plane + p;
                     *l = mask.get(at).copied().ok_or(Error::LAYOUT)?;
                 }
-                let (i, j) = (s / f, s % f);
+                let (i, j) = (s / f.max(1), s % f.max(1));
                 let at = (y * f + i) * f * w + x * f + j;
                 *dst.get_mut(at).ok_or(Error::LAYOUT)? = A::convex(up, f, &nb, &logits);
             }

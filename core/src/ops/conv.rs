@@ -3,7 +3,7 @@
 //! the GRU's `[h, x]` and the decoder's dense skips are never copied together.
 
 use crate::Error;
-use crate::arena::{Arena, Map, view};
+use crate::arena::{Arena, Map, copy_slice, view};
 use crate::file::Tensor;
 
 /// Output side of a k×k convolution with padding k/2 and `stride` over `n` pixels.
@@ -47,9 +47,11 @@ pub fn conv2d(
         return Ok(out);
     }
     let (lo, dst, tmp_buf) = arena.io2(out, tmp)?;
-    let (weights, acc) = tmp_buf.split_at_mut(block * wlen);
+    let (weights, acc) = tmp_buf
+        .split_at_mut_checked(block * wlen)
+        .ok_or(Error::LAYOUT)?;
     let g = Geometry { w, wo, k, stride };
-    for o0 in (0..cout).step_by(block) {
+    for o0 in (0..cout).step_by(block.max(1)) {
         let n = block.min(cout - o0);
         weight.read(o0 * wlen, weights.get_mut(..n * wlen).ok_or(Error::LAYOUT)?)?;
         let mut b = [0.0f32; BLOCK];
@@ -57,19 +59,19 @@ pub fn conv2d(
             bias.read(o0, b.get_mut(..n).ok_or(Error::LAYOUT)?)?;
         }
         for oy in 0..ho {
-            for (a, &b) in acc.chunks_exact_mut(wo).zip(&b).take(n) {
-                a.fill(b);
+            for (j, &b) in b.iter().take(n).enumerate() {
+                acc.get_mut(j * wo..(j + 1) * wo).ok_or(Error::LAYOUT)?.fill(b);
             }
             let mut ci = 0;
             for m in inputs {
-                for plane in view(lo, *m)?.chunks_exact(m.plane()) {
+                for plane in view(lo, *m)?.chunks_exact(m.plane().max(1)) {
                     for ky in 0..k {
                         let Some(iy) = (oy * stride + ky).checked_sub(k / 2).filter(|&y| y < h)
                         else {
                             continue;
                         };
                         let row = plane.get(iy * w..(iy + 1) * w).ok_or(Error::LAYOUT)?;
-                        for (j, a) in acc.chunks_exact_mut(wo).take(n).enumerate() {
+                        for (j, a) in acc.chunks_exact_mut(wo.max(1)).take(n).enumerate() {
                             let at = j * wlen + (ci * k + ky) * k;
                             let taps = weights.get(at..at + k).ok_or(Error::LAYOUT)?;
                             accumulate_row(a, row, taps, &g);
@@ -78,11 +80,9 @@ pub fn conv2d(
                     ci += 1;
                 }
             }
-            for (j, a) in acc.chunks_exact(wo).take(n).enumerate() {
+            for (j, a) in acc.chunks_exact(wo.max(1)).take(n).enumerate() {
                 let at = ((o0 + j) * ho + oy) * wo;
-                dst.get_mut(at..at + wo)
-                    .ok_or(Error::LAYOUT)?
-                    .copy_from_slice(a);
+                copy_slice(dst.get_mut(at..at + wo).ok_or(Error::LAYOUT)?, a)?;
             }
         }
     }
@@ -109,19 +109,19 @@ fn accumulate_row(out: &mut [f32], row: &[f32], taps: &[f32], g: &Geometry) {
     if let ([w0, w1, w2], 1, true) = (taps, g.stride, g.w >= 2 && out.len() == g.w) {
         return accumulate_row_3x1(out, row, [*w0, *w1, *w2]);
     }
-    let p = g.k / 2;
+    let (p, stride) = (g.k / 2, g.stride.max(1));
     for (kx, &wv) in taps.iter().enumerate() {
         // Output columns whose input column ox·s + kx − p lies in [0, w).
-        let x_lo = (p.saturating_sub(kx)).div_ceil(g.stride);
-        let x_hi = ((g.w + p).saturating_sub(kx)).div_ceil(g.stride).min(g.wo);
+        let x_lo = (p.saturating_sub(kx)).div_ceil(stride);
+        let x_hi = ((g.w + p).saturating_sub(kx)).div_ceil(stride).min(g.wo);
         if x_lo >= x_hi {
             continue;
         }
-        let start = x_lo * g.stride + kx - p;
+        let start = x_lo * stride + kx - p;
         let (Some(dst), Some(src)) = (out.get_mut(x_lo..x_hi), row.get(start..)) else {
             continue;
         };
-        if g.stride == 1 {
+        if stride == 1 {
             for (o, &i) in dst.iter_mut().zip(src) {
                 *o += wv * i;
             }
@@ -129,7 +129,7 @@ fn accumulate_row(out: &mut [f32], row: &[f32], taps: &[f32], g: &Geometry) {
             // Every stride-th input, as `step_by` would give them, but in a loop LLVM keeps in
             // registers (its `step_by` loop reloads the stride and bounds from the stack each
             // step, which made the strided convs' speed depend on stack addresses).
-            for (o, i) in dst.iter_mut().zip(src.chunks(g.stride)) {
+            for (o, i) in dst.iter_mut().zip(src.chunks(stride)) {
                 if let Some(&i) = i.first() {
                     *o += wv * i;
                 }

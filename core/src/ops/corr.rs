@@ -41,13 +41,13 @@ pub fn pyramid(
         out.fill(0.0);
         if w > 0 {
             // Row y of every channel of both maps against the volume's rows (y, x1).
-            for (y, rows) in out.chunks_exact_mut(w * w).enumerate().take(h) {
+            for (y, rows) in out.chunks_exact_mut((w * w).max(1)).enumerate().take(h) {
                 for c in 0..d {
                     let at = (c * h + y) * w;
                     let (Some(row1), Some(row2)) = (f1.get(at..at + w), f2.get(at..at + w)) else {
                         return Err(Error::LAYOUT);
                     };
-                    for (&a, dst) in row1.iter().zip(rows.chunks_exact_mut(w)) {
+                    for (&a, dst) in row1.iter().zip(rows.chunks_exact_mut(w.max(1))) {
                         for (o, &b) in dst.iter_mut().zip(row2) {
                             *o += a * b;
                         }
@@ -106,7 +106,7 @@ impl Pyramid {
                 return Err(Error::LAYOUT);
             }
             let planes = dst.get_mut(k * taps * h * w..).ok_or(Error::LAYOUT)?;
-            let pixels = volume.chunks_exact(wk).zip(flow).take(h * w);
+            let pixels = volume.chunks_exact(wk.max(1)).zip(flow).take(h * w);
             for (p, (row, &f)) in pixels.enumerate() {
                 let x = ((p % w) as f32 + f) / divisor;
                 let base = libm::floorf(x);
@@ -115,7 +115,7 @@ impl Pyramid {
                     true => row.get(c as usize).copied().unwrap_or(0.0),
                     false => 0.0,
                 };
-                for (t, plane) in planes.chunks_exact_mut(h * w).take(taps).enumerate() {
+                for (t, plane) in planes.chunks_exact_mut((h * w).max(1)).take(taps).enumerate() {
                     let c = base + t as f32 - r as f32;
                     let v = column(c) * (1.0 - frac) + column(c + 1.0) * frac;
                     if let Some(d) = plane.get_mut(p) {

@@ -2,7 +2,7 @@
 //! on the replicate padding, cropping back and the arg-max labels.
 
 use crate::Error;
-use crate::arena::{Arena, Map, view};
+use crate::arena::{Arena, Map, copy_slice, view};
 use crate::file::Normalisation;
 use crate::net::Outputs;
 use crate::net::input::{Image, Padding};
@@ -54,18 +54,18 @@ pub fn write_outputs(
         plane.get(start..start + w).ok_or(Error::LAYOUT)
     };
     if let (Some(d), Some(dst)) = (disparity, out.disparity.as_deref_mut()) {
-        for (y, row) in dst.chunks_exact_mut(w).enumerate().take(h) {
-            row.copy_from_slice(crop(d, 0, y)?);
+        for (y, row) in dst.chunks_exact_mut(w.max(1)).enumerate().take(h) {
+            copy_slice(row, crop(d, 0, y)?)?;
         }
     }
     let Some(l) = logits else { return Ok(()) };
     if let Some(dst) = out.logits.as_deref_mut() {
-        for (i, row) in dst.chunks_exact_mut(w).enumerate() {
-            row.copy_from_slice(crop(l, i / h, i % h)?);
+        for (i, row) in dst.chunks_exact_mut(w.max(1)).enumerate() {
+            copy_slice(row, crop(l, i / h.max(1), i % h.max(1))?)?;
         }
     }
     if let Some(labels) = out.labels.as_deref_mut() {
-        for (y, row) in labels.chunks_exact_mut(w).enumerate().take(h) {
+        for (y, row) in labels.chunks_exact_mut(w.max(1)).enumerate().take(h) {
             for (x, label) in row.iter_mut().enumerate() {
                 let mut best = f32::NEG_INFINITY;
                 *label = 0;

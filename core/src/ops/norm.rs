@@ -21,7 +21,7 @@ pub fn batch_norm(arena: &mut Arena, x: Map<f32>, bn: &BatchNorm) -> Result<(), 
     }
     let plane = x.plane();
     let data = arena.get_mut(x)?;
-    for (c, values) in data.chunks_exact_mut(plane).enumerate() {
+    for (c, values) in data.chunks_exact_mut(plane.max(1)).enumerate() {
         let mut p = [0.0f32; 4];
         for (v, t) in p.iter_mut().zip([bn.gamma, bn.beta, bn.mean, bn.var]) {
             let mut one = [0.0f32];
@@ -44,7 +44,7 @@ pub fn instance_norm(arena: &mut Arena, x: Map<f32>, epsilon: f32) -> Result<(),
     }
     let plane = x.plane();
     let n = plane as f32;
-    for values in arena.get_mut(x)?.chunks_exact_mut(plane) {
+    for values in arena.get_mut(x)?.chunks_exact_mut(plane.max(1)) {
         let mean = values.iter().sum::<f32>() / n;
         let var = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / n;
         let std = libm::sqrtf(var + epsilon);

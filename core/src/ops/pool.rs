@@ -16,8 +16,8 @@ fn pool3x3s2(arena: &mut Arena, x: Map<f32>, max: bool) -> Result<Map<f32>, Erro
     let (lo, dst) = arena.io(out)?;
     let src = view(lo, x)?;
     for (i, o) in src
-        .chunks_exact(x.plane())
-        .zip(dst.chunks_exact_mut(ho * wo))
+        .chunks_exact(x.plane().max(1))
+        .zip(dst.chunks_exact_mut((ho * wo).max(1)))
     {
         for oy in 0..ho {
             for ox in 0..wo {
@@ -53,7 +53,7 @@ pub fn halve_width(arena: &mut Arena, x: Map<f32>) -> Result<Map<f32>, Error> {
     }
     let (lo, dst) = arena.io(out)?;
     let src = view(lo, x)?;
-    for (i, o) in src.chunks_exact(x.w).zip(dst.chunks_exact_mut(wo)) {
+    for (i, o) in src.chunks_exact(x.w.max(1)).zip(dst.chunks_exact_mut(wo.max(1))) {
         for (o, &[a, b]) in o.iter_mut().zip(i.as_chunks::<2>().0) {
             *o = (a + b) / 2.0;
         }

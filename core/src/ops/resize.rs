@@ -38,7 +38,11 @@ pub fn bilinear_rows(
     }
     let (lo, dst) = arena.io(out)?;
     let src = view(lo, x)?;
-    for (i, o) in src.chunks_exact(x.plane()).zip(dst.chunks_exact_mut(n * w)) {
+    // Not a `zip` of the two chunk iterators: its constructor, not always inlined, divides by
+    // their chunk sizes and so keeps a panic path.
+    let mut planes = dst.chunks_exact_mut((n * w).max(1));
+    for i in src.chunks_exact(x.plane().max(1)) {
+        let Some(o) = planes.next() else { break };
         for (r, oy) in rows.clone().enumerate() {
             let (y0, y1, wy) = source(oy, x.h, h);
             let row = |y: usize| i.get(y * x.w..(y + 1) * x.w).ok_or(Error::LAYOUT);

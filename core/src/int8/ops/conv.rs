@@ -14,7 +14,7 @@
 
 use super::Requant;
 use crate::Error;
-use crate::arena::{Arena, Map, view};
+use crate::arena::{Arena, Map, copy_slice, view};
 use crate::file::Tensor;
 use crate::int8::ops::Int;
 use crate::name::Name;
@@ -99,12 +99,12 @@ pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
         .as_chunks::<2>()
         .0
         .iter()
-        .zip(w.chunks_exact(k * n))
+        .zip(w.chunks_exact((k * n).max(1)))
     {
         let (Some(a), Some(b)) = (rows.row(pa), rows.row(pb)) else {
             continue;
         };
-        for (j, out) in acc.chunks_exact_mut(g.rw).take(n).enumerate() {
+        for (j, out) in acc.chunks_exact_mut(g.rw.max(1)).take(n).enumerate() {
             let Some(out) = out.get_mut(..g.wo) else {
                 continue;
             };
@@ -123,7 +123,7 @@ pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
                             *o = o.wrapping_add(t(x, wv));
                         }
                     } else {
-                        for (o, &x) in out.iter_mut().zip(row.iter().step_by(s)) {
+                        for (o, &x) in out.iter_mut().zip(row.iter().step_by(s.max(1))) {
                             *o = o.wrapping_add(t(x, wv));
                         }
                     }
@@ -196,7 +196,7 @@ pub fn conv<T: Int>(
     let fill_at = nrows * len;
     ring.get_mut(fill_at..).ok_or(Error::LAYOUT)?.fill(fill);
     let fill_off = u32::try_from(fill_at).map_err(|_| Error::LAYOUT)?;
-    for o0 in (0..p.cout).step_by(block) {
+    for o0 in (0..p.cout).step_by(block.max(1)) {
         let n = block.min(p.cout - o0);
         let wbuf = wbuf.get_mut(..pairs * k * n).ok_or(Error::LAYOUT)?;
         pack(wbuf, p, o0, n)?;
@@ -224,7 +224,7 @@ pub fn conv<T: Int>(
                 };
                 // Rows iy − k … are out of the window, so slot iy mod k is free; the row is
                 // already there unless it was outside the previous output row's window.
-                let slot = iy % k;
+                let slot = iy % k.max(1);
                 if oy == 0 || ky + stride >= k {
                     let mut dst_row = ring.get_mut(slot * cin * len..).ok_or(Error::LAYOUT)?;
                     for m in inputs {
@@ -237,7 +237,7 @@ pub fn conv<T: Int>(
                             let (mid, right) =
                                 right.split_at_mut_checked(w).ok_or(Error::LAYOUT)?;
                             left.fill(fill);
-                            mid.copy_from_slice(src);
+                            copy_slice(mid, src)?;
                             right.fill(fill);
                             dst_row = rest;
                         }
@@ -255,7 +255,7 @@ pub fn conv<T: Int>(
             if let Some(o) = offs.get_mut(nrows) {
                 *o = fill_off;
             }
-            for (a, &b) in acc.chunks_exact_mut(rw).zip(&bias).take(n) {
+            for (a, &b) in acc.chunks_exact_mut(rw.max(1)).zip(&bias).take(n) {
                 a.fill(b);
             }
             let rows = Rows {
@@ -266,7 +266,7 @@ pub fn conv<T: Int>(
             if !(simd && super::simd::rows(acc, &rows, wbuf, &g)) {
                 rows_portable(acc, &rows, wbuf, &g);
             }
-            for ((j, a), q) in acc.chunks_exact(rw).take(n).enumerate().zip(&rq) {
+            for ((j, a), q) in acc.chunks_exact(rw.max(1)).take(n).enumerate().zip(&rq) {
                 let Some(q) = q else {
                     return Err(Error::LAYOUT);
                 };
@@ -299,13 +299,13 @@ fn pack(wbuf: &mut [i32], p: &ConvParams, o0: usize, n: usize) -> Result<(), Err
             if r >= k * cin {
                 return &[];
             }
-            let (ky, ci) = (r / cin, r % cin);
+            let (ky, ci) = (r / cin.max(1), r % cin.max(1));
             let at = (ci * k + ky) * k;
             wrow.get(at..at + k).unwrap_or(&[])
         };
-        for (i, chunk) in wbuf.chunks_exact_mut(k * n).enumerate() {
+        for (i, chunk) in wbuf.chunks_exact_mut((k * n).max(1)).enumerate() {
             let (a, b) = (taps(2 * i), taps(2 * i + 1));
-            for (kx, word) in chunk.iter_mut().skip(j).step_by(n).enumerate() {
+            for (kx, word) in chunk.iter_mut().skip(j).step_by(n.max(1)).enumerate() {
                 let tap = |t: &[i8]| t.get(kx).copied().unwrap_or(0);
                 *word = pair_word(tap(a), tap(b));
             }

@@ -63,7 +63,7 @@ pub fn pyramid(
                 }
             }
         }
-        for row in out.chunks_exact_mut(cols) {
+        for row in out.chunks_exact_mut(cols.max(1)) {
             let mut sum = 0i32;
             for v in row.iter_mut() {
                 sum = sum.wrapping_add(*v);
@@ -129,7 +129,7 @@ pub fn lookup(
                     false => 0,
                 }
             };
-            let xk = ((((p % w) as i64) << 16) + i64::from(f)) >> k;
+            let xk = ((((p % w.max(1)) as i64) << 16) + i64::from(f)) >> k;
             let (i0, frac) = (xk >> 16, xk & 0xFFFF);
             for t in 0..taps {
                 let c = i0 + t as i64 - r as i64;

@@ -56,7 +56,8 @@ impl AddParams {
         let xs = self.x.apply((i32::from(x) - self.zx) << 20);
         let ys = self.y.apply((i32::from(y) - self.zy) << 20);
         let o = self.o.apply_wide(xs.saturating_add(ys));
-        o.saturating_add(self.zo.into()).clamp(lo.into(), 127) as i8
+        // max/min, not clamp: clamp panics for lo > 127.
+        o.saturating_add(self.zo.into()).max(lo.into()).min(127) as i8
     }
 }
 

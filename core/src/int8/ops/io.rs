@@ -47,7 +47,7 @@ pub fn write_outputs(
     let start = |y: usize| (y + pad.top) * wp + pad.left;
     if let (Some(d), Some(dst)) = (disparity, out.disparity.as_deref_mut()) {
         let d = view(buf, d)?;
-        for (y, row) in dst.chunks_exact_mut(w).enumerate().take(h) {
+        for (y, row) in dst.chunks_exact_mut(w.max(1)).enumerate().take(h) {
             let src = d.get(start(y)..start(y) + w).ok_or(Error::LAYOUT)?;
             for (o, &q) in row.iter_mut().zip(src) {
                 // q / 2^16: exact up to f32's 24 bits, then one rounding.
@@ -61,8 +61,8 @@ pub fn write_outputs(
     let plane = l.plane();
     let logits = view(buf, l)?;
     if let Some(dst) = out.logits.as_deref_mut() {
-        for (i, row) in dst.chunks_exact_mut(w).enumerate() {
-            let (c, y) = (i / h, i % h);
+        for (i, row) in dst.chunks_exact_mut(w.max(1)).enumerate() {
+            let (c, y) = (i / h.max(1), i % h.max(1));
             let at = c * plane + start(y);
             let src = logits.get(at..at + w).ok_or(Error::LAYOUT)?;
             for (o, &q) in row.iter_mut().zip(src) {
@@ -71,7 +71,7 @@ pub fn write_outputs(
         }
     }
     if let Some(labels) = out.labels.as_deref_mut() {
-        for (y, row) in labels.chunks_exact_mut(w).enumerate().take(h) {
+        for (y, row) in labels.chunks_exact_mut(w.max(1)).enumerate().take(h) {
             for (x, label) in row.iter_mut().enumerate() {
                 let at = start(y) + x;
                 *label = argmax(

@@ -21,7 +21,7 @@ fn pool3x3s2<T: Int, U: Int>(
     let (lo, dst) = arena.io(out)?;
     let src = view(lo, x)?;
     for (i, o) in src
-        .chunks_exact(x.plane())
+        .chunks_exact(x.plane().max(1))
         .zip(dst.chunks_exact_mut((ho * wo).max(1)))
     {
         for oy in 0..ho {

@@ -61,7 +61,11 @@ pub fn bilinear_rows<T: Int>(
     let at = |p: &[T], y: usize, x0: usize| -> Result<i64, Error> {
         p.get(y * x.w + x0).map(|&v| v.into()).ok_or(Error::LAYOUT)
     };
-    for (p, o) in src.chunks_exact(x.plane()).zip(dst.chunks_exact_mut(n * w)) {
+    // Not a `zip` of the two chunk iterators: its constructor, not always inlined, divides by
+    // their chunk sizes and so keeps a panic path.
+    let mut planes = dst.chunks_exact_mut((n * w).max(1));
+    for p in src.chunks_exact(x.plane().max(1)) {
+        let Some(o) = planes.next() else { break };
         for (r, oy) in rows.clone().enumerate() {
             let (y0, y1, wy) = axis(oy, x.h, h);
             for ox in 0..w {

@@ -146,7 +146,7 @@ fn run(a: &Args) -> u32 {
     // The image's build step: the planner on the file (0 where the file does not load, so the
     // boot self-check reports why).
     let scratch_len = a.scratch_len.unwrap_or_else(|| {
-        s3m_core::Model::new(&weights)
+        s3m_core::Model::new(&weights, &mut s3m_core::TensorTable::new())
             .and_then(|m| m.scratch_len(a.height, a.width))
             .unwrap_or(0)
     });
@@ -169,7 +169,8 @@ fn run(a: &Args) -> u32 {
         disparity: &mut disparity,
         labels: &mut labels,
     };
-    let Ok(model) = s3m_firmware_sim::boot(linked, &compiled, &buffers) else {
+    let mut table = s3m_core::TensorTable::new();
+    let Ok(model) = s3m_firmware_sim::boot(linked, &mut table, &compiled, &buffers) else {
         return exit::BOOT_FAILED;
     };
     let list = match std::fs::read(&a.frames) {

@@ -6,8 +6,13 @@
 //! Boot: `_start` enables FP/SIMD, zeroes `.bss`, paints the stack and calls `ecu_main`, which
 //! opens `defmt.bin`, runs the self-check of `s3m_firmware_sim::boot` on the linked weights
 //! and the frame loop over `frames.txt` (paths of frame files), appending results to
-//! `results.bin`; then logs the stack high-water mark and exits through semihosting with the
-//! loop's status (0 all frames ran, 1 some rejected, 2 boot self-check failed, 3 I/O).
+//! `results.bin`; logs the stack high-water mark after `Model::new`, after the first inference
+//! and at the end, and exits through semihosting with the loop's status (0 all frames ran, 1
+//! some rejected, 2 boot self-check failed, 3 I/O).
+//!
+//! No panic path is left in what the image runs: build.sh checks the linked image with
+//! `panic-paths.py` (a panic handler that calls an undefined symbol cannot prove it here, see
+//! there), so the handler below is never reached.
 #![no_std]
 #![no_main]
 
@@ -16,6 +21,7 @@ mod semihosting;
 use core::sync::atomic::{AtomicUsize, Ordering};
 use s3m_firmware_sim::frame::{ListLines, list_lines};
 use s3m_firmware_sim::singleton::Singleton;
+use s3m_core::TensorTable;
 use s3m_firmware_sim::{Buffers, Compiled, Counters, FileRead, IoError, Platform, exit};
 use semihosting::{File, MODE_READ, MODE_WRITE};
 
@@ -42,8 +48,9 @@ const PIXELS: usize = WIDTH * HEIGHT;
 const FRAME_LEN: usize = s3m_firmware_sim::frame::FRAME_HEADER + 6 * PIXELS;
 const LIST_CAP: usize = 16 * 1024;
 
-/// Every buffer of the image, in `.bss`.
+/// Every buffer of the image, in `.bss` (the weights' tensor table too: 70 KiB).
 struct Memory {
+    table: TensorTable,
     scratch: [f32; SCRATCH_LEN],
     frame: [u8; FRAME_LEN],
     disparity: [f32; PIXELS],
@@ -52,6 +59,7 @@ struct Memory {
 }
 
 static MEMORY: Singleton<Memory> = Singleton::new(Memory {
+    table: TensorTable::new(),
     scratch: [0.0; SCRATCH_LEN],
     frame: [0; FRAME_LEN],
     disparity: [0.0; PIXELS],
@@ -222,6 +230,10 @@ impl Platform for Semihosted {
             micros: Some(micros()),
         }
     }
+
+    fn first_inference_done(&mut self) {
+        log_stack("the first inference");
+    }
 }
 
 #[unsafe(no_mangle)]
@@ -245,6 +257,7 @@ fn run() -> u32 {
         scratch_len: SCRATCH_LEN,
     };
     let Memory {
+        table,
         scratch,
         frame,
         disparity,
@@ -258,8 +271,9 @@ fn run() -> u32 {
         labels,
     };
     let weights: &'static [u8] = &WEIGHTS.0;
-    let Ok(model) = s3m_firmware_sim::boot(weights, &compiled, &buffers) else {
-        log_stack();
+    let booted = s3m_firmware_sim::boot(weights, table, &compiled, &buffers);
+    log_stack("Model::new");
+    let Ok(model) = booted else {
         return exit::BOOT_FAILED;
     };
     let list_len = match File::open(b"frames.txt", MODE_READ).and_then(|f| {
@@ -293,20 +307,26 @@ fn run() -> u32 {
         pmu: Pmu::start(),
     };
     let summary = s3m_firmware_sim::run(&mut platform, &model, &compiled, &mut buffers);
-    log_stack();
+    log_stack("the frame loop");
     summary.exit_status()
 }
 
-fn log_stack() {
+fn log_stack(after: &str) {
     let (used, size) = (stack_high_water(), STACK_SIZE);
     if used >= size {
         defmt::error!(
-            "stack high-water {=usize} B of {=usize} B: the stack overflowed",
+            "stack high-water {=usize} B of {=usize} B after {=str}: the stack overflowed",
             used,
-            size
+            size,
+            after
         );
     } else {
-        defmt::info!("stack high-water {=usize} B of {=usize} B", used, size);
+        defmt::info!(
+            "stack high-water {=usize} B of {=usize} B after {=str}",
+            used,
+            size,
+            after
+        );
     }
 }
 
