@@ -325,7 +325,10 @@ impl<'s> Arena<'s> {
 
     /// Everything below `out` (where a kernel's inputs live, read with [`view`]) and `out`.
     pub fn io<T: Elem>(&mut self, out: Map<T>) -> Result<(&[u8], &mut [T]), Error> {
-        let (lo, hi) = self.buf.split_at_mut_checked(out.off).ok_or(Error::LAYOUT)?;
+        let (lo, hi) = self
+            .buf
+            .split_at_mut_checked(out.off)
+            .ok_or(Error::LAYOUT)?;
         Ok((lo, view_mut(hi, out.at(0))?))
     }
 
@@ -338,7 +341,10 @@ impl<'s> Arena<'s> {
         if out.end() > tmp.off {
             return Err(Error::LAYOUT);
         }
-        let (lo, hi) = self.buf.split_at_mut_checked(out.off).ok_or(Error::LAYOUT)?;
+        let (lo, hi) = self
+            .buf
+            .split_at_mut_checked(out.off)
+            .ok_or(Error::LAYOUT)?;
         let (o, t) = hi
             .split_at_mut_checked(tmp.off - out.off)
             .ok_or(Error::LAYOUT)?;
@@ -360,10 +366,16 @@ impl<'s> Arena<'s> {
         src: Map<U>,
     ) -> Result<(&mut [T], &[U]), Error> {
         if src.end() <= dst.off {
-            let (lo, hi) = self.buf.split_at_mut_checked(dst.off).ok_or(Error::LAYOUT)?;
+            let (lo, hi) = self
+                .buf
+                .split_at_mut_checked(dst.off)
+                .ok_or(Error::LAYOUT)?;
             Ok((view_mut(hi, dst.at(0))?, view(lo, src)?))
         } else if dst.end() <= src.off {
-            let (lo, hi) = self.buf.split_at_mut_checked(src.off).ok_or(Error::LAYOUT)?;
+            let (lo, hi) = self
+                .buf
+                .split_at_mut_checked(src.off)
+                .ok_or(Error::LAYOUT)?;
             Ok((view_mut(lo, dst)?, view(hi, src.at(0))?))
         } else {
             Err(Error::LAYOUT)

@@ -37,7 +37,7 @@ pub extern "C" fn _start() -> ! {
     seg.add(0, 1);
     // The whole forward pass is reachable from here (the bytes are opaque to the optimiser).
     let bytes: &[u8] = core::hint::black_box(&[]);
-    let ran = Model::new(bytes).and_then(|model| {
+    let ran = Model::new(bytes, &mut s3m_core::TensorTable::new()).and_then(|model| {
         let rgb = [0u8; 3 * 32 * 32];
         let image = Image {
             width: 32,

@@ -45,7 +45,8 @@ impl Observer for TapRecorder {
 
 /// The int8 file of the f32 file `float`, calibrated (min/max) on `calib`.
 pub fn quantised(float: &[u8], calib: &[(RgbImage, RgbImage)]) -> Vec<u8> {
-    let model = Model::new(float).expect("the float file loads");
+    let mut table = s3m_core::TensorTable::new();
+    let model = Model::new(float, &mut table).expect("the float file loads");
     let mut ranges = Ranges::default();
     let mut scratch = Vec::new();
     for (l, r) in calib {
@@ -77,7 +78,8 @@ pub struct CoreRun {
 }
 
 pub fn core_run(file: &[u8], pair: &(RgbImage, RgbImage)) -> CoreRun {
-    let model = Model::new(file).expect("the int8 file loads in the core");
+    let mut table = s3m_core::TensorTable::new();
+    let model = Model::new(file, &mut table).expect("the int8 file loads in the core");
     let (w, h) = pair.0.dimensions();
     let (w, h) = (w as usize, h as usize);
     let cfg = *model.config();

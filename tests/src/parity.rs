@@ -66,7 +66,8 @@ pub fn compare(
             .expect("f32 tensor")
     };
 
-    let core = Model::new(file).expect("the exported file loads");
+    let mut table = s3m_core::TensorTable::new();
+    let core = Model::new(file, &mut table).expect("the exported file loads");
     let mut scratch = vec![0.0f32; core.scratch_len(h, w).expect("scratch size")];
     let (mut disparity, mut labels, mut logits) = (
         vec![0.0; h * w],

@@ -84,7 +84,7 @@ fn every_single_bit_flip_is_rejected() {
     let mut cfg = micro();
     cfg.task = Task::StereoOnly;
     let f = file(&cfg);
-    Model::new(&f).expect("the intact file loads");
+    Model::new(&f, &mut s3m_core::TensorTable::new()).expect("the intact file loads");
     // The CRC covers everything but its own digits, and a flipped digit changes the stored
     // value: every one of the file's bits matters, so every flip must be caught.
     let accepted: Vec<(usize, u8)> = std::thread::scope(|s| {
@@ -97,7 +97,7 @@ fn every_single_bit_flip_is_rejected() {
                     for byte in (part..f.len()).step_by(2) {
                         for bit in 0..8 {
                             g[byte] ^= 1 << bit;
-                            if Model::new(&g).is_ok() {
+                            if Model::new(&g, &mut s3m_core::TensorTable::new()).is_ok() {
                                 accepted.push((byte, bit));
                             }
                             g[byte] ^= 1 << bit;
@@ -129,12 +129,15 @@ fn damaged_files_name_what_is_wrong() {
     let n = u64::from_le_bytes(f[..8].try_into().unwrap()) as usize;
     for len in [0, 7, 8, 8 + n - 1] {
         assert!(
-            matches!(Model::new(&f[..len]), Err(Error::Truncated { .. })),
+            matches!(
+                Model::new(&f[..len], &mut s3m_core::TensorTable::new()),
+                Err(Error::Truncated { .. })
+            ),
             "truncated to {len}: {:?}",
-            Model::new(&f[..len]).err()
+            Model::new(&f[..len], &mut s3m_core::TensorTable::new()).err()
         );
     }
-    let short = Model::new(&f[..f.len() - 4]).err();
+    let short = Model::new(&f[..f.len() - 4], &mut s3m_core::TensorTable::new()).err();
     assert!(
         matches!(short, Some(Error::Truncated { .. })),
         "data cut short: {short:?}"
@@ -143,11 +146,14 @@ fn damaged_files_name_what_is_wrong() {
     let mut flipped = f.clone();
     let last = flipped.len() - 1;
     flipped[last] ^= 0x10;
-    assert!(matches!(Model::new(&flipped), Err(Error::Checksum { .. })));
+    assert!(matches!(
+        Model::new(&flipped, &mut s3m_core::TensorTable::new()),
+        Err(Error::Checksum { .. })
+    ));
 
     let v2 = edited(&f, "\"format_version\":\"1\"", "\"format_version\":\"2\"");
     assert!(matches!(
-        Model::new(&v2),
+        Model::new(&v2, &mut s3m_core::TensorTable::new()),
         Err(Error::FormatVersion {
             found: 2,
             supported: 1
@@ -156,25 +162,26 @@ fn damaged_files_name_what_is_wrong() {
 
     let missing = edited(&f, "decoder.classifier.bias", "decoder.classifiez.bias");
     assert_eq!(
-        name(Model::new(&missing).unwrap_err()),
+        name(Model::new(&missing, &mut s3m_core::TensorTable::new()).unwrap_err()),
         "decoder.classifier.bias"
     );
 
     // The classifier is [2 classes, 1 channel, 3, 3]; [1, 2, 3, 3] has as many elements.
     let reshaped = edited(&f, "\"shape\":[2,1,3,3]", "\"shape\":[1,2,3,3]");
-    let e = Model::new(&reshaped).unwrap_err();
+    let e = Model::new(&reshaped, &mut s3m_core::TensorTable::new()).unwrap_err();
     assert!(matches!(e, Error::TensorShape { .. }), "{e}");
     assert!(e.to_string().contains("[1, 2, 3, 3]"), "{e}");
 
     // The same weights under a config that needs fewer of them: the decoder's are left over.
-    Model::new(&with_config(&f, |_| {})).expect("rewriting the header alone changes nothing");
+    Model::new(&with_config(&f, |_| {}), &mut s3m_core::TensorTable::new())
+        .expect("rewriting the header alone changes nothing");
     let stereo_only = with_config(&f, |c| c["task"] = "stereoonly".into());
-    let e = Model::new(&stereo_only).unwrap_err();
+    let e = Model::new(&stereo_only, &mut s3m_core::TensorTable::new()).unwrap_err();
     assert!(matches!(e, Error::UnusedTensor { .. }), "{e}");
     // And one that needs more: a second GRU level's weights are absent.
     let deeper = with_config(&f, |c| c["update"]["gru_levels"] = 2.into());
     assert!(matches!(
-        Model::new(&deeper),
+        Model::new(&deeper, &mut s3m_core::TensorTable::new()),
         Err(Error::TensorMissing { .. })
     ));
 }
@@ -182,7 +189,8 @@ fn damaged_files_name_what_is_wrong() {
 #[test]
 fn wrong_inputs_are_errors() {
     let f = file(&micro());
-    let model = Model::new(&f).unwrap();
+    let mut table = s3m_core::TensorTable::new();
+    let model = Model::new(&f, &mut table).unwrap();
     let (w, h) = (40, 24);
     let rgb = vec![100u8; w * h * 3];
     let img = Image {

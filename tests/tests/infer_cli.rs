@@ -66,7 +66,8 @@ fn core_image(img: &RgbImage) -> Image<'_> {
 
 /// The core's disparity and labels on a pair, run here.
 fn core_outputs(file: &[u8], left: &RgbImage, right: &RgbImage) -> (Vec<f32>, Vec<u8>) {
-    let model = Model::new(file).unwrap();
+    let mut table = s3m_core::TensorTable::new();
+    let model = Model::new(file, &mut table).unwrap();
     let (w, h) = (left.width() as usize, left.height() as usize);
     let mut scratch = vec![0.0; model.scratch_len(h, w).unwrap()];
     let (mut d, mut l) = (vec![0.0; w * h], vec![0u8; w * h]);
@@ -137,7 +138,7 @@ fn infer_on_a_pair_writes_the_pictures_and_the_cores_disparity() {
     ] {
         assert!(stdout.contains(stage), "{stage} missing: {stdout}");
     }
-    let scratch = Model::new(&file)
+    let scratch = Model::new(&file, &mut s3m_core::TensorTable::new())
         .unwrap()
         .scratch_bytes(h as usize, w as usize)
         .unwrap();
@@ -207,7 +208,8 @@ fn inspect_prints_the_tensors_and_the_scratch_and_names_a_corrupt_file() {
         Precision::F16,
     );
     let file = std::fs::read(&model).unwrap();
-    let core = Model::new(&file).unwrap();
+    let mut table = s3m_core::TensorTable::new();
+    let core = Model::new(&file, &mut table).unwrap();
     let (ok, out, err) = s3m(&["inspect", s(&model)]);
     assert!(ok, "{err}");
     println!("$ s3m inspect tiny.safetensors\n{out}");

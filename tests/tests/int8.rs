@@ -153,9 +153,10 @@ fn int8_files_are_small_and_need_less_scratch() {
     let float = float_file(&cfg, 96);
     let q = quantised(&float, &calib(40, 72));
     assert!(q.len() * 3 < float.len(), "{} vs {}", q.len(), float.len());
+    let (mut ft, mut it) = (s3m_core::TensorTable::new(), s3m_core::TensorTable::new());
     let (f, i) = (
-        s3m_core::Model::new(&float).unwrap(),
-        s3m_core::Model::new(&q).unwrap(),
+        s3m_core::Model::new(&float, &mut ft).unwrap(),
+        s3m_core::Model::new(&q, &mut it).unwrap(),
     );
     let (fs, is) = (
         f.scratch_bytes(384, 1248).unwrap(),

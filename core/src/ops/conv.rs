@@ -60,7 +60,9 @@ pub fn conv2d(
         }
         for oy in 0..ho {
             for (j, &b) in b.iter().take(n).enumerate() {
-                acc.get_mut(j * wo..(j + 1) * wo).ok_or(Error::LAYOUT)?.fill(b);
+                acc.get_mut(j * wo..(j + 1) * wo)
+                    .ok_or(Error::LAYOUT)?
+                    .fill(b);
             }
             let mut ci = 0;
             for m in inputs {

@@ -115,7 +115,11 @@ impl Pyramid {
                     true => row.get(c as usize).copied().unwrap_or(0.0),
                     false => 0.0,
                 };
-                for (t, plane) in planes.chunks_exact_mut((h * w).max(1)).take(taps).enumerate() {
+                for (t, plane) in planes
+                    .chunks_exact_mut((h * w).max(1))
+                    .take(taps)
+                    .enumerate()
+                {
                     let c = base + t as f32 - r as f32;
                     let v = column(c) * (1.0 - frac) + column(c + 1.0) * frac;
                     if let Some(d) = plane.get_mut(p) {

@@ -53,7 +53,10 @@ pub fn halve_width(arena: &mut Arena, x: Map<f32>) -> Result<Map<f32>, Error> {
     }
     let (lo, dst) = arena.io(out)?;
     let src = view(lo, x)?;
-    for (i, o) in src.chunks_exact(x.w.max(1)).zip(dst.chunks_exact_mut(wo.max(1))) {
+    for (i, o) in src
+        .chunks_exact(x.w.max(1))
+        .zip(dst.chunks_exact_mut(wo.max(1)))
+    {
         for (o, &[a, b]) in o.iter_mut().zip(i.as_chunks::<2>().0) {
             *o = (a + b) / 2.0;
         }

@@ -169,7 +169,8 @@ fn against_s3m_infer(int8: bool) {
     let stream = std::fs::read(w.path("results.bin")).expect("results");
     let recs = tool::read_results(&stream).expect("results parse");
     assert_eq!(recs.iter().map(|r| r.header.id).collect::<Vec<_>>(), [0, 1]);
-    let model = s3m_core::Model::new(model_bytes(int8)).expect("model");
+    let mut table = s3m_core::TensorTable::new();
+    let model = s3m_core::Model::new(model_bytes(int8), &mut table).expect("model");
     for (i, rec) in recs.iter().enumerate() {
         let dir = w.path(&format!("image/{i:06}"));
         let written = tool::render(rec, model_bytes(int8), &left(&w, i), &dir).expect("render");
@@ -249,7 +250,8 @@ fn defmt_log_has_boot_frame_and_rejection_lines_and_the_loop_goes_on() {
     assert_eq!(w.run_image(&w.model, &[]), 1, "rejections give status 1");
 
     let log = w.log();
-    let model = s3m_core::Model::new(model_bytes(true)).unwrap();
+    let mut table = s3m_core::TensorTable::new();
+    let model = s3m_core::Model::new(model_bytes(true), &mut table).unwrap();
     let scratch = model.scratch_bytes(H as usize, W as usize).unwrap();
     let checksum = model.file().checksum();
     let expect = [
@@ -306,7 +308,7 @@ fn a_flipped_bit_in_the_weights_is_caught_at_boot() {
         std::fs::write(&path, &bad).unwrap();
         let _ = std::fs::remove_file(w.path("results.bin"));
         // The scratch as the image was built for the good file.
-        let scratch = s3m_core::Model::new(good)
+        let scratch = s3m_core::Model::new(good, &mut s3m_core::TensorTable::new())
             .unwrap()
             .scratch_len(H as usize, W as usize)
             .unwrap()
@@ -334,7 +336,7 @@ fn a_flipped_bit_in_the_weights_is_caught_at_boot() {
 #[test]
 fn a_scratch_that_does_not_fit_the_weights_refuses_to_boot() {
     let w = Work::new(true, 1);
-    let needed = s3m_core::Model::new(model_bytes(true))
+    let needed = s3m_core::Model::new(model_bytes(true), &mut s3m_core::TensorTable::new())
         .unwrap()
         .scratch_len(H as usize, W as usize)
         .unwrap();

@@ -25,7 +25,9 @@ pub fn random_model(preset: Preset, seed: u64, int8: bool) -> Result<Vec<u8>, St
     if !int8 {
         return Ok(float);
     }
-    let model = s3m_core::Model::new(&float).map_err(|e| format!("{preset} f32 file: {e}"))?;
+    let mut table = s3m_core::TensorTable::new();
+    let model =
+        s3m_core::Model::new(&float, &mut table).map_err(|e| format!("{preset} f32 file: {e}"))?;
     let mut ranges = Ranges::default();
     let mut scratch = Vec::new();
     for (i, shift) in [2u32, 5].into_iter().enumerate() {

@@ -528,7 +528,8 @@ impl Writer<'_> {
 
 /// The plan of a float file (what its config's int8 network is), from the core's walk.
 pub fn plan_of(float_file: &[u8]) -> Result<Plan, QuantError> {
-    let model = s3m_core::Model::new(float_file)
+    let mut table = s3m_core::TensorTable::new();
+    let model = s3m_core::Model::new(float_file, &mut table)
         .map_err(|e| QuantError::File(format!("the core refuses it: {e}")))?;
     plan::derive(&model).map_err(|e| match e {
         plan::PlanError::Unsupported(u) => QuantError::Unsupported(u),

@@ -49,8 +49,9 @@ pub fn int8_from_float(
     opts: &Options,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<Exported, CalibrationError> {
-    let model =
-        s3m_core::Model::new(float_file).map_err(|e| CalibrationError::Model(Box::new(e)))?;
+    let mut table = s3m_core::TensorTable::new();
+    let model = s3m_core::Model::new(float_file, &mut table)
+        .map_err(|e| CalibrationError::Model(Box::new(e)))?;
     let picked = calibration_frames(set, frames);
     if picked.is_empty() {
         return Err(CalibrationError::Empty(set.root().display().to_string()));

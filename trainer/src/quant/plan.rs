@@ -341,7 +341,8 @@ mod tests {
         edit(&mut cfg);
         let device = burn::tensor::Device::flex();
         let net = crate::model::network::S3mNet::new(&cfg, &device).unwrap();
-        derive(&Model::new(&export(&net, &VKITTI2, Precision::F32)).unwrap()).unwrap()
+        let file = export(&net, &VKITTI2, Precision::F32);
+        derive(&Model::new(&file, &mut s3m_core::TensorTable::new()).unwrap()).unwrap()
     }
 
     fn conv<'p>(plan: &'p Plan, name: &str) -> &'p Conv {
@@ -421,7 +422,9 @@ mod tests {
             let net =
                 crate::model::network::S3mNet::new(&cfg, &burn::tensor::Device::flex()).unwrap();
             let file = export(&net, &VKITTI2, Precision::F32);
-            let e = derive(&Model::new(&file).unwrap()).unwrap_err().to_string();
+            let e = derive(&Model::new(&file, &mut s3m_core::TensorTable::new()).unwrap())
+                .unwrap_err()
+                .to_string();
             assert!(e.contains(field), "{field}: {e}");
         }
     }

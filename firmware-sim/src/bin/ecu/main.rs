@@ -19,9 +19,9 @@
 mod semihosting;
 
 use core::sync::atomic::{AtomicUsize, Ordering};
+use s3m_core::TensorTable;
 use s3m_firmware_sim::frame::{ListLines, list_lines};
 use s3m_firmware_sim::singleton::Singleton;
-use s3m_core::TensorTable;
 use s3m_firmware_sim::{Buffers, Compiled, Counters, FileRead, IoError, Platform, exit};
 use semihosting::{File, MODE_READ, MODE_WRITE};
 
