@@ -388,6 +388,35 @@ mod tests {
     use super::*;
 
     #[test]
+    fn moves_bytes_as_copy_within_does_and_refuses_what_it_would_panic_on() {
+        for (src, dst) in [
+            (4..10, 0),
+            (4..10, 2),
+            (2..8, 5),
+            (0..6, 3),
+            (0..4, 12),
+            (3..3, 7),
+        ] {
+            let mut want: [u8; 16] = core::array::from_fn(|i| i as u8);
+            let mut got = want;
+            want.copy_within(src.clone(), dst);
+            move_bytes(&mut got, src, dst).unwrap();
+            assert_eq!(got, want);
+        }
+        let mut buf = [0u8; 16];
+        #[allow(clippy::reversed_empty_ranges)]
+        for (src, dst) in [
+            (4..17, 0),
+            (10..20, 0),
+            (0..8, 9),
+            (6..4, 0),
+            (0..4, usize::MAX),
+        ] {
+            assert_eq!(move_bytes(&mut buf, src, dst), Err(Error::LAYOUT));
+        }
+    }
+
+    #[test]
     fn keep_moves_a_result_below_its_temporaries() {
         let mut buf = [0.0f32; 16];
         let mut a = Arena::new(&mut buf, 4);

@@ -329,3 +329,17 @@ impl Arith for Int8 {
         Ok((logits, zero))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A zero point above 127 (refused when a file loads) saturates instead of panicking
+    /// in `clamp`, which asserts lo ≤ hi.
+    #[test]
+    fn the_output_rule_never_panics() {
+        assert_eq!(int8(0, 200, true), 127);
+        assert_eq!(int8(-500, 3, false), -128);
+        assert_eq!(int8(-500, 3, true), 3);
+    }
+}
