@@ -106,7 +106,10 @@ struct Geometry {
 
 /// out[ox] += Σ_kx taps[kx] · row[ox·s + kx − p] over the columns whose tap falls inside the
 /// row (the zero padding contributes nothing). Per output value the sum runs over input
-/// channels, then kernel rows, then kernel columns, in that order.
+/// channels, then kernel rows, then kernel columns, in that order. Inlined into conv2d's
+/// loops, as the optimiser did on its own before conv2d's checks grew it: as calls, it and
+/// `accumulate_row_3x1` cost the f32 forward 36 % more instructions.
+#[inline(always)]
 fn accumulate_row(out: &mut [f32], row: &[f32], taps: &[f32], g: &Geometry) {
     if let ([w0, w1, w2], 1, true) = (taps, g.stride, g.w >= 2 && out.len() == g.w) {
         return accumulate_row_3x1(out, row, [*w0, *w1, *w2]);
@@ -131,10 +134,13 @@ fn accumulate_row(out: &mut [f32], row: &[f32], taps: &[f32], g: &Geometry) {
             // Every stride-th input, as `step_by` would give them, but in a loop LLVM keeps in
             // registers (its `step_by` loop reloads the stride and bounds from the stack each
             // step, which made the strided convs' speed depend on stack addresses).
-            for (o, i) in dst.iter_mut().zip(src.chunks(stride)) {
-                if let Some(&i) = i.first() {
-                    *o += wv * i;
-                }
+            // Not a `zip`: its constructor divides by the chunk size (a panic path).
+            let mut inputs = src.chunks(stride);
+            for o in dst.iter_mut() {
+                let Some(&i) = inputs.next().and_then(|c| c.first()) else {
+                    break;
+                };
+                *o += wv * i;
             }
         }
     }
@@ -142,7 +148,9 @@ fn accumulate_row(out: &mut [f32], row: &[f32], taps: &[f32], g: &Geometry) {
 
 /// The 3-wide, stride-1 case (most of the network's convolutions) with the three taps fused
 /// into one pass: one store per output instead of three. The sum per output runs in the same
-/// order as the generic loop (kx = 0, 1, 2), so the result is bit-identical.
+/// order as the generic loop (kx = 0, 1, 2), so the result is bit-identical. Inlined for the
+/// reason `accumulate_row` is.
+#[inline(always)]
 fn accumulate_row_3x1(out: &mut [f32], row: &[f32], [w0, w1, w2]: [f32; 3]) {
     let n = out.len();
     let (Some(first), Some(&r0), Some(&r1)) = (out.first_mut(), row.first(), row.get(1)) else {

@@ -7,6 +7,8 @@
 
 /// out[x] += w0·row[x−1] + w1·row[x] + w2·row[x+1] for x in 1..n−1 (n = out.len() ≤
 /// row.len()); returns false, touching nothing, where the CPU lacks the instructions.
+/// Inlined into conv2d's loops with `ops::conv::accumulate_row_3x1`.
+#[inline(always)]
 pub fn row_3x1_interior(out: &mut [f32], row: &[f32], w: [f32; 3]) -> bool {
     #[cfg(target_arch = "x86_64")]
     if x86::available() && out.len() <= row.len() {
