@@ -8,6 +8,9 @@
 //! granule: the f32 network's is 4 (its maps are packed, as one `[f32]` stack), the int8
 //! network's 16 (`int8::ALIGN`). The buffer's start is 4-aligned and a granule is a multiple
 //! of 4, so every map can be viewed as a slice of its element type.
+//!
+//! Kernels split maps with `chunks_exact(n.max(1))`: `chunks_exact(0)` panics, and the map of an
+//! empty shape has an empty buffer, so both give no chunk.
 
 use crate::Error;
 use crate::net::TapData;
@@ -92,7 +95,7 @@ impl<T: Elem> Map<T> {
     /// Channels `first..first + n` as a map of their own (they are contiguous).
     pub fn channels(&self, first: usize, n: usize) -> Result<Self, Error> {
         if first + n > self.c {
-            return Err(Error::Layout);
+            return Err(Error::LAYOUT);
         }
         Ok(Self::new(
             self.off + first * self.plane() * size_of::<T>(),
@@ -109,13 +112,52 @@ impl<T: Elem> Map<T> {
 
 /// The elements of `m` inside `buf` (which starts at offset 0).
 pub fn view<T: Elem>(buf: &[u8], m: Map<T>) -> Result<&[T], Error> {
-    let bytes = buf.get(m.off..m.end()).ok_or(Error::Layout)?;
-    bytemuck::try_cast_slice(bytes).map_err(|_| Error::Layout)
+    let bytes = buf.get(m.off..m.end()).ok_or(Error::LAYOUT)?;
+    bytemuck::try_cast_slice(bytes).map_err(|_| Error::LAYOUT)
 }
 
 fn view_mut<T: Elem>(buf: &mut [u8], m: Map<T>) -> Result<&mut [T], Error> {
-    let bytes = buf.get_mut(m.off..m.end()).ok_or(Error::Layout)?;
-    bytemuck::try_cast_slice_mut(bytes).map_err(|_| Error::Layout)
+    let bytes = buf.get_mut(m.off..m.end()).ok_or(Error::LAYOUT)?;
+    bytemuck::try_cast_slice_mut(bytes).map_err(|_| Error::LAYOUT)
+}
+
+/// `dst.copy_from_slice(src)` without its panic: `Error::Layout` for different lengths.
+pub fn copy_slice<T: Copy>(dst: &mut [T], src: &[T]) -> Result<(), Error> {
+    if dst.len() != src.len() {
+        return Err(Error::LAYOUT);
+    }
+    dst.copy_from_slice(src);
+    Ok(())
+}
+
+/// `buf.copy_within(src, dst)` without its panics: `Error::Layout` out of range. The
+/// optimiser reassociates checks made beforehand and then keeps `copy_within`'s own (and its
+/// panic), so a move down runs inside the window from `dst`, to the window's start (nothing
+/// left to check), and a move up (no map moves up over itself) copies pieces of at most the
+/// distance, top first, each to bytes above it.
+fn move_bytes(buf: &mut [u8], src: core::ops::Range<usize>, dst: usize) -> Result<(), Error> {
+    if src.start > src.end {
+        return Err(Error::LAYOUT);
+    }
+    if dst <= src.start {
+        let window = buf.get_mut(dst..src.end).ok_or(Error::LAYOUT)?;
+        let from = window.get(src.start - dst..).ok_or(Error::LAYOUT)?.len();
+        window.copy_within(window.len() - from.., 0);
+        return Ok(());
+    }
+    let gap = dst - src.start;
+    let mut end = src.end;
+    while end > src.start {
+        let from = end.saturating_sub(gap).max(src.start);
+        let (lo, hi) = buf.split_at_mut_checked(end).ok_or(Error::LAYOUT)?;
+        let to = (from + gap - end)..(gap);
+        copy_slice(
+            hi.get_mut(to).ok_or(Error::LAYOUT)?,
+            lo.get(from..end).ok_or(Error::LAYOUT)?,
+        )?;
+        end = from;
+    }
+    Ok(())
 }
 
 /// The bytes below an output, the output, and a second output above it.
@@ -174,8 +216,8 @@ impl<'s> Arena<'s> {
             .and_then(|n| n.checked_mul(w))
             .and_then(|n| n.checked_mul(size_of::<T>()))
             .and_then(|n| self.aligned(n))
-            .ok_or(Error::Layout)?;
-        let end = self.top.checked_add(bytes).ok_or(Error::Layout)?;
+            .ok_or(Error::LAYOUT)?;
+        let end = self.top.checked_add(bytes).ok_or(Error::LAYOUT)?;
         if !self.planning && end > self.buf.len() {
             return Err(Error::ScratchTooSmall {
                 needed: end,
@@ -210,15 +252,12 @@ impl<'s> Arena<'s> {
     /// block's output outlives its temporaries.
     pub fn keep<T: Elem>(&mut self, mark: usize, m: Map<T>) -> Result<Map<T>, Error> {
         if m.off < mark || m.end() > self.top || !mark.is_multiple_of(self.granule) {
-            return Err(Error::Layout);
+            return Err(Error::LAYOUT);
         }
         if !self.planning && m.off != mark {
-            if m.end() > self.buf.len() {
-                return Err(Error::Layout);
-            }
-            self.buf.copy_within(m.off..m.end(), mark);
+            move_bytes(self.buf, m.off..m.end(), mark)?;
         }
-        self.top = mark + self.aligned(m.bytes()).ok_or(Error::Layout)?;
+        self.top = mark + self.aligned(m.bytes()).ok_or(Error::LAYOUT)?;
         Ok(m.at(mark))
     }
 
@@ -226,13 +265,10 @@ impl<'s> Arena<'s> {
     /// what lies between); returns how far (in bytes, a multiple of the granule) they moved.
     pub fn keep_span(&mut self, mark: usize, start: usize) -> Result<usize, Error> {
         if start < mark || start > self.top || !(start - mark).is_multiple_of(self.granule) {
-            return Err(Error::Layout);
+            return Err(Error::LAYOUT);
         }
         if !self.planning && start != mark {
-            if self.top > self.buf.len() {
-                return Err(Error::Layout);
-            }
-            self.buf.copy_within(start..self.top, mark);
+            move_bytes(self.buf, start..self.top, mark)?;
         }
         self.top -= start - mark;
         Ok(start - mark)
@@ -241,13 +277,10 @@ impl<'s> Arena<'s> {
     /// Copies `src` into `dst` (same length, any positions).
     pub fn copy<T: Elem>(&mut self, src: Map<T>, dst: Map<T>) -> Result<(), Error> {
         if src.len() != dst.len() {
-            return Err(Error::Layout);
+            return Err(Error::LAYOUT);
         }
         if !self.planning {
-            if src.end() > self.buf.len() || dst.end() > self.buf.len() {
-                return Err(Error::Layout);
-            }
-            self.buf.copy_within(src.off..src.end(), dst.off);
+            move_bytes(self.buf, src.off..src.end(), dst.off)?;
         }
         Ok(())
     }
@@ -268,7 +301,7 @@ impl<'s> Arena<'s> {
         f: impl Fn(T, U) -> T,
     ) -> Result<(), Error> {
         if dst.len() != src.len() {
-            return Err(Error::Layout);
+            return Err(Error::LAYOUT);
         }
         if !self.planning {
             let (d, s) = self.pair(dst, src)?;
@@ -292,10 +325,10 @@ impl<'s> Arena<'s> {
 
     /// Everything below `out` (where a kernel's inputs live, read with [`view`]) and `out`.
     pub fn io<T: Elem>(&mut self, out: Map<T>) -> Result<(&[u8], &mut [T]), Error> {
-        if out.end() > self.buf.len() {
-            return Err(Error::Layout);
-        }
-        let (lo, hi) = self.buf.split_at_mut(out.off);
+        let (lo, hi) = self
+            .buf
+            .split_at_mut_checked(out.off)
+            .ok_or(Error::LAYOUT)?;
         Ok((lo, view_mut(hi, out.at(0))?))
     }
 
@@ -305,11 +338,16 @@ impl<'s> Arena<'s> {
         out: Map<T>,
         tmp: Map<U>,
     ) -> Result<Io2<'_, T, U>, Error> {
-        if out.end() > tmp.off || tmp.end() > self.buf.len() {
-            return Err(Error::Layout);
+        if out.end() > tmp.off {
+            return Err(Error::LAYOUT);
         }
-        let (lo, hi) = self.buf.split_at_mut(out.off);
-        let (o, t) = hi.split_at_mut(tmp.off - out.off);
+        let (lo, hi) = self
+            .buf
+            .split_at_mut_checked(out.off)
+            .ok_or(Error::LAYOUT)?;
+        let (o, t) = hi
+            .split_at_mut_checked(tmp.off - out.off)
+            .ok_or(Error::LAYOUT)?;
         Ok((lo, view_mut(o, out.at(0))?, view_mut(t, tmp.at(0))?))
     }
 
@@ -327,17 +365,20 @@ impl<'s> Arena<'s> {
         dst: Map<T>,
         src: Map<U>,
     ) -> Result<(&mut [T], &[U]), Error> {
-        if dst.end() > self.buf.len() || src.end() > self.buf.len() {
-            return Err(Error::Layout);
-        }
         if src.end() <= dst.off {
-            let (lo, hi) = self.buf.split_at_mut(dst.off);
+            let (lo, hi) = self
+                .buf
+                .split_at_mut_checked(dst.off)
+                .ok_or(Error::LAYOUT)?;
             Ok((view_mut(hi, dst.at(0))?, view(lo, src)?))
         } else if dst.end() <= src.off {
-            let (lo, hi) = self.buf.split_at_mut(src.off);
+            let (lo, hi) = self
+                .buf
+                .split_at_mut_checked(src.off)
+                .ok_or(Error::LAYOUT)?;
             Ok((view_mut(lo, dst)?, view(hi, src.at(0))?))
         } else {
-            Err(Error::Layout)
+            Err(Error::LAYOUT)
         }
     }
 }
@@ -345,6 +386,35 @@ impl<'s> Arena<'s> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn moves_bytes_as_copy_within_does_and_refuses_what_it_would_panic_on() {
+        for (src, dst) in [
+            (4..10, 0),
+            (4..10, 2),
+            (2..8, 5),
+            (0..6, 3),
+            (0..4, 12),
+            (3..3, 7),
+        ] {
+            let mut want: [u8; 16] = core::array::from_fn(|i| i as u8);
+            let mut got = want;
+            want.copy_within(src.clone(), dst);
+            move_bytes(&mut got, src, dst).unwrap();
+            assert_eq!(got, want);
+        }
+        let mut buf = [0u8; 16];
+        #[allow(clippy::reversed_empty_ranges)]
+        for (src, dst) in [
+            (4..17, 0),
+            (10..20, 0),
+            (0..8, 9),
+            (6..4, 0),
+            (0..4, usize::MAX),
+        ] {
+            assert_eq!(move_bytes(&mut buf, src, dst), Err(Error::LAYOUT));
+        }
+    }
 
     #[test]
     fn keep_moves_a_result_below_its_temporaries() {
@@ -396,7 +466,7 @@ mod tests {
             })
         );
         // A map that starts at an odd byte cannot be viewed as i32: an error, not a panic.
-        assert_eq!(a.get(Map::<i32>::new(1, 1, 1, 2)), Err(Error::Layout));
-        assert_eq!(a.get(Map::<i8>::new(60, 1, 1, 8)), Err(Error::Layout));
+        assert_eq!(a.get(Map::<i32>::new(1, 1, 1, 2)), Err(Error::LAYOUT));
+        assert_eq!(a.get(Map::<i8>::new(60, 1, 1, 8)), Err(Error::LAYOUT));
     }
 }

@@ -23,7 +23,8 @@ fn the_trainer_reads_the_config_of_a_bundled_model_as_the_core_does() {
     let header = s3m_data::weights::Header::read(&path, &bytes).unwrap();
     let text = header.meta("config").unwrap();
     let cfg: ModelConfig = serde_json::from_str(text).unwrap_or_else(|e| panic!("{e}"));
-    let core = s3m_core::Model::new(&bytes).unwrap();
+    let mut table = s3m_core::TensorTable::new();
+    let core = s3m_core::Model::new(&bytes, &mut table).unwrap();
     assert_eq!(&cfg.net, core.config());
     assert_eq!(cfg.preset, "edge");
     // And back: what the trainer writes, it reads.

@@ -413,7 +413,7 @@ fn run_export(a: &ExportArgs) -> Result<(), Failure> {
         }
         let bytes = std::fs::read(f).map_err(|e| format!("{}: {e}", f.display()))?;
         // Refused before calibrating, as inspect and infer refuse it.
-        s3m_core::Model::new(&bytes)
+        s3m_core::Model::new(&bytes, &mut s3m_core::TensorTable::new())
             .map_err(|e| format!("{}: not a weight file the core accepts: {e}", f.display()))?;
         return export_int8(a, &bytes, &f.display().to_string());
     }

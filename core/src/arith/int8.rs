@@ -50,7 +50,8 @@ enum Kind {
 /// The int8 output rule: `clamp(v + z_out, lo, 127)`, lo = z_out after a ReLU, else −128.
 fn int8(v: i64, z_out: i32, relu: bool) -> i8 {
     let lo = if relu { z_out } else { -128 };
-    v.saturating_add(z_out.into()).clamp(lo.into(), 127) as i8
+    // max/min, not clamp: clamp panics for lo > 127 (the scheme's checks exclude it).
+    v.saturating_add(z_out.into()).max(lo.into()).min(127) as i8
 }
 
 /// Conv `name`'s integers over `cin` input channels, every value checked (also when
@@ -326,5 +327,19 @@ impl Arith for Int8 {
             name: name.join("zero"),
         })?;
         Ok((logits, zero))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A zero point above 127 (refused when a file loads) saturates instead of panicking
+    /// in `clamp`, which asserts lo ≤ hi.
+    #[test]
+    fn the_output_rule_never_panics() {
+        assert_eq!(int8(0, 200, true), 127);
+        assert_eq!(int8(-500, 3, false), -128);
+        assert_eq!(int8(-500, 3, true), 3);
     }
 }

@@ -7,18 +7,20 @@ use crate::Error;
 use crate::arena::{Arena, Elem, Map};
 use crate::arith::{Arith, Conv, Feat, QuantOp};
 use crate::config::{BlockKind, Norm};
+use crate::error::Site;
 use crate::file::{Reads, Tensor, WeightFile};
 use crate::name::Name;
 use crate::net::{Observer, Stage};
 
 /// What every stage of the forward pass works with: the weights, the scratch stack, which
-/// tensors were read (so loading can refuse a file with weights the config does not use) and
-/// the caller's observer.
+/// tensors were read (so loading can refuse a file with weights the config does not use),
+/// the caller's observer, and where the pass is (for [`Error::Layout`]).
 pub struct Ctx<'f, 's, 'o> {
     pub file: &'f WeightFile<'f>,
     pub arena: Arena<'s>,
     reads: Reads,
     observer: &'o mut dyn Observer,
+    site: Site,
 }
 
 impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
@@ -28,15 +30,30 @@ impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
             arena,
             reads: Reads::default(),
             observer,
+            site: Site {
+                stage: None,
+                layer: Name::new(),
+            },
         }
     }
 
     pub fn stage(&mut self, stage: Stage) {
+        self.site.stage = Some(stage);
         self.observer.stage(stage);
+    }
+
+    /// `e` with the stage and last named layer of the pass filled in, if it is a layout
+    /// violation not yet located (kernels know neither).
+    pub fn locate(&self, e: Error) -> Error {
+        match e {
+            Error::Layout(Site { stage: None, .. }) => Error::Layout(self.site),
+            e => e,
+        }
     }
 
     /// Hands layer `name`'s output `m` to an observer that wants taps (docs/int8-scheme.md).
     pub fn tap<T: Elem>(&mut self, name: &Name, m: Map<T>) -> Result<(), Error> {
+        self.site.layer = *name;
         if self.arena.planning() || !self.observer.wants_taps() {
             return Ok(());
         }
@@ -53,6 +70,7 @@ impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
 
     /// The tensor `name` of exactly `shape`, marked as read.
     pub fn tensor(&mut self, name: &Name, shape: &[usize]) -> Result<Tensor<'f>, Error> {
+        self.site.layer = *name;
         self.reads.tensor(self.file, name, shape)
     }
 
@@ -165,4 +183,57 @@ pub fn resnet_block<A: Arith>(
     }
     let s = shortcut::<A>(ctx, name, x, (cout, stride), (false, Norm::Batch))?;
     join::<A>(ctx, name, mark, s, y)
+}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use super::*;
+    use crate::Model;
+    use crate::error::Site;
+    use crate::file::TensorTable;
+    use std::string::ToString;
+
+    fn bundled(name: &str) -> std::vec::Vec<u8> {
+        let path = std::format!("{}/../models/{name}", env!("CARGO_MANIFEST_DIR"));
+        std::fs::read(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
+    }
+
+    #[test]
+    fn layout_errors_carry_the_stage_and_layer() {
+        let bytes = bundled("edge-synthetic-int8.safetensors");
+        let mut table = TensorTable::new();
+        let file = WeightFile::parse(&bytes, &mut table).unwrap();
+        let mut quiet = ();
+        let mut ctx = Ctx::new(&file, Arena::planner(4), &mut quiet);
+        assert_eq!(ctx.locate(Error::LAYOUT), Error::LAYOUT);
+        ctx.stage(Stage::Decoder);
+        let layer = Name::from("decoder.nodes.3.conv1");
+        ctx.tap(&layer, Map::<f32>::new(0, 1, 1, 1)).unwrap();
+        let site = Site {
+            stage: Some(Stage::Decoder),
+            layer,
+        };
+        assert_eq!(ctx.locate(Error::LAYOUT), Error::Layout(site));
+        // Located once, where it happened; other errors pass through.
+        ctx.stage(Stage::Output);
+        assert_eq!(ctx.locate(Error::Layout(site)), Error::Layout(site));
+        assert_eq!(ctx.locate(Error::NoClasses), Error::NoClasses);
+        assert_eq!(
+            Error::Layout(site).to_string(),
+            "internal scratch layout violated (a defect of s3m-core) in stage Decoder at layer \
+             `decoder.nodes.3.conv1`"
+        );
+    }
+
+    /// `Model::new` keeps only small values on the stack: the 70 KiB table is the caller's.
+    #[test]
+    fn a_model_is_small_and_its_table_is_borrowed() {
+        assert!(size_of::<TensorTable>() > 64 * 1024);
+        assert!(size_of::<Model>() <= 2048, "{} B", size_of::<Model>());
+        let bytes = bundled("edge-synthetic-f16.safetensors");
+        let mut table = TensorTable::new();
+        let model = Model::new(&bytes, &mut table).unwrap();
+        assert!(model.file().tensor_count() > 100);
+    }
 }
