@@ -13,7 +13,12 @@ use std::path::Path;
 /// there is no agreed scaling to 8 bits, and such a file is usually a ground-truth map passed
 /// where an image belongs.
 pub fn read_rgb(path: &Path) -> Result<RgbImage, DataError> {
-    match decode(path)? {
+    decode_rgb(path, &read_file(path)?)
+}
+
+/// [`read_rgb`] of bytes already read from `path` (which only names them in errors).
+pub(crate) fn decode_rgb(path: &Path, bytes: &[u8]) -> Result<RgbImage, DataError> {
+    match decode(path, bytes)? {
         DynamicImage::ImageRgb8(img) => Ok(img),
         img @ (DynamicImage::ImageLuma8(_)
         | DynamicImage::ImageLumaA8(_)
@@ -24,7 +29,11 @@ pub fn read_rgb(path: &Path) -> Result<RgbImage, DataError> {
 
 /// Reads a 16-bit single-channel PNG: (width, height, row-major values).
 pub fn read_png_u16(path: &Path) -> Result<(u32, u32, Vec<u16>), DataError> {
-    match decode(path)? {
+    decode_png_u16(path, &read_file(path)?)
+}
+
+pub(crate) fn decode_png_u16(path: &Path, bytes: &[u8]) -> Result<(u32, u32, Vec<u16>), DataError> {
+    match decode(path, bytes)? {
         DynamicImage::ImageLuma16(img) => Ok((img.width(), img.height(), img.into_raw())),
         img => Err(bit_depth(path, "16-bit grayscale PNG", &img)),
     }
@@ -32,7 +41,12 @@ pub fn read_png_u16(path: &Path) -> Result<(u32, u32, Vec<u16>), DataError> {
 
 /// Reads an 8-bit single-channel PNG (label ids): (width, height, row-major values).
 pub fn read_png_u8_gray(path: &Path) -> Result<(u32, u32, Vec<u8>), DataError> {
-    match decode(path)? {
+    decode_png_u8_gray(path, &read_file(path)?)
+}
+
+/// [`read_png_u8_gray`] of bytes already read from `path` (which only names them in errors).
+pub fn decode_png_u8_gray(path: &Path, bytes: &[u8]) -> Result<(u32, u32, Vec<u8>), DataError> {
+    match decode(path, bytes)? {
         DynamicImage::ImageLuma8(img) => Ok((img.width(), img.height(), img.into_raw())),
         img => Err(bit_depth(path, "8-bit grayscale PNG", &img)),
     }
@@ -40,7 +54,12 @@ pub fn read_png_u8_gray(path: &Path) -> Result<(u32, u32, Vec<u8>), DataError> {
 
 /// Reads a KITTI disparity PNG: uint16 holding disparity·256, 0 = no ground truth.
 pub fn read_kitti_disparity(path: &Path) -> Result<Disparity, DataError> {
-    let (w, h, raw) = read_png_u16(path)?;
+    decode_kitti_disparity(path, &read_file(path)?)
+}
+
+/// [`read_kitti_disparity`] of bytes already read from `path` (which only names them in errors).
+pub fn decode_kitti_disparity(path: &Path, bytes: &[u8]) -> Result<Disparity, DataError> {
+    let (w, h, raw) = decode_png_u16(path, bytes)?;
     Ok(Disparity::from_pixels(
         w,
         h,
@@ -48,8 +67,11 @@ pub fn read_kitti_disparity(path: &Path) -> Result<Disparity, DataError> {
     ))
 }
 
-fn decode(path: &Path) -> Result<DynamicImage, DataError> {
-    let bytes = std::fs::read(path).map_err(|e| DataError::io(path, e))?;
+pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, DataError> {
+    std::fs::read(path).map_err(|e| DataError::io(path, e))
+}
+
+fn decode(path: &Path, bytes: &[u8]) -> Result<DynamicImage, DataError> {
     let decode_error = |e: image::ImageError| DataError::Decode {
         path: path.into(),
         message: e.to_string(),

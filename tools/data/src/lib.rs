@@ -30,14 +30,19 @@ pub use error::DataError;
 pub use files::FileSet;
 pub use flyingthings::{FlyingThings3d, Pass};
 pub use format::{Format, UnknownFormat};
-pub use image_file::{read_kitti_disparity, read_png_u8_gray, read_png_u16, read_rgb};
+pub use image_file::{
+    decode_kitti_disparity, decode_png_u8_gray, read_kitti_disparity, read_png_u8_gray,
+    read_png_u16, read_rgb,
+};
 pub use kitti::{DisparityMap, Kitti2012, Kitti2015, open_kitti2015_noc};
 pub use list::ListFile;
 pub use middlebury::Middlebury;
-pub use pfm::{read_pfm, read_pfm_disparity};
+pub use pfm::{decode_pfm_disparity, read_pfm, read_pfm_disparity};
 pub use sample::{Disparity, GroundTruth, Labels, Sample};
 pub use summary::Summary;
-pub use vkitti2::{DEFAULT_BASELINE_M, DEFAULT_FOCAL_PX, Vkitti2};
+pub use vkitti2::{
+    DEFAULT_BASELINE_M, DEFAULT_FOCAL_PX, Vkitti2, decode_depth_disparity, decode_vkitti2_labels,
+};
 
 use std::path::Path;
 

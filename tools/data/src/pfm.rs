@@ -4,12 +4,16 @@
 //! tokens, then exactly one whitespace byte and the float32 data. A negative scale means
 //! little-endian, positive big-endian; rows are stored bottom to top.
 
+use super::image_file::read_file;
 use super::{DataError, Disparity};
 use std::path::Path;
 
 /// Reads channel 0 of a PFM, rows top to bottom: (width, height, values).
 pub fn read_pfm(path: &Path) -> Result<(u32, u32, Vec<f32>), DataError> {
-    let bytes = std::fs::read(path).map_err(|e| DataError::io(path, e))?;
+    decode_pfm(path, &read_file(path)?)
+}
+
+fn decode_pfm(path: &Path, bytes: &[u8]) -> Result<(u32, u32, Vec<f32>), DataError> {
     let header = |message: String| DataError::format(path, format!("bad PFM header: {message}"));
     let mut pos = 0;
     let mut tokens = [""; 4];
@@ -17,7 +21,7 @@ pub fn read_pfm(path: &Path) -> Result<(u32, u32, Vec<f32>), DataError> {
         .into_iter()
         .enumerate()
     {
-        tokens[i] = next_token(&bytes, &mut pos)
+        tokens[i] = next_token(bytes, &mut pos)
             .ok_or_else(|| header(format!("missing or non-ASCII {what}")))?;
     }
     let [magic, width, height, scale] = tokens;
@@ -79,7 +83,12 @@ pub fn read_pfm(path: &Path) -> Result<(u32, u32, Vec<f32>), DataError> {
 /// Reads a PFM disparity map; infinite, NaN and non-positive values (Middlebury marks unknown
 /// pixels with inf) are no ground truth.
 pub fn read_pfm_disparity(path: &Path) -> Result<Disparity, DataError> {
-    let (w, h, values) = read_pfm(path)?;
+    decode_pfm_disparity(path, &read_file(path)?)
+}
+
+/// [`read_pfm_disparity`] of bytes already read from `path` (which only names them in errors).
+pub fn decode_pfm_disparity(path: &Path, bytes: &[u8]) -> Result<Disparity, DataError> {
+    let (w, h, values) = decode_pfm(path, bytes)?;
     Ok(Disparity::from_pixels(
         w,
         h,

@@ -3,8 +3,9 @@
 //! Ids are indices into [`VKITTI2`] looked up by class *name*, so they stay the same whatever
 //! order a copy's `colors.txt` lists the classes in; `Undefined` becomes [`IGNORE`].
 
+use crate::image_file::{decode_rgb, read_file};
 use crate::text::{data_lines, field, read_text};
-use crate::{DataError, Labels, read_rgb};
+use crate::{DataError, Labels};
 use s3m_core::classes::{IGNORE, VKITTI2, VKITTI2_UNDEFINED};
 use std::path::Path;
 
@@ -64,7 +65,12 @@ impl ColorTable {
 
     /// Reads a colour-coded `classgt_*.png` into ids; a colour without a class is an error.
     pub(crate) fn read_labels(&self, path: &Path) -> Result<Labels, DataError> {
-        let img = read_rgb(path)?;
+        self.decode_labels(path, &read_file(path)?)
+    }
+
+    /// [`ColorTable::read_labels`] of bytes already read from `path`.
+    fn decode_labels(&self, path: &Path, bytes: &[u8]) -> Result<Labels, DataError> {
+        let img = decode_rgb(path, bytes)?;
         let mut ids = Vec::with_capacity(img.len() / 3);
         for (x, y, p) in img.enumerate_pixels() {
             let Some(&(_, id)) = self.entries.iter().find(|(c, _)| *c == p.0) else {
@@ -83,6 +89,12 @@ impl ColorTable {
             ids,
         })
     }
+}
+
+/// A `classSegmentation` PNG of bytes already read from `path` (which only names them in
+/// errors) as ids, by the documented colours (those of a variation without `colors.txt`).
+pub fn decode_vkitti2_labels(path: &Path, bytes: &[u8]) -> Result<Labels, DataError> {
+    ColorTable::vkitti2().decode_labels(path, bytes)
 }
 
 /// The id a class of [`VKITTI2`] is trained as.

@@ -5,9 +5,10 @@
 //! fixed). Where a file is absent the dataset's published values are used. The product is taken
 //! in f32 as (f·B)·100, so the defaults give 38623.027 (38623.03 rounded).
 
+use super::super::image_file::{decode_png_u16, read_file};
 use super::super::paths::child_ci;
 use super::super::text::{data_lines, field, read_text};
-use super::super::{DataError, Disparity, read_png_u16};
+use super::super::{DataError, Disparity};
 use std::path::Path;
 
 /// Focal length of vKITTI2's cameras in pixels.
@@ -35,7 +36,17 @@ pub(crate) fn read_depth_disparity(
     path: &Path,
     focal_baseline_cm: f32,
 ) -> Result<Disparity, DataError> {
-    let (w, h, cm) = read_png_u16(path)?;
+    decode_depth_disparity(path, &read_file(path)?, focal_baseline_cm)
+}
+
+/// [`Vkitti2`](super::Vkitti2)'s depth PNG of bytes already read from `path` (which only names
+/// them in errors) as disparity, with `focal_baseline_cm` = f·B·100.
+pub fn decode_depth_disparity(
+    path: &Path,
+    bytes: &[u8],
+    focal_baseline_cm: f32,
+) -> Result<Disparity, DataError> {
+    let (w, h, cm) = decode_png_u16(path, bytes)?;
     let disparity = |cm: u16| (cm != 0 && cm != FAR_CM).then(|| focal_baseline_cm / cm as f32);
     Ok(Disparity::from_pixels(w, h, cm.into_iter().map(disparity)))
 }

@@ -9,8 +9,9 @@ mod colors;
 mod depth;
 
 pub(crate) use colors::ColorTable;
+pub use colors::decode_vkitti2_labels;
 pub(crate) use depth::read_depth_disparity;
-pub use depth::{DEFAULT_BASELINE_M, DEFAULT_FOCAL_PX};
+pub use depth::{DEFAULT_BASELINE_M, DEFAULT_FOCAL_PX, decode_depth_disparity};
 
 use super::DataError;
 use super::files::{DisparityFile, Entry, FileSet, LabelFile};
