@@ -92,11 +92,12 @@ impl ResultHeader {
         })
     }
 
-    /// Payload bytes after the header.
+    /// Payload bytes after the header (`None` on overflow).
     pub fn payload_len(&self) -> Option<usize> {
         let n = (self.width as usize).checked_mul(self.height as usize)?;
         let d = if self.flags & HAS_DISPARITY != 0 {
-            4 * n
+            // Checked: 2^31 × 2^31 pixels would otherwise wrap to an empty payload.
+            n.checked_mul(4)?
         } else {
             0
         };
@@ -221,6 +222,13 @@ mod tests {
         assert_eq!(r.payload_len(), Some(50));
         assert_eq!(frame_len(96, 64), Some(16 + 96 * 64 * 6));
         assert_eq!(frame_len(usize::MAX, 2), None);
+        let huge = ResultHeader {
+            width: 1 << 31,
+            height: 1 << 31,
+            flags: HAS_DISPARITY,
+            ..r
+        };
+        assert_eq!(huge.payload_len(), None);
     }
 
     #[test]
