@@ -118,7 +118,9 @@ pub struct ResultRecord<'a> {
 impl ResultRecord<'_> {
     /// The disparity as values (the bytes need not be aligned).
     pub fn disparity_at(&self, i: usize) -> Option<f32> {
-        let b = self.disparity?.get(4 * i..4 * i + 4)?;
+        // Checked: any index is a question, and one past 2^62 has no value either.
+        let at = i.checked_mul(4)?;
+        let b = self.disparity?.get(at..at.checked_add(4)?)?;
         Some(f32::from_le_bytes(b.try_into().ok()?))
     }
 }
@@ -268,6 +270,8 @@ mod tests {
             ]
         );
         assert_eq!(records(&s).count(), 3, "nothing after the cut record");
+        let first = records(&s).next().unwrap().unwrap();
+        assert_eq!(first.disparity_at(usize::MAX), None);
     }
 
     #[test]
