@@ -10,10 +10,14 @@ if [ "${free_mb:-0}" -lt 4096 ]; then
     echo "warning: only ${free_mb} MB free on ${mount}; a cold test run writes about 2.2 GB under target/" >&2
 fi
 cargo fmt --all -- --check
+cargo fmt --manifest-path fuzz/Cargo.toml -- --check
 # firmware-sim (the no_std image's logic) and its host build first: the ECU tests of
 # firmware-sim/tool (in the main run) reuse this build of the host image.
 CARGO_TARGET_DIR=target/ecu-host cargo test "${ECU_CRATES[@]}"
 cargo test "${MAIN_CRATES[@]}"
+# The fuzz targets' committed corpora through the targets' bodies, on stable and without
+# libFuzzer (fuzz/README.md): a workspace of its own, built in a target folder of its own.
+CARGO_TARGET_DIR=target/fuzz cargo test --manifest-path fuzz/Cargo.toml --no-default-features --locked
 bash scripts/audit-no-std.sh
 bash firmware-sim/canary.sh
 # The image end to end (host build, and the aarch64 image under QEMU where they install).
