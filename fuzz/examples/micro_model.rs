@@ -71,7 +71,7 @@ fn build(tensors: &[(String, Vec<usize>)]) -> Vec<u8> {
         );
     }
     let mut text = Value::Object(header).to_string();
-    while (8 + text.len()) % 8 != 0 {
+    while !(8 + text.len()).is_multiple_of(8) {
         text.push(' ');
     }
     let mut file = (text.len() as u64).to_le_bytes().to_vec();

@@ -155,8 +155,8 @@ pub fn edited(data: &[u8]) -> Option<(Vec<u8>, bool)> {
         let end = text.len().min(at + usize::from(*remove));
         text.splice(at..end, insert.iter().copied());
     }
-    // Padded to 8 as the exporters do (the reader does not require it).
-    while (8 + text.len()) % 8 != 0 {
+    // Padded to 8, as the exporters do.
+    while !(8 + text.len()).is_multiple_of(8) {
         text.push(b' ');
     }
     let mut file = (text.len() as u64).to_le_bytes().to_vec();
