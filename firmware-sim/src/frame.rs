@@ -92,11 +92,12 @@ impl ResultHeader {
         })
     }
 
-    /// Payload bytes after the header.
+    /// Payload bytes after the header (`None` on overflow).
     pub fn payload_len(&self) -> Option<usize> {
         let n = (self.width as usize).checked_mul(self.height as usize)?;
         let d = if self.flags & HAS_DISPARITY != 0 {
-            4 * n
+            // Checked: 2^31 × 2^31 pixels would otherwise wrap to an empty payload.
+            n.checked_mul(4)?
         } else {
             0
         };
@@ -117,7 +118,9 @@ pub struct ResultRecord<'a> {
 impl ResultRecord<'_> {
     /// The disparity as values (the bytes need not be aligned).
     pub fn disparity_at(&self, i: usize) -> Option<f32> {
-        let b = self.disparity?.get(4 * i..4 * i + 4)?;
+        // Checked: any index is a question, and one past 2^62 has no value either.
+        let at = i.checked_mul(4)?;
+        let b = self.disparity?.get(at..at.checked_add(4)?)?;
         Some(f32::from_le_bytes(b.try_into().ok()?))
     }
 }
@@ -221,6 +224,13 @@ mod tests {
         assert_eq!(r.payload_len(), Some(50));
         assert_eq!(frame_len(96, 64), Some(16 + 96 * 64 * 6));
         assert_eq!(frame_len(usize::MAX, 2), None);
+        let huge = ResultHeader {
+            width: 1 << 31,
+            height: 1 << 31,
+            flags: HAS_DISPARITY,
+            ..r
+        };
+        assert_eq!(huge.payload_len(), None);
     }
 
     #[test]
@@ -260,6 +270,8 @@ mod tests {
             ]
         );
         assert_eq!(records(&s).count(), 3, "nothing after the cut record");
+        let first = records(&s).next().unwrap().unwrap();
+        assert_eq!(first.disparity_at(usize::MAX), None);
     }
 
     #[test]
