@@ -85,6 +85,15 @@ fn infer_pair(training: &Path, out: &Path, extra: &[&str]) -> Output {
     s3m(&args)
 }
 
+/// A `width`×`height` pair of one colour in `dir`: (left, right).
+fn uniform_pair(dir: &Path, width: u32, height: u32) -> (PathBuf, PathBuf) {
+    let img = image::RgbImage::from_pixel(width, height, image::Rgb([90, 120, 60]));
+    let (left, right) = (dir.join("l.png"), dir.join("r.png"));
+    img.save(&left).unwrap();
+    img.save(&right).unwrap();
+    (left, right)
+}
+
 /// Runs `args` with stdout a pipe whose reader is gone before anything is written.
 fn with_closed_stdout(args: &[&str]) -> (Output, String) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_s3m"))
@@ -264,10 +273,7 @@ fn an_output_folder_that_cannot_be_used_is_refused_before_the_work() {
 #[test]
 fn a_pair_too_large_for_the_memory_is_refused_with_how_much_and_how_to_need_less() {
     let dir = tempfile::tempdir().unwrap();
-    let img = image::RgbImage::from_pixel(4000, 3000, image::Rgb([90, 120, 60]));
-    let (left, right) = (dir.path().join("l.png"), dir.path().join("r.png"));
-    img.save(&left).unwrap();
-    img.save(&right).unwrap();
+    let (left, right) = uniform_pair(dir.path(), 4000, 3000);
     let res = dir.path().join("res");
     // 921 MiB of int8 scratch at 4000x3000, under a 600 MiB address-space limit.
     let r = Command::new("bash")
@@ -301,10 +307,7 @@ fn a_pair_too_large_for_the_memory_is_refused_with_how_much_and_how_to_need_less
 #[test]
 fn a_pair_smaller_than_the_networks_stride_is_warned_about() {
     let dir = tempfile::tempdir().unwrap();
-    let img = image::RgbImage::from_pixel(1, 1, image::Rgb([90, 120, 60]));
-    let (left, right) = (dir.path().join("l.png"), dir.path().join("r.png"));
-    img.save(&left).unwrap();
-    img.save(&right).unwrap();
+    let (left, right) = uniform_pair(dir.path(), 1, 1);
     let res = dir.path().join("res");
     let r = s3m(&[
         "infer",
