@@ -1,8 +1,9 @@
 //! Kernel micro-benchmarks (`cargo bench -p s3m-core`): the f32 and int8 3×3 convolutions at
 //! edge's 1/4 level of a 640×192 frame (64 → 64 channels, 48×160), the int8 one on its AVX2
-//! and its portable kernel, and the bilinear resize that hands GRU states between levels.
+//! and its portable kernel, and the bilinear resize that hands GRU states between levels. The convs report MAC/s
+//! (criterion's elements/s), to set beside the peak that `s3m bench` measures.
 
-use criterion::{Criterion, black_box, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, black_box, criterion_group, criterion_main};
 use s3m_core::Shape;
 use s3m_core::arena::Arena;
 use s3m_core::file::{DType, Tensor};
@@ -13,6 +14,8 @@ use s3m_core::ops::resize::bilinear;
 const C: usize = 64;
 const H: usize = 48;
 const W: usize = 160;
+/// Multiply-accumulates of one 3×3 conv call.
+const MACS: u64 = (C * C * 9 * H * W) as u64;
 
 /// Deterministic bytes (an LCG), so every run times the same data.
 fn bytes(n: usize, seed: u64) -> Vec<u8> {
@@ -47,13 +50,17 @@ fn f32_conv(c: &mut Criterion) {
         tensor("b", DType::F32, &[C], &b),
     );
     let mut scratch = vec![0.5f32; 3 * C * H * W];
-    c.bench_function("conv3x3 f32 64->64 48x160", |bench| {
+    let mut g = c.benchmark_group("conv3x3 f32");
+    // Elements per second are MACs per second: compare them with `s3m bench`'s peak line.
+    g.throughput(Throughput::Elements(MACS));
+    g.bench_function("64->64 48x160", |bench| {
         bench.iter(|| {
             let mut arena = Arena::new(&mut scratch, 4);
             let x = arena.alloc::<f32>(C, H, W).unwrap();
             black_box(conv2d(&mut arena, &[x], &weight, Some(&bias), 1).unwrap());
         })
     });
+    g.finish();
     c.bench_function("bilinear f32 64ch 24x80->48x160", |bench| {
         bench.iter(|| {
             let mut arena = Arena::new(&mut scratch, 4);
@@ -90,11 +97,13 @@ fn int8_conv(c: &mut Criterion) {
     let input = bytes(C * H * W, 3);
     let mut scratch = vec![0.0f32; 2 * C * H * W];
     let rule = |v: i64| (v - 128).clamp(-128, 127) as i8;
+    let mut g = c.benchmark_group("conv3x3 int8");
+    g.throughput(Throughput::Elements(MACS));
     for (name, portable) in [
-        ("conv3x3 int8 64->64 48x160 (SIMD where available)", false),
-        ("conv3x3 int8 64->64 48x160 (portable)", true),
+        ("64->64 48x160 (SIMD where available)", false),
+        ("64->64 48x160 (portable)", true),
     ] {
-        c.bench_function(name, |bench| {
+        g.bench_function(name, |bench| {
             bench.iter(|| {
                 let mut arena = Arena::new(&mut scratch, s3m_core::int8::ALIGN);
                 let x = arena.alloc::<i8>(C, H, W).unwrap();
@@ -105,6 +114,7 @@ fn int8_conv(c: &mut Criterion) {
             })
         });
     }
+    g.finish();
 }
 
 criterion_group!(benches, f32_conv, int8_conv);

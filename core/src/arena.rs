@@ -170,6 +170,8 @@ pub struct Arena<'s> {
     high: usize,
     granule: usize,
     planning: bool,
+    /// Multiply-accumulates of the convolutions run (or planned) in this arena.
+    macs: u64,
 }
 
 impl<'s> Arena<'s> {
@@ -181,6 +183,7 @@ impl<'s> Arena<'s> {
             high: 0,
             granule,
             planning: true,
+            macs: 0,
         }
     }
 
@@ -192,7 +195,19 @@ impl<'s> Arena<'s> {
             high: 0,
             granule,
             planning: false,
+            macs: 0,
         }
+    }
+
+    /// Counts a convolution's multiply-accumulates (the figure `s3m bench`'s GMAC/s divide).
+    pub fn count_macs(&mut self, dims: &[usize]) {
+        let n = dims.iter().fold(1u64, |a, &d| a.saturating_mul(d as u64));
+        self.macs = self.macs.saturating_add(n);
+    }
+
+    /// The multiply-accumulates counted so far.
+    pub fn macs(&self) -> u64 {
+        self.macs
     }
 
     /// In planning mode kernels return right after allocating their outputs.

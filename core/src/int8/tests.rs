@@ -318,6 +318,11 @@ fn a_stereo_file_loads_runs_and_taps_every_layer_in_order() {
     let bytes = model.scratch_bytes(h, w).unwrap();
     assert_eq!(r.stats.scratch_high_water, bytes);
     assert_eq!(model.scratch_len(h, w).unwrap() * 4, bytes);
+    let macs = model.conv_macs(h, w).unwrap();
+    assert_eq!(r.stats.conv_macs, macs);
+    // The network runs on the input padded to 64×96; at twice its sides, four times the MACs.
+    assert_eq!(model.conv_macs(64, 96).unwrap(), macs);
+    assert_eq!(model.conv_macs(128, 192).unwrap(), 4 * macs);
     // Disparity written (q/2^16 of an i32: finite), logits and labels left alone.
     assert!(r.disparity.iter().all(|d| d.is_finite()));
     assert!(

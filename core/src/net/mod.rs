@@ -92,6 +92,8 @@ pub struct Outputs<'o> {
 pub struct Stats {
     /// Most scratch bytes in use at any time (equals `Model::scratch_bytes`).
     pub scratch_high_water: usize,
+    /// Multiply-accumulates its convolutions ran (equals `Model::conv_macs`).
+    pub conv_macs: u64,
 }
 
 /// A validated weight file, ready to run: f32 and f16 files run the float arithmetic, int8
@@ -146,7 +148,14 @@ impl<'a> Model<'a> {
     /// Exact scratch size in bytes for an input of `height` × `width` (for int8 files a
     /// multiple of 16).
     pub fn scratch_bytes(&self, height: usize, width: usize) -> Result<usize, Error> {
-        by_precision!(self.file, plan(&self.file, height, width))
+        Ok(by_precision!(self.file, plan(&self.file, height, width))?.high_water())
+    }
+
+    /// Multiply-accumulates of the network's convolutions for an input of `height` ×
+    /// `width` (what one inference runs of them; the correlation, resizes and element-wise
+    /// work are not counted).
+    pub fn conv_macs(&self, height: usize, width: usize) -> Result<u64, Error> {
+        Ok(by_precision!(self.file, plan(&self.file, height, width))?.macs())
     }
 
     /// Runs the network on a rectified pair (RGB8, same size). Single-threaded, no
@@ -171,7 +180,9 @@ impl<'a> Model<'a> {
 impl Model<'_> {
     /// Scratch length in f32 elements for [`Model::describe`].
     pub fn describe_len(&self) -> Result<usize, Error> {
-        Ok(plan::<Describe>(&self.file, PLAN_PROBE, PLAN_PROBE)?.div_ceil(4))
+        Ok(plan::<Describe>(&self.file, PLAN_PROBE, PLAN_PROBE)?
+            .high_water()
+            .div_ceil(4))
     }
 
     /// Walks a float file's network the way its int8 network will run, telling `observer`
@@ -211,12 +222,14 @@ fn validate<A: Arith>(file: &WeightFile) -> Result<(), Error> {
 }
 
 /// Exact scratch bytes of `A`'s network for an input of `height` × `width`.
-fn plan<A: Arith>(file: &WeightFile, height: usize, width: usize) -> Result<usize, Error> {
+/// The network planned for `height` × `width`: its arena after the walk holds the scratch
+/// size and the MAC count.
+fn plan<A: Arith>(file: &WeightFile, height: usize, width: usize) -> Result<Arena<'static>, Error> {
     let pad = Padding::new(height, width)?;
     let mut quiet = ();
     let mut ctx = Ctx::new(file, Arena::planner(A::GRANULE), &mut quiet);
     forward::<A>(&mut ctx, &pad, None, None)?;
-    Ok(ctx.arena.high_water())
+    Ok(ctx.arena)
 }
 
 /// Runs `A`'s network on a checked pair, in a scratch of at least the planned size.
@@ -229,7 +242,7 @@ fn infer<A: Arith>(
 ) -> Result<Stats, Error> {
     let pad = input::check_pair(left, right)?;
     input::check_outputs(&pad, file.config(), outputs)?;
-    let needed = plan::<A>(file, pad.height, pad.width)?;
+    let needed = plan::<A>(file, pad.height, pad.width)?.high_water();
     if scratch.len() * 4 < needed {
         return Err(Error::ScratchTooSmall {
             needed,
@@ -245,6 +258,7 @@ fn infer<A: Arith>(
     }
     Ok(Stats {
         scratch_high_water: used,
+        conv_macs: ctx.arena.macs(),
     })
 }
 

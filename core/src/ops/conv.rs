@@ -3,8 +3,9 @@
 //! the GRU's `[h, x]` and the decoder's dense skips are never copied together.
 
 use crate::Error;
-use crate::arena::{Arena, Map, copy_slice, view};
+use crate::arena::{Arena, Map, copy_slice};
 use crate::file::Tensor;
+use crate::ops::window::Window;
 
 /// Output side of a k×k convolution with padding k/2 and `stride` over `n` pixels.
 pub const fn out_side(n: usize, k: usize, stride: usize) -> usize {
@@ -12,7 +13,11 @@ pub const fn out_side(n: usize, k: usize, stride: usize) -> usize {
 }
 
 /// `weight` [cout, cin, k, k] over the concatenation of `inputs` (equal sizes, Σc = cin), plus
-/// `bias` [cout]. Weights and accumulators of a block of output channels live above the output.
+/// `bias` [cout]. Per output value the sum is a chain of fused multiply-adds from the bias,
+/// over input channels, then kernel rows, then kernel columns (the padding adds fused zeros),
+/// so the SIMD kernel and its portable twin agree bit for bit. A block of output channels
+/// is computed at a time; its packed weights, accumulator rows, row table and the window of
+/// padded input rows live above the output.
 pub fn conv2d(
     arena: &mut Arena,
     inputs: &[Map<f32>],
@@ -38,53 +43,72 @@ pub fn conv2d(
     }
     let (ho, wo) = (out_side(h, k, stride), out_side(w, k, stride));
     let out = arena.alloc::<f32>(cout, ho, wo)?;
-    let block = BLOCK.min(cout);
-    let wlen = cin * k * k;
-    // Weights of `block` output channels and one accumulator row per channel.
-    let tmp = arena.alloc::<f32>(1, block, wlen + wo)?;
+    let group = GROUP.min(cout).max(1);
+    let rw = wo.div_ceil(TILE) * TILE;
+    let win = Window::new((k, stride), (cin, h, w), rw, 0)?;
+    let nrows = win.rows()?;
+    let wlen = nrows * k;
+    // Output channels per pass over the input: whole groups whose packed weights fit
+    // PASS_WEIGHTS (at least one group), so the window is filled once per pass.
+    let pass = (PASS_WEIGHTS / wlen.max(1) / group).max(1) * group;
+    let pass = pass.min(cout.div_ceil(group) * group);
+    let sizes = [
+        group * rw,
+        pass.min(cout) * wlen,
+        group * wlen,
+        pass.min(cout),
+        nrows,
+        win.ring_len()?,
+    ];
+    let total = sizes
+        .iter()
+        .try_fold(0usize, |a, &b| a.checked_add(b))
+        .ok_or(Error::LAYOUT)?;
+    let tmp = arena.alloc::<f32>(1, 1, total)?;
+    arena.count_macs(&[cout, wlen, ho, wo]);
     if arena.planning() {
         arena.release(tmp.off);
         return Ok(out);
     }
     let (lo, dst, tmp_buf) = arena.io2(out, tmp)?;
-    let (weights, acc) = tmp_buf
-        .split_at_mut_checked(block * wlen)
-        .ok_or(Error::LAYOUT)?;
-    let g = Geometry { w, wo, k, stride };
-    for o0 in (0..cout).step_by(block.max(1)) {
-        let n = block.min(cout - o0);
-        weight.read(o0 * wlen, weights.get_mut(..n * wlen).ok_or(Error::LAYOUT)?)?;
-        let mut b = [0.0f32; BLOCK];
-        if let Some(bias) = bias {
-            bias.read(o0, b.get_mut(..n).ok_or(Error::LAYOUT)?)?;
+    let [acc, packed, raw, biases, offs, ring] = split(tmp_buf, sizes)?;
+    let offs: &mut [u32] = bytemuck::cast_slice_mut(offs);
+    win.init(ring, 0.0)?;
+    for p0 in (0..cout).step_by(pass) {
+        let np = pass.min(cout - p0);
+        let biases = biases.get_mut(..np).ok_or(Error::LAYOUT)?;
+        match bias {
+            Some(bias) => bias.read(p0, biases)?,
+            None => biases.fill(0.0),
         }
-        for oy in 0..ho {
-            for (j, &b) in b.iter().take(n).enumerate() {
-                acc.get_mut(j * wo..(j + 1) * wo)
-                    .ok_or(Error::LAYOUT)?
-                    .fill(b);
-            }
-            let mut ci = 0;
-            for m in inputs {
-                for plane in view(lo, *m)?.chunks_exact(m.plane().max(1)) {
-                    for ky in 0..k {
-                        let Some(iy) = (oy * stride + ky).checked_sub(k / 2).filter(|&y| y < h)
-                        else {
-                            continue;
-                        };
-                        let row = plane.get(iy * w..(iy + 1) * w).ok_or(Error::LAYOUT)?;
-                        for (j, a) in acc.chunks_exact_mut(wo.max(1)).take(n).enumerate() {
-                            let at = j * wlen + (ci * k + ky) * k;
-                            let taps = weights.get(at..at + k).ok_or(Error::LAYOUT)?;
-                            accumulate_row(a, row, taps, &g);
-                        }
-                    }
-                    ci += 1;
+        for (g0, packed) in (0..np).step_by(group).zip(packed.chunks_mut(group * wlen)) {
+            let n = group.min(np - g0);
+            let raw = raw.get_mut(..n * wlen).ok_or(Error::LAYOUT)?;
+            weight.read((p0 + g0) * wlen, raw)?;
+            // [j][r·k + kx] → [r·k + kx][j]: the kernel broadcasts one tap's n weights together.
+            for (t, p) in packed.chunks_exact_mut(n).take(wlen).enumerate() {
+                for (j, p) in p.iter_mut().enumerate() {
+                    *p = raw.get(j * wlen + t).copied().ok_or(Error::LAYOUT)?;
                 }
             }
-            for (j, a) in acc.chunks_exact(wo.max(1)).take(n).enumerate() {
-                let at = ((o0 + j) * ho + oy) * wo;
-                copy_slice(dst.get_mut(at..at + wo).ok_or(Error::LAYOUT)?, a)?;
+        }
+        for oy in 0..ho {
+            win.advance(ring, offs, lo, inputs, oy, oy == 0, 0.0)?;
+            let rows = Rows { data: ring, offs };
+            for (g0, packed) in (0..np).step_by(group).zip(packed.chunks(group * wlen)) {
+                let n = group.min(np - g0);
+                let mut b = [0.0f32; GROUP];
+                let gb = biases.get(g0..g0 + n).ok_or(Error::LAYOUT)?;
+                copy_slice(b.get_mut(..n).ok_or(Error::LAYOUT)?, gb)?;
+                let g = Kern { n, rw, win };
+                if !crate::ops::simd::conv_rows(acc, &rows, packed, &b, &g) {
+                    rows_portable(acc, &rows, packed, &b, &g);
+                }
+                for (j, a) in acc.chunks_exact(rw.max(1)).take(n).enumerate() {
+                    let at = ((p0 + g0 + j) * ho + oy) * wo;
+                    let a = a.get(..wo).ok_or(Error::LAYOUT)?;
+                    copy_slice(dst.get_mut(at..at + wo).ok_or(Error::LAYOUT)?, a)?;
+                }
             }
         }
     }
@@ -92,95 +116,93 @@ pub fn conv2d(
     Ok(out)
 }
 
-/// Output channels computed together: each input row is read once per block while it is in
-/// L1, and the block's accumulator rows stay there too (the planes of a 1248×384 input do not).
-const BLOCK: usize = 8;
-
-/// Sizes of one input row → output row pass.
-struct Geometry {
-    w: usize,
-    wo: usize,
-    k: usize,
-    stride: usize,
+/// `buf` cut into consecutive pieces of `sizes` (the last takes the rest).
+fn split<const N: usize>(mut buf: &mut [f32], sizes: [usize; N]) -> Result<[&mut [f32]; N], Error> {
+    let mut parts = [const { None }; N];
+    for (part, &size) in parts.iter_mut().zip(&sizes) {
+        let (head, tail) = buf.split_at_mut_checked(size).ok_or(Error::LAYOUT)?;
+        *part = Some(head);
+        buf = tail;
+    }
+    let mut parts = parts.into_iter().flatten();
+    let parts = core::array::from_fn(|_| parts.next());
+    if let Some(last) = parts.last()
+        && last.is_none()
+    {
+        return Err(Error::LAYOUT);
+    }
+    Ok(parts.map(|p| p.unwrap_or_default()))
 }
 
-/// out[ox] += Σ_kx taps[kx] · row[ox·s + kx − p] over the columns whose tap falls inside the
-/// row (the zero padding contributes nothing). Per output value the sum runs over input
-/// channels, then kernel rows, then kernel columns, in that order. Inlined into conv2d's
-/// loops, as the optimiser did on its own before conv2d's checks grew it: as calls, it and
-/// `accumulate_row_3x1` cost the f32 forward 36 % more instructions.
-#[inline(always)]
-fn accumulate_row(out: &mut [f32], row: &[f32], taps: &[f32], g: &Geometry) {
-    if let ([w0, w1, w2], 1, true) = (taps, g.stride, g.w >= 2 && out.len() == g.w) {
-        return accumulate_row_3x1(out, row, [*w0, *w1, *w2]);
-    }
-    let (p, stride) = (g.k / 2, g.stride.max(1));
-    for (kx, &wv) in taps.iter().enumerate() {
-        // Output columns whose input column ox·s + kx − p lies in [0, w).
-        let x_lo = (p.saturating_sub(kx)).div_ceil(stride);
-        let x_hi = ((g.w + p).saturating_sub(kx)).div_ceil(stride).min(g.wo);
-        if x_lo >= x_hi {
-            continue;
-        }
-        let start = x_lo * stride + kx - p;
-        let (Some(dst), Some(src)) = (out.get_mut(x_lo..x_hi), row.get(start..)) else {
-            continue;
-        };
-        if stride == 1 {
-            for (o, &i) in dst.iter_mut().zip(src) {
-                *o += wv * i;
-            }
-        } else {
-            // Every stride-th input, as `step_by` would give them, but in a loop LLVM keeps in
-            // registers (its `step_by` loop reloads the stride and bounds from the stack each
-            // step, which made the strided convs' speed depend on stack addresses).
-            // Not a `zip`: its constructor divides by the chunk size (a panic path).
-            let mut inputs = src.chunks(stride);
-            for o in dst.iter_mut() {
-                let Some(&i) = inputs.next().and_then(|c| c.first()) else {
-                    break;
+/// Packed weights of one pass (f32 elements, 256 KiB): at least one group, else as many as
+/// fit. Each pass reads the input once; each group's weights stay in L1/L2 across the tiles.
+pub const PASS_WEIGHTS: usize = 1 << 16;
+
+/// Output channels per kernel call: with two vectors of pixels each, their accumulators take
+/// 12 of the 16 AVX2 registers.
+pub const GROUP: usize = 6;
+
+/// Output columns per kernel tile (two 8-lane vectors): accumulator rows are padded to it.
+pub const TILE: usize = 16;
+
+/// The widest kernel the SIMD kernel takes (the network's widest is the 7×7 stem); wider ones
+/// run the portable kernel.
+pub const MAX_K: usize = 11;
+
+/// The padded rows of one output row (see [`Window`]): row r at `offs[r]` of `data`.
+pub struct Rows<'a> {
+    pub data: &'a [f32],
+    pub offs: &'a [u32],
+}
+
+/// Sizes of one kernel call: `n` accumulator rows of `rw` (a multiple of [`TILE`]) over the
+/// rows of `win`.
+#[derive(Clone, Copy, Debug)]
+pub struct Kern {
+    pub n: usize,
+    pub rw: usize,
+    pub win: Window,
+}
+
+/// acc[j·rw + x] = bias[j], then fma(row_r[tap(kx) + x], w[(r·k + kx)·n + j], ·) for every
+/// row r in order and kx in order: the definition the SIMD kernel matches. Rows or weights
+/// out of range are skipped (the callers never pass them).
+pub fn rows_portable(acc: &mut [f32], rows: &Rows, w: &[f32], bias: &[f32], g: &Kern) {
+    let (n, k) = (g.n, g.win.k);
+    let len = g.win.row_len().unwrap_or(0);
+    for ((j, out), &b) in acc
+        .chunks_exact_mut(g.rw.max(1))
+        .take(n)
+        .enumerate()
+        .zip(bias)
+    {
+        out.fill(b);
+        for (r, &off) in rows.offs.iter().enumerate() {
+            let off = off as usize;
+            let Some(row) = rows.data.get(off..off.saturating_add(len)) else {
+                continue;
+            };
+            for kx in 0..k {
+                let tap = row.get(g.win.tap(kx)..);
+                let (Some(&wv), Some(src)) = (w.get((r * k + kx) * n + j), tap) else {
+                    continue;
                 };
-                *o += wv * i;
+                for (o, &x) in out.iter_mut().zip(src) {
+                    *o = libm::fmaf(x, wv, *o);
+                }
             }
         }
-    }
-}
-
-/// The 3-wide, stride-1 case (most of the network's convolutions) with the three taps fused
-/// into one pass: one store per output instead of three. The sum per output runs in the same
-/// order as the generic loop (kx = 0, 1, 2), so the result is bit-identical. Inlined for the
-/// reason `accumulate_row` is.
-#[inline(always)]
-fn accumulate_row_3x1(out: &mut [f32], row: &[f32], [w0, w1, w2]: [f32; 3]) {
-    let n = out.len();
-    let (Some(first), Some(&r0), Some(&r1)) = (out.first_mut(), row.first(), row.get(1)) else {
-        return;
-    };
-    *first += w1 * r0;
-    *first += w2 * r1;
-    if crate::ops::simd::row_3x1_interior(out, row, [w0, w1, w2]) {
-        // the interior done with FMA (one rounding per tap instead of two)
-    } else if let (Some(inner), Some(a), Some(b), Some(c)) = (
-        out.get_mut(1..n - 1),
-        row.get(..n - 2),
-        row.get(1..n - 1),
-        row.get(2..n),
-    ) {
-        for (((o, &a), &b), &c) in inner.iter_mut().zip(a).zip(b).zip(c) {
-            *o = *o + w0 * a + w1 * b + w2 * c;
-        }
-    }
-    if let (Some(last), Some(&a), Some(&b)) = (out.last_mut(), row.get(n - 2), row.get(n - 1)) {
-        *last += w0 * a;
-        *last += w1 * b;
     }
 }
 
 #[cfg(test)]
 pub(crate) mod tests {
+    extern crate std;
     use super::*;
     use crate::Shape;
     use crate::file::DType;
+    use std::vec;
+    use std::vec::Vec;
 
     /// An f32 tensor over `bytes` (little-endian `values`).
     pub(crate) fn tensor<'a>(bytes: &'a mut [u8], values: &[f32], dims: &[usize]) -> Tensor<'a> {
@@ -195,61 +217,104 @@ pub(crate) mod tests {
         }
     }
 
-    /// The definition, one output value at a time.
+    /// The definition, one output value at a time: a chain of fused multiply-adds over
+    /// input channels, kernel rows and kernel columns, the padding read as zeros.
     fn naive(
         x: &[f32],
         [c, h, w]: [usize; 3],
         wt: &[f32],
-        cout: usize,
+        bias: &[f32],
         k: usize,
         s: usize,
-    ) -> [f32; 64] {
+    ) -> Vec<f32> {
         let (ho, wo) = (out_side(h, k, s), out_side(w, k, s));
         let p = k as i64 / 2;
-        let mut out = [0.0; 64];
-        for o in 0..cout {
+        let mut out = Vec::new();
+        for (o, &b) in bias.iter().enumerate() {
             for oy in 0..ho {
                 for ox in 0..wo {
-                    let mut acc = 0.0;
+                    let mut acc = b;
                     for ci in 0..c {
                         for ky in 0..k {
                             for kx in 0..k {
                                 let iy = (oy * s + ky) as i64 - p;
                                 let ix = (ox * s + kx) as i64 - p;
-                                if iy >= 0 && ix >= 0 && (iy as usize) < h && (ix as usize) < w {
-                                    acc += wt[((o * c + ci) * k + ky) * k + kx]
-                                        * x[(ci * h + iy as usize) * w + ix as usize];
-                                }
+                                let inside =
+                                    iy >= 0 && ix >= 0 && (iy as usize) < h && (ix as usize) < w;
+                                let v = match inside {
+                                    true => x[(ci * h + iy as usize) * w + ix as usize],
+                                    false => 0.0,
+                                };
+                                acc = libm::fmaf(v, wt[((o * c + ci) * k + ky) * k + kx], acc);
                             }
                         }
                     }
-                    out[(o * ho + oy) * wo + ox] = acc;
+                    out.push(acc);
                 }
             }
         }
         out
     }
 
+    /// conv2d of random values over `parts` input maps against [`naive`], bit for bit.
+    fn check(parts: &[usize], (h, w): (usize, usize), cout: usize, (k, s): (usize, usize)) {
+        let c: usize = parts.iter().sum();
+        let value = |i: usize, m: usize| ((i * 7919 % m) as f32 - (m / 2) as f32) * 0.173;
+        let x: Vec<f32> = (0..c * h * w).map(|i| value(i, 23)).collect();
+        let wt: Vec<f32> = (0..cout * c * k * k).map(|i| value(i, 13) * 0.1).collect();
+        let bias: Vec<f32> = (0..cout).map(|i| value(i, 5)).collect();
+        let (mut wb, mut bb) = (vec![0u8; wt.len() * 4], vec![0u8; cout * 4]);
+        let weight = tensor(&mut wb, &wt, &[cout, c, k, k]);
+        let b = tensor(&mut bb, &bias, &[cout]);
+        let mut plan = Arena::planner(4);
+        let maps: Vec<_> = parts
+            .iter()
+            .map(|&pc| plan.alloc::<f32>(pc, h, w).unwrap())
+            .collect();
+        conv2d(&mut plan, &maps, &weight, Some(&b), s).unwrap();
+        let mut buf = vec![0.0f32; plan.high_water() / 4];
+        let mut arena = Arena::new(&mut buf, 4);
+        let mut at = 0;
+        let maps: Vec<_> = parts
+            .iter()
+            .map(|&pc| {
+                at += pc * h * w;
+                arena.put::<f32>((pc, h, w), &x[at - pc * h * w..at])
+            })
+            .collect();
+        let out = conv2d(&mut arena, &maps, &weight, Some(&b), s).unwrap();
+        assert_eq!((out.h, out.w), (out_side(h, k, s), out_side(w, k, s)));
+        let want = naive(&x, [c, h, w], &wt, &bias, k, s);
+        for (i, (g, w)) in arena.get(out).unwrap().iter().zip(want).enumerate() {
+            assert_eq!(
+                g.to_bits(),
+                w.to_bits(),
+                "k {k} s {s} element {i}: {g} vs {w}"
+            );
+        }
+    }
+
     #[test]
     fn matches_the_definition_for_split_inputs_strides_and_kernels() {
-        let x: [f32; 2 * 5 * 4] = core::array::from_fn(|i| ((i * 7 % 11) as f32 - 5.0) * 0.25);
-        for (k, s) in [(1, 1), (3, 1), (3, 2), (7, 2), (1, 2)] {
-            let cout = 2;
-            let wt: [f32; 2 * 2 * 49] = core::array::from_fn(|i| ((i * 5 % 13) as f32 - 6.0) * 0.1);
-            let wt = &wt[..cout * 2 * k * k];
-            let mut bytes = [0u8; 4 * 2 * 2 * 49];
-            let weight = tensor(&mut bytes[..wt.len() * 4], wt, &[cout, 2, k, k]);
-            let mut buf = [0.0f32; 256];
-            let mut arena = Arena::new(&mut buf, 4);
-            // The two input channels as two separate maps (the concatenation path).
-            let a = arena.put::<f32>((1, 5, 4), &x[..20]);
-            let b = arena.put::<f32>((1, 5, 4), &x[20..]);
-            let out = conv2d(&mut arena, &[a, b], &weight, None, s).unwrap();
-            let want = naive(&x, [2, 5, 4], wt, cout, k, s);
-            assert_eq!((out.h, out.w), (out_side(5, k, s), out_side(4, k, s)));
-            for (i, (g, w)) in arena.get(out).unwrap().iter().zip(want).enumerate() {
-                assert!((g - w).abs() < 1e-5, "k {k} s {s} element {i}: {g} vs {w}");
-            }
+        for ks in [
+            (1, 1),
+            (3, 1),
+            (3, 2),
+            (7, 2),
+            (1, 2),
+            (5, 3),
+            (MAX_K + 2, 1),
+        ] {
+            // Two input maps (the concatenation path); two groups of output channels, 6 + 1.
+            check(&[1, 1], (5, 4), 7, ks);
+            check(&[2, 1], (3, 37), 13, ks);
         }
+    }
+
+    #[test]
+    fn passes_over_the_input_when_the_weights_do_not_fit_one() {
+        let cin = PASS_WEIGHTS / 9 / GROUP + 7;
+        // Three passes of one group each, the last one short.
+        check(&[cin], (3, 3), 2 * GROUP + 1, (3, 1));
     }
 }

@@ -12,3 +12,4 @@ pub mod pool;
 pub mod resize;
 pub mod simd;
 pub mod upsample;
+pub mod window;

@@ -1,23 +1,29 @@
-//! The one SIMD kernel of the f32 path: the convolution's fused 3-tap row (most of the
-//! network's MACs) with AVX2 + FMA on x86-64 CPUs that have them, found at run time. Its
-//! portable twin is `conv::accumulate_row_3x1`; the tests compare the two. FMA rounds once per
-//! multiply-add where the twin rounds twice, so the two differ in the last bits only (within
-//! decision 18's tolerances, which the parity tests check on whichever path the machine takes).
+//! The one SIMD kernel of the f32 path: the convolution's register-blocked microkernel (most
+//! of the network's MACs) with AVX2 + FMA on x86-64 CPUs that have them, found at run time.
+//! Its portable twin is [`rows_portable`]: both compute every output as the same chain of
+//! fused multiply-adds, so they agree bit for bit; the tests compare the two.
+//!
+//! Per tile of 16 output columns the group's (≤ 6) channels' 12 accumulators stay in
+//! registers across every row and tap; each tap loads 16 inputs (two vectors) once and
+//! broadcasts each channel's weight once.
 #![allow(unsafe_code)]
 
-/// out[x] += w0·row[x−1] + w1·row[x] + w2·row[x+1] for x in 1..n−1 (n = out.len() ≤
-/// row.len()); returns false, touching nothing, where the CPU lacks the instructions.
-/// Inlined into conv2d's loops with `ops::conv::accumulate_row_3x1`.
-#[inline(always)]
-pub fn row_3x1_interior(out: &mut [f32], row: &[f32], w: [f32; 3]) -> bool {
+#[cfg(test)]
+use crate::ops::conv::rows_portable;
+use crate::ops::conv::{Kern, Rows};
+
+/// [`rows_portable`]'s sums with SIMD; returns false, touching nothing, where the CPU lacks
+/// the instructions or the call is not one the kernel takes (more than [`GROUP`] channels or
+/// [`MAX_K`] taps, rows or buffers shorter than the tiles read).
+///
+/// [`GROUP`]: crate::ops::conv::GROUP
+/// [`MAX_K`]: crate::ops::conv::MAX_K
+pub fn conv_rows(acc: &mut [f32], rows: &Rows, w: &[f32], bias: &[f32; 6], g: &Kern) -> bool {
     #[cfg(target_arch = "x86_64")]
-    if x86::available() && out.len() <= row.len() {
-        // SAFETY: the CPU has AVX2 and FMA (checked above), and the kernel reads and writes
-        // only inside both slices (it checks n ≤ row.len() and stays below n − 1).
-        unsafe { x86::row_3x1(out, row, w) };
-        return true;
+    if x86::available() {
+        return x86::conv_rows(acc, rows, w, bias, g);
     }
-    let _ = (out, row, w);
+    let _ = (acc, rows, w, bias, g);
     false
 }
 
@@ -32,6 +38,7 @@ pub fn avx2_fma() -> bool {
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
+    use crate::ops::conv::{GROUP, Kern, MAX_K, Rows, TILE};
     use core::arch::x86_64::*;
     use core::sync::atomic::{AtomicU8, Ordering};
 
@@ -69,42 +76,101 @@ mod x86 {
         unsafe { _xgetbv(0) }
     }
 
+    pub fn conv_rows(acc: &mut [f32], rows: &Rows, w: &[f32], bias: &[f32; 6], g: &Kern) -> bool {
+        let Kern { n, rw, win } = *g;
+        let k = win.k;
+        let (Ok(len), Some(w_len), Some(acc_len)) = (
+            win.row_len(),
+            rows.offs.len().checked_mul(k * n),
+            n.checked_mul(rw),
+        ) else {
+            return false;
+        };
+        // Tile x reads phase elements x .. x + 16 of tap kx's phase, at most rw + (k − 1)/s
+        // ≤ plen into it, so each row's reads end inside its len = s·plen elements.
+        if !(1..=GROUP).contains(&n)
+            || !(1..=MAX_K).contains(&k)
+            || rw == 0
+            || rw % TILE != 0
+            || rw + (k - 1) / win.stride > win.plen
+            || acc.len() < acc_len
+            || w.len() < w_len
+            || rows.offs.iter().any(|&o| {
+                (o as usize)
+                    .checked_add(len)
+                    .is_none_or(|end| end > rows.data.len())
+            })
+        {
+            return false;
+        }
+        let taps: [usize; MAX_K] = core::array::from_fn(|kx| win.tap(kx));
+        let (a, d) = (acc.as_mut_ptr(), rows.data.as_ptr());
+        let Some(taps) = taps.get(..k) else {
+            return false;
+        };
+        macro_rules! run {
+            ($($n:literal)*) => {
+                match n {
+                    $(
+                        // SAFETY: AVX2 and FMA are present (probed); the checks above keep
+                        // every access inside `acc` and `rows.data`.
+                        $n => unsafe {
+                            kernel::<$n>(a, rw, d, rows.offs, taps, w.as_chunks().0, bias)
+                        },
+                    )*
+                    _ => return false,
+                }
+            };
+        }
+        run!(1 2 3 4 5 6);
+        true
+    }
+
+    /// The tiles' sums.
+    ///
     /// # Safety
-    /// AVX2 and FMA must be present; `out.len() <= row.len()`.
+    /// AVX2 and FMA must be present; `acc` holds N·rw f32 (rw a multiple of 16); for every
+    /// row offset o and tap t, elements o + t … o + t + rw lie in `data`.
     #[target_feature(enable = "avx2,fma")]
-    pub unsafe fn row_3x1(out: &mut [f32], row: &[f32], [w0, w1, w2]: [f32; 3]) {
-        let n = out.len();
-        if n < 3 || row.len() < n {
-            return;
-        }
-        let (v0, v1, v2) = (_mm256_set1_ps(w0), _mm256_set1_ps(w1), _mm256_set1_ps(w2));
-        let (o, r) = (out.as_mut_ptr(), row.as_ptr());
-        let mut x = 1;
-        // Lanes x..x+8 read row[x−1 .. x+9] ⊂ row[0..n] and write out[x..x+8] ⊂ out[1..n−1].
-        while x + 8 < n {
-            // SAFETY: x ≥ 1 and x + 8 < n ≤ row.len(), so every access is in bounds.
-            unsafe {
-                let mut acc = _mm256_loadu_ps(o.add(x));
-                acc = _mm256_fmadd_ps(v0, _mm256_loadu_ps(r.add(x - 1)), acc);
-                acc = _mm256_fmadd_ps(v1, _mm256_loadu_ps(r.add(x)), acc);
-                acc = _mm256_fmadd_ps(v2, _mm256_loadu_ps(r.add(x + 1)), acc);
-                _mm256_storeu_ps(o.add(x), acc);
+    unsafe fn kernel<const N: usize>(
+        acc: *mut f32,
+        rw: usize,
+        data: *const f32,
+        offs: &[u32],
+        taps: &[usize],
+        w: &[[f32; N]],
+        bias: &[f32; 6],
+    ) {
+        for x in (0..rw).step_by(TILE) {
+            let mut sum = [[_mm256_setzero_ps(); 2]; N];
+            for (s, &b) in sum.iter_mut().zip(bias) {
+                *s = [_mm256_set1_ps(b); 2];
             }
-            x += 8;
-        }
-        // The last 1–7 outputs with masked loads and stores (masked-off lanes are not
-        // touched), so narrow GRU rows do not fall back to scalar code.
-        let rem = (n - 1 - x) as i32;
-        if rem > 0 {
-            let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-            let mask = _mm256_cmpgt_epi32(_mm256_set1_epi32(rem), lanes);
-            // SAFETY: enabled lanes read row[x − 1 .. n] and write out[x .. n − 1].
-            unsafe {
-                let mut acc = _mm256_maskload_ps(o.add(x), mask);
-                acc = _mm256_fmadd_ps(v0, _mm256_maskload_ps(r.add(x - 1), mask), acc);
-                acc = _mm256_fmadd_ps(v1, _mm256_maskload_ps(r.add(x), mask), acc);
-                acc = _mm256_fmadd_ps(v2, _mm256_maskload_ps(r.add(x + 1), mask), acc);
-                _mm256_maskstore_ps(o.add(x), mask, acc);
+            let mut wk = w.iter();
+            for &off in offs {
+                let row = data.wrapping_add((off as usize).wrapping_add(x));
+                for &t in taps {
+                    let Some(wv) = wk.next() else {
+                        break;
+                    };
+                    let p = row.wrapping_add(t);
+                    // SAFETY: x + 16 ≤ rw, so p .. p + 16 lies in the row (see above).
+                    let (lo, hi) =
+                        unsafe { (_mm256_loadu_ps(p), _mm256_loadu_ps(p.wrapping_add(8))) };
+                    for (s, &wj) in sum.iter_mut().zip(wv) {
+                        let v = _mm256_set1_ps(wj);
+                        s[0] = _mm256_fmadd_ps(lo, v, s[0]);
+                        s[1] = _mm256_fmadd_ps(hi, v, s[1]);
+                    }
+                }
+            }
+            for (j, s) in sum.iter().enumerate() {
+                let at = acc.wrapping_add(j.wrapping_mul(rw).wrapping_add(x));
+                // SAFETY: j·rw + x + 16 ≤ N·rw.
+                unsafe {
+                    _mm256_storeu_ps(at, s[0]);
+                    _mm256_storeu_ps(at.wrapping_add(8), s[1]);
+                }
             }
         }
     }
@@ -112,35 +178,137 @@ mod x86 {
 
 #[cfg(test)]
 mod tests {
+    extern crate std;
     use super::*;
+    use crate::int8::ops::testing::Rng;
+    use crate::ops::conv::{GROUP, MAX_K, TILE};
+    use crate::ops::window::Window;
+    use std::vec::Vec;
+
+    /// Values with ties, zeros of both signs, tiny and huge magnitudes: where a mul+add
+    /// chain and an fma chain part, and where a reordered sum would.
+    fn value(rng: &mut Rng) -> f32 {
+        match rng.below(8) {
+            0 => 0.0,
+            1 => -0.0,
+            2 => (rng.range(-8, 8) as f32) * 0.125,
+            3 => (rng.range(-1000, 1000) as f32) * 1e-7,
+            4 => (rng.range(-1000, 1000) as f32) * 1e5,
+            _ => (rng.range(-1 << 20, 1 << 20) as f32) / (1 << 16) as f32,
+        }
+    }
+
+    /// One random call over a random ring of rows (repeats, any offsets the tiles fit);
+    /// both kernels from garbage accumulators, compared bit for bit on every column.
+    fn case(rng: &mut Rng, (k, s, n, wo): (usize, usize, usize, usize)) -> bool {
+        let rw = wo.div_ceil(TILE) * TILE + TILE * rng.below(2) as usize;
+        let win = Window::new((k, s), (1, 1, 1), rw, rng.below(3) as usize).unwrap();
+        let len = win.row_len().unwrap();
+        let nrows = rng.range(1, 12) as usize;
+        let data: Vec<f32> = (0..nrows * len + rng.below(5) as usize)
+            .map(|_| value(rng))
+            .collect();
+        let offs: Vec<u32> = (0..rng.range(1, 10))
+            .map(|_| rng.below((data.len() - len) as u64 + 1) as u32)
+            .collect();
+        let w: Vec<f32> = (0..offs.len() * k * n).map(|_| value(rng)).collect();
+        let bias: [f32; 6] = core::array::from_fn(|_| value(rng));
+        let start: Vec<f32> = (0..n * rw)
+            .map(|_| f32::from_bits(rng.u64() as u32))
+            .collect();
+        let rows = Rows {
+            data: &data,
+            offs: &offs,
+        };
+        let g = Kern { n, rw, win };
+        let mut fast = start.clone();
+        if !conv_rows(&mut fast, &rows, &w, &bias, &g) {
+            assert_eq!(
+                fast.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                start.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                "a refused call must leave the accumulators alone"
+            );
+            return false;
+        }
+        let mut twin = start;
+        rows_portable(&mut twin, &rows, &w, &bias, &g);
+        for (i, (f, t)) in fast.iter().zip(&twin).enumerate() {
+            assert_eq!(
+                f.to_bits(),
+                t.to_bits(),
+                "k {k} s {s} n {n} rw {rw} element {i}: {f} vs {t}"
+            );
+        }
+        true
+    }
 
     #[test]
-    fn matches_the_portable_twin_on_every_length() {
-        let w = [0.37f32, -1.25, 0.8125];
-        for n in 2..40 {
-            let row: [f32; 40] = core::array::from_fn(|i| ((i * 37 % 23) as f32 - 11.0) * 0.173);
-            let start: [f32; 40] = core::array::from_fn(|i| (i % 5) as f32 * 0.5 - 1.0);
-            let mut fast = start;
-            let used = row_3x1_interior(&mut fast[..n], &row[..n], w);
-            let mut twin = start;
-            for x in 1..n - 1 {
-                twin[x] = twin[x] + w[0] * row[x - 1] + w[1] * row[x] + w[2] * row[x + 1];
-            }
-            if !used {
-                assert_eq!(fast, start, "an unsupported CPU must leave the row alone");
-                continue;
-            }
-            assert_eq!(
-                (fast[0], fast[n - 1]),
-                (start[0], start[n - 1]),
-                "edges are the caller's"
-            );
-            for x in 0..n {
-                assert!(
-                    (fast[x] - twin[x]).abs() <= 1e-5 * (1.0 + twin[x].abs()),
-                    "n {n} x {x}"
-                );
-            }
+    fn matches_the_portable_twin_bit_for_bit() {
+        let mut rng = Rng::new(5);
+        let mut used = 0;
+        for i in 0..600 {
+            let (k, s) = [
+                (1, 1),
+                (3, 1),
+                (3, 2),
+                (7, 2),
+                (7, 1),
+                (1, 2),
+                (5, 3),
+                (MAX_K, 1),
+            ][i % 8];
+            let n = rng.range(1, GROUP as i64) as usize;
+            let wo = rng.range(1, 70) as usize;
+            used += usize::from(case(&mut rng, (k, s, n, wo)));
+        }
+        if avx2_fma() {
+            assert_eq!(used, 600, "the SIMD kernel refused a call it takes");
+        }
+    }
+
+    #[test]
+    fn refuses_what_it_does_not_take() {
+        let win = |k| Window::new((k, 1), (1, 1, 1), 16, 0).unwrap();
+        let data = [1.0f32; 64];
+        let rows = Rows {
+            data: &data,
+            offs: &[0],
+        };
+        let w = [1.0f32; 7 * 12];
+        // Seven channels, a kernel wider than MAX_K, a row shorter than the tiles read.
+        for (g, data_len) in [
+            (
+                Kern {
+                    n: 7,
+                    rw: 16,
+                    win: win(3),
+                },
+                64,
+            ),
+            (
+                Kern {
+                    n: 1,
+                    rw: 16,
+                    win: win(MAX_K + 1),
+                },
+                64,
+            ),
+            (
+                Kern {
+                    n: 1,
+                    rw: 16,
+                    win: win(3),
+                },
+                17,
+            ),
+        ] {
+            let rows = Rows {
+                data: &data[..data_len],
+                ..rows
+            };
+            let mut acc = [2.0f32; 7 * 16];
+            assert!(!conv_rows(&mut acc, &rows, &w, &[0.0; 6], &g), "{g:?}");
+            assert_eq!(acc, [2.0; 7 * 16]);
         }
     }
 }

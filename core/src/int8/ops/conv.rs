@@ -181,6 +181,7 @@ pub fn conv<T: Int>(
         .try_fold(0usize, |a, &b| a.checked_add(b))
         .ok_or(Error::LAYOUT)?;
     let tmp = arena.alloc::<i32>(1, 1, total)?;
+    arena.count_macs(&[p.cout, nrows, k, ho, wo]);
     if arena.planning() {
         arena.release(tmp.off);
         return Ok(dst_map);
