@@ -12,6 +12,7 @@
 use crate::CliError;
 use crate::infer::predict;
 use crate::inspect::{self, bytes_and_mib, parse_size};
+use crate::peak::Peak;
 use clap::Args;
 use image::RgbImage;
 use s3m_core::Model;
@@ -42,6 +43,18 @@ pub trait Engine {
     fn name(&self) -> String;
     /// Runs one inference; the disparity (px, row-major) where the model predicts one.
     fn run(&mut self, left: &RgbImage, right: &RgbImage) -> Result<Option<Vec<f32>>, CliError>;
+    /// The convolutions' multiply-accumulates of one run at `width` × `height`, and the
+    /// arithmetic they run in, where the engine knows them.
+    fn conv_macs(&self, _width: usize, _height: usize) -> Option<(u64, Arithmetic)> {
+        None
+    }
+}
+
+/// What an engine's MACs run on, for the peak its rate is compared with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Arithmetic {
+    Float,
+    Int8,
 }
 
 /// The core's forward pass of a float or int8 file (single-threaded by construction).
@@ -58,6 +71,14 @@ impl Engine for Core<'_, '_> {
     fn run(&mut self, left: &RgbImage, right: &RgbImage) -> Result<Option<Vec<f32>>, CliError> {
         let pred = predict(self.model, left, right, &mut self.scratch, &mut ())?;
         Ok(pred.disparity)
+    }
+
+    fn conv_macs(&self, width: usize, height: usize) -> Option<(u64, Arithmetic)> {
+        let arithmetic = match self.model.file().precision() {
+            s3m_core::file::Precision::Int8 => Arithmetic::Int8,
+            _ => Arithmetic::Float,
+        };
+        Some((self.model.conv_macs(height, width).ok()?, arithmetic))
     }
 }
 
@@ -101,6 +122,7 @@ pub struct Row {
     /// The timed runs (the warm-up excluded).
     pub times: Vec<Duration>,
     pub disparity: Option<Vec<f32>>,
+    pub macs: Option<(u64, Arithmetic)>,
 }
 
 impl Row {
@@ -133,6 +155,7 @@ pub fn measure(
     pair: &(RgbImage, RgbImage),
     runs: usize,
 ) -> Result<Row, CliError> {
+    let macs = engine.conv_macs(pair.0.width() as usize, pair.0.height() as usize);
     let disparity = engine.run(&pair.0, &pair.1)?;
     let mut times = Vec::with_capacity(runs);
     for _ in 0..runs {
@@ -144,6 +167,7 @@ pub fn measure(
         engine: engine.name(),
         times,
         disparity,
+        macs,
     })
 }
 
@@ -209,6 +233,8 @@ pub fn run_with<'e>(
         );
     }
     outln!("1 thread, {} runs after 1 warm-up", args.runs);
+    let peak = crate::peak::measure();
+    outln!("{}", peak_line(&peak));
     for &(w, h) in &args.sizes {
         let note = (extra.size_note)(w, h).map_err(named)?;
         if !note.is_empty() {
@@ -229,22 +255,35 @@ pub fn run_with<'e>(
         for engine in engines.iter_mut() {
             rows.push(measure(engine.as_mut(), &pair, args.runs).map_err(named)?);
         }
-        print_rows(&rows);
+        print_rows(&rows, &peak);
     }
     Ok(())
 }
 
-/// The table of one size: the first row is the reference.
-pub fn print_rows(rows: &[Row]) {
+fn peak_line(peak: &Peak) -> String {
+    let g = |v: Option<f64>| v.map_or("not measured on this CPU".into(), |v| format!("{v:.1}"));
+    format!(
+        "peak GMAC/s on this core: f32 FMA {}, int8 {} (exact i16 pairs {})",
+        g(peak.f32),
+        g(peak.int8),
+        g(peak.int8_exact)
+    )
+}
+
+/// The table of one size: the first row is the reference. GMAC/s are the convolutions'
+/// MACs over the median time (all the other work included), next to `peak`.
+pub fn print_rows(rows: &[Row], peak: &Peak) {
     outln!(
-        "  {:<10} {:>8} {:>10} {:>10} {:>10} {:>9} {:>14}",
+        "  {:<10} {:>8} {:>10} {:>10} {:>10} {:>9} {:>14} {:>8} {:>7}",
         "engine",
         "fps",
         "p50 ms",
         "p99 ms",
         "min ms",
         "× ref",
-        "max |Δd| px"
+        "max |Δd| px",
+        "GMAC/s",
+        "% peak"
     );
     let Some(reference) = rows.first() else {
         return;
@@ -256,15 +295,27 @@ pub fn print_rows(rows: &[Row]) {
             (Some(a), Some(b)) => format!("{:.2e}", max_abs_difference(a, b)),
             _ => "-".into(),
         };
+        let rate = row
+            .macs
+            .map(|(macs, a)| (macs as f64 / row.median().as_secs_f64().max(1e-12) / 1e9, a));
+        let of_peak = rate.and_then(|(r, a)| {
+            let p = match a {
+                Arithmetic::Float => peak.f32,
+                Arithmetic::Int8 => peak.int8,
+            };
+            p.map(|p| format!("{:.0}", 100.0 * r / p))
+        });
         outln!(
-            "  {:<10} {:>8.3} {:>10.1} {:>10.1} {:>10.1} {:>9.2} {:>14}",
+            "  {:<10} {:>8.3} {:>10.1} {:>10.1} {:>10.1} {:>9.2} {:>14} {:>8} {:>7}",
             row.engine,
             1.0 / row.median().as_secs_f64().max(1e-12),
             ms(row.median()),
             ms(row.percentile(99.0)),
             ms(row.min()),
             ratio,
-            diff
+            diff,
+            rate.map_or("-".into(), |(r, _)| format!("{r:.1}")),
+            of_peak.unwrap_or("-".into())
         );
     }
 }

@@ -9,6 +9,7 @@ pub mod infer;
 pub mod inspect;
 pub mod memory;
 pub mod parity;
+pub mod peak;
 pub mod score;
 
 /// Error of any `s3m` command: a message that names the file and the problem.

@@ -79,7 +79,8 @@ fn bench_loads_the_weights_into_burn_and_compares() {
         .lines()
         .find(|l| l.trim_start().starts_with("burn f32"))
         .unwrap_or_else(|| panic!("no burn row: {out}"));
-    let diff: f32 = burn.split_whitespace().last().unwrap().parse().unwrap();
+    // burn, f32, fps, p50, p99, min, × ref, max |Δd|, GMAC/s, % peak
+    let diff: f32 = burn.split_whitespace().nth(7).unwrap().parse().unwrap();
     assert!(diff <= 1e-3, "core vs Burn: {diff} px\n{out}");
     assert!(
         out.lines().any(|l| l.trim_start().starts_with("core f16")),
