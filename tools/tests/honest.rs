@@ -295,7 +295,7 @@ fn a_pair_too_large_for_the_memory_is_refused_with_how_much_and_how_to_need_less
     let err = stderr(&r);
     assert_eq!(r.status.code(), Some(1), "{err}");
     assert!(
-        err.contains("4000x3000: the scratch needs 965831968 bytes"),
+        err.contains("4000x3000: the scratch needs 965845792 bytes"),
         "{err}"
     );
     assert!(

@@ -68,6 +68,15 @@ impl Window {
             .ok_or(Error::LAYOUT)
     }
 
+    /// The offset of the fill row in the ring.
+    pub fn fill_offset(&self) -> Result<u32, Error> {
+        let at = self
+            .rows()?
+            .checked_mul(self.row_len()?)
+            .ok_or(Error::LAYOUT)?;
+        u32::try_from(at).map_err(|_| Error::LAYOUT)
+    }
+
     /// Where tap kx starts inside a padded row.
     pub fn tap(&self, kx: usize) -> usize {
         let s = self.stride.max(1);
@@ -101,7 +110,7 @@ impl Window {
     ) -> Result<(), Error> {
         let (k, len) = (self.k, self.row_len()?);
         let pad = k / 2;
-        let fill_off = u32::try_from(self.rows()? * len).map_err(|_| Error::LAYOUT)?;
+        let fill_off = self.fill_offset()?;
         for ky in 0..k {
             let iy = (oy * self.stride + ky)
                 .checked_sub(pad)

@@ -14,11 +14,12 @@
 
 use super::Requant;
 use crate::Error;
-use crate::arena::{Arena, Map, copy_slice, view};
+use crate::arena::{Arena, Map};
 use crate::file::Tensor;
 use crate::int8::ops::Int;
 use crate::name::Name;
 use crate::ops::conv::out_side;
+use crate::ops::window::Window;
 
 /// One conv layer's integers: weights [cout, cin, k, k], I32 bias [cout] and requant
 /// [cout, 2], the padding fill (the input's zero point).
@@ -49,31 +50,21 @@ pub const BLOCK: usize = 8;
 /// Output columns per kernel tile: accumulator rows are padded to a multiple of it.
 pub const TILE: usize = 8;
 
-/// The padded input rows of one kernel call: pair `i` is the rows at byte offsets
-/// `offs[2i]` and `offs[2i + 1]` of `bytes`, each `len` bytes long (padded column q holds
-/// input column q − k/2, or the fill outside the row).
+/// The padded input rows of one kernel call (see [`Window`]): pair `i` is the rows at byte
+/// offsets `offs[2i]` and `offs[2i + 1]` of `bytes`.
 pub struct Rows<'a> {
     pub bytes: &'a [i8],
     pub offs: &'a [u32],
-    pub len: usize,
-}
-
-impl Rows<'_> {
-    fn row(&self, off: u32) -> Option<&[i8]> {
-        let off = usize::try_from(off).ok()?;
-        self.bytes.get(off..off.checked_add(self.len)?)
-    }
 }
 
 /// Sizes of one kernel call: `n` accumulator rows of `rw` (a multiple of [`TILE`]) i32 each,
-/// of which the first `wo` are outputs; `k` taps per row at `stride`.
+/// of which the first `wo` are outputs, over the rows of `win`.
 #[derive(Clone, Copy, Debug)]
 pub struct Kern {
     pub n: usize,
-    pub k: usize,
-    pub stride: usize,
     pub wo: usize,
     pub rw: usize,
+    pub win: Window,
 }
 
 /// A pair's two weights as one i32 (row a's in the low half, row b's in the high half), the
@@ -82,18 +73,25 @@ pub const fn pair_word(a: i8, b: i8) -> i32 {
     ((a as i16 as u16 as u32) | ((b as i16 as u16 as u32) << 16)) as i32
 }
 
-/// acc[j·rw + x] += Σ_i Σ_kx a_i[s·x + kx]·w_a + b_i[s·x + kx]·w_b for x < wo, where
+/// acc[j·rw + x] += Σ_i Σ_kx a_i[tap(kx) + x]·w_a + b_i[tap(kx) + x]·w_b for x < wo, where
 /// (w_a, w_b) is `w[(i·k + kx)·n + j]` (see [`pair_word`]). Rows or weights out of range are
 /// skipped (the callers never pass them).
 pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
-    let (n, k, s) = (g.n, g.k, g.stride);
-    if n == 0 || k == 0 || s == 0 || g.rw == 0 {
+    let (n, k) = (g.n, g.win.k);
+    let Ok(len) = g.win.row_len() else {
+        return;
+    };
+    if n == 0 || k == 0 || g.rw == 0 {
         return;
     }
     // x·w fits i16 exactly (|x·w| ≤ 2^14): 16-bit multiplies vectorise everywhere (NEON's
     // smull, SSE2's pmullw); a pair's sum needs the i32. The sums cannot overflow; wrapping
     // adds only keep the debug build's overflow checks out of the loop.
     let t = |x: i8, w: i8| i32::from(i16::from(x).wrapping_mul(i16::from(w)));
+    let row = |off: u32| {
+        let off = off as usize;
+        rows.bytes.get(off..off.checked_add(len)?)
+    };
     for (&[pa, pb], wi) in rows
         .offs
         .as_chunks::<2>()
@@ -101,31 +99,23 @@ pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
         .iter()
         .zip(w.chunks_exact((k * n).max(1)))
     {
-        let (Some(a), Some(b)) = (rows.row(pa), rows.row(pb)) else {
+        let (Some(a), Some(b)) = (row(pa), row(pb)) else {
             continue;
         };
         for (j, out) in acc.chunks_exact_mut(g.rw.max(1)).take(n).enumerate() {
             let Some(out) = out.get_mut(..g.wo) else {
                 continue;
             };
-            let tap = |kx: usize| {
-                let v = wi.get(kx * n + j).copied().unwrap_or(0);
-                (v as i8, (v >> 16) as i8)
-            };
             for kx in 0..k {
-                let (wa, wb) = tap(kx);
+                let v = wi.get(kx * n + j).copied().unwrap_or(0);
+                let (wa, wb) = (v as i8, (v >> 16) as i8);
+                let tap = g.win.tap(kx);
                 for (row, wv) in [(a, wa), (b, wb)] {
-                    let Some(row) = row.get(kx..) else {
+                    let Some(row) = row.get(tap..) else {
                         continue;
                     };
-                    if s == 1 {
-                        for (o, &x) in out.iter_mut().zip(row) {
-                            *o = o.wrapping_add(t(x, wv));
-                        }
-                    } else {
-                        for (o, &x) in out.iter_mut().zip(row.iter().step_by(s.max(1))) {
-                            *o = o.wrapping_add(t(x, wv));
-                        }
+                    for (o, &x) in out.iter_mut().zip(row) {
+                        *o = o.wrapping_add(t(x, wv));
                     }
                 }
             }
@@ -163,20 +153,25 @@ pub fn conv<T: Int>(
     let (ho, wo) = (out_side(h, k, stride), out_side(w, k, stride));
     let dst_map = arena.alloc::<T>(p.cout, ho, wo)?;
     let block = BLOCK.min(p.cout).max(1);
-    let pad = k / 2;
-    // Padded rows hold every column a tile reads (s·rw + k − 1 ≥ w + 2·pad) and 8 bytes of
-    // slack for the SIMD kernel's 16-byte loads.
     let rw = wo.div_ceil(TILE) * TILE;
-    let len = mul(stride, rw)?.checked_add(k + 7).ok_or(Error::LAYOUT)?;
-    let nrows = mul(k, cin)?;
+    // 8 elements of slack: the SIMD kernel loads 16 bytes for a tile's 8 columns.
+    let win = Window::new((k, stride), (cin, h, w), rw, TILE)?;
+    let nrows = win.rows()?;
     let pairs = nrows.div_ceil(2);
-    // i32 words: accumulators, packed weights, the row table (u32), the ring of k·cin rows
-    // and one row of fill.
-    let n_acc = mul(block, rw)?;
-    let n_w = mul(mul(pairs, k)?, block)?;
-    let n_offs = 2 * pairs;
-    let ring_bytes = mul(nrows + 1, len)?;
-    let total = [n_acc, n_w, n_offs, ring_bytes.div_ceil(4)]
+    let block_words = mul(mul(pairs, k)?, block)?;
+    // Output channels per pass over the input: whole blocks whose packed weights fit
+    // PASS_WEIGHTS words (at least one block), so the window is filled once per pass.
+    let pass = (PASS_WEIGHTS / block_words.max(1)).max(1) * block;
+    let pass = pass.min(p.cout.div_ceil(block) * block);
+    // i32 words: accumulators, packed weights, the row table (u32), the ring.
+    let ring_bytes = win.ring_len()?;
+    let sizes = [
+        mul(block, rw)?,
+        mul(pass / block, block_words)?,
+        2 * pairs,
+        ring_bytes.div_ceil(4),
+    ];
+    let total = sizes
         .iter()
         .try_fold(0usize, |a, &b| a.checked_add(b))
         .ok_or(Error::LAYOUT)?;
@@ -187,94 +182,53 @@ pub fn conv<T: Int>(
         return Ok(dst_map);
     }
     let (lo, dst, tmp_buf) = arena.io2(dst_map, tmp)?;
-    let (acc, rest) = tmp_buf.split_at_mut_checked(n_acc).ok_or(Error::LAYOUT)?;
-    let (wbuf, rest) = rest.split_at_mut_checked(n_w).ok_or(Error::LAYOUT)?;
-    let (offs, ring) = rest.split_at_mut_checked(n_offs).ok_or(Error::LAYOUT)?;
+    let (acc, rest) = tmp_buf
+        .split_at_mut_checked(sizes[0])
+        .ok_or(Error::LAYOUT)?;
+    let (wbuf, rest) = rest.split_at_mut_checked(sizes[1]).ok_or(Error::LAYOUT)?;
+    let (offs, ring) = rest.split_at_mut_checked(sizes[2]).ok_or(Error::LAYOUT)?;
     let offs: &mut [u32] = bytemuck::cast_slice_mut(offs);
-    let offs = offs.get_mut(..2 * pairs).ok_or(Error::LAYOUT)?;
     let ring: &mut [i8] = bytemuck::cast_slice_mut(ring);
     let ring = ring.get_mut(..ring_bytes).ok_or(Error::LAYOUT)?;
-    let fill_at = nrows * len;
-    ring.get_mut(fill_at..).ok_or(Error::LAYOUT)?.fill(fill);
-    let fill_off = u32::try_from(fill_at).map_err(|_| Error::LAYOUT)?;
-    for o0 in (0..p.cout).step_by(block.max(1)) {
-        let n = block.min(p.cout - o0);
-        let wbuf = wbuf.get_mut(..pairs * k * n).ok_or(Error::LAYOUT)?;
-        pack(wbuf, p, o0, n)?;
-        let mut bias = [0i32; BLOCK];
-        let mut rq = [None; BLOCK];
-        for ((b, q), o) in bias.iter_mut().zip(&mut rq).zip(o0..o0 + n) {
-            *b = p.bias.i32_at(o)?;
-            *q = Some(p.requant(o)?);
+    win.init(ring, fill)?;
+    // An odd last row pairs with the fill row (at weight 0).
+    if let Some(o) = offs.get_mut(nrows) {
+        *o = win.fill_offset()?;
+    }
+    for p0 in (0..p.cout).step_by(pass) {
+        let np = pass.min(p.cout - p0);
+        for (b0, words) in (0..np)
+            .step_by(block)
+            .zip(wbuf.chunks_exact_mut(block_words))
+        {
+            let n = block.min(np - b0);
+            pack(
+                words.get_mut(..pairs * k * n).ok_or(Error::LAYOUT)?,
+                p,
+                p0 + b0,
+                n,
+            )?;
         }
-        let g = Kern {
-            n,
-            k,
-            stride,
-            wo,
-            rw,
-        };
         for oy in 0..ho {
-            for ky in 0..k {
-                let at = ky * cin;
-                let Some(iy) = (oy * stride + ky).checked_sub(pad).filter(|&y| y < h) else {
-                    offs.get_mut(at..at + cin)
-                        .ok_or(Error::LAYOUT)?
-                        .fill(fill_off);
-                    continue;
-                };
-                // Rows iy − k … are out of the window, so slot iy mod k is free; the row is
-                // already there unless it was outside the previous output row's window.
-                let slot = iy % k.max(1);
-                if oy == 0 || ky + stride >= k {
-                    let mut dst_row = ring.get_mut(slot * cin * len..).ok_or(Error::LAYOUT)?;
-                    for m in inputs {
-                        for plane in view(lo, *m)?.chunks_exact(m.plane().max(1)) {
-                            let (row, rest) =
-                                dst_row.split_at_mut_checked(len).ok_or(Error::LAYOUT)?;
-                            let src = plane.get(iy * w..(iy + 1) * w).ok_or(Error::LAYOUT)?;
-                            let (left, right) =
-                                row.split_at_mut_checked(pad).ok_or(Error::LAYOUT)?;
-                            let (mid, right) =
-                                right.split_at_mut_checked(w).ok_or(Error::LAYOUT)?;
-                            left.fill(fill);
-                            copy_slice(mid, src)?;
-                            right.fill(fill);
-                            dst_row = rest;
-                        }
+            win.advance(ring, offs, lo, inputs, oy, oy == 0, fill)?;
+            for (b0, words) in (0..np).step_by(block).zip(wbuf.chunks_exact(block_words)) {
+                let (o0, n) = (p0 + b0, block.min(np - b0));
+                let g = Kern { n, wo, rw, win };
+                for (a, o) in acc.chunks_exact_mut(rw.max(1)).zip(o0..o0 + n) {
+                    a.fill(p.bias.i32_at(o)?);
+                }
+                let rows = Rows { bytes: ring, offs };
+                let words = words.get(..pairs * k * n).ok_or(Error::LAYOUT)?;
+                if !(simd && super::simd::rows(acc, &rows, words, &g)) {
+                    rows_portable(acc, &rows, words, &g);
+                }
+                for (j, a) in acc.chunks_exact(rw.max(1)).take(n).enumerate() {
+                    let q = p.requant(o0 + j)?;
+                    let at = ((o0 + j) * ho + oy) * wo;
+                    let row = dst.get_mut(at..at + wo).ok_or(Error::LAYOUT)?;
+                    for (d, &a) in row.iter_mut().zip(a) {
+                        *d = out(q.apply(a));
                     }
-                }
-                for (ci, o) in offs
-                    .get_mut(at..at + cin)
-                    .ok_or(Error::LAYOUT)?
-                    .iter_mut()
-                    .enumerate()
-                {
-                    *o = u32::try_from((slot * cin + ci) * len).map_err(|_| Error::LAYOUT)?;
-                }
-            }
-            if let Some(o) = offs.get_mut(nrows) {
-                *o = fill_off;
-            }
-            for (a, &b) in acc.chunks_exact_mut(rw.max(1)).zip(&bias).take(n) {
-                a.fill(b);
-            }
-            let rows = Rows {
-                bytes: ring,
-                offs,
-                len,
-            };
-            if !(simd && super::simd::rows(acc, &rows, wbuf, &g)) {
-                rows_portable(acc, &rows, wbuf, &g);
-            }
-            for ((j, a), q) in acc.chunks_exact(rw.max(1)).take(n).enumerate().zip(&rq) {
-                let Some(q) = q else {
-                    return Err(Error::LAYOUT);
-                };
-                let at = ((o0 + j) * ho + oy) * wo;
-                let row = dst.get_mut(at..at + wo).ok_or(Error::LAYOUT)?;
-                for (d, &a) in row.iter_mut().zip(a) {
-                    *d = out(q.apply(a));
                 }
             }
         }
@@ -283,26 +237,28 @@ pub fn conv<T: Int>(
     Ok(dst_map)
 }
 
+/// Packed weight words of one pass (i32, 256 KiB): at least one block, else as many as fit.
+pub const PASS_WEIGHTS: usize = 1 << 16;
+
 fn mul(a: usize, b: usize) -> Result<usize, Error> {
     a.checked_mul(b).ok_or(Error::LAYOUT)
 }
 
-/// Output channels o0..o0 + n's weights in the kernel's order: row r = ky·cin + ci (the
-/// order of the row table), pairs of rows, then kx, then the channel; an odd last row pairs
-/// with the fill row at weight 0.
+/// Output channels o0..o0 + n's weights in the kernel's order: row r = ci·k + ky (the
+/// order of the window's row table), pairs of rows, then kx, then the channel; an odd last
+/// row pairs with the fill row at weight 0.
 fn pack(wbuf: &mut [i32], p: &ConvParams, o0: usize, n: usize) -> Result<(), Error> {
     let (k, cin) = (p.k, p.cin);
     let wlen = cin * k * k;
     for j in 0..n {
         let at = (o0 + j) * wlen;
         let wrow = p.weight.get(at..at + wlen).ok_or(Error::LAYOUT)?;
+        // Row r's k taps are weights r·k … of the channel's [cin, k, k].
         let taps = |r: usize| -> &[i8] {
-            if r >= k * cin {
-                return &[];
+            match r < k * cin {
+                true => wrow.get(r * k..r * k + k).unwrap_or(&[]),
+                false => &[],
             }
-            let (ky, ci) = (r / cin.max(1), r % cin.max(1));
-            let at = (ci * k + ky) * k;
-            wrow.get(at..at + k).unwrap_or(&[])
         };
         for (i, chunk) in wbuf.chunks_exact_mut((k * n).max(1)).enumerate() {
             let (a, b) = (taps(2 * i), taps(2 * i + 1));
@@ -486,6 +442,37 @@ mod tests {
             );
             assert_eq!(portable, want, "portable: case {case} k {k} s {s} {h}x{w}");
         }
+    }
+
+    #[test]
+    fn passes_over_the_input_when_the_weights_do_not_fit_one() {
+        let mut rng = Rng::new(3);
+        // Two passes: 3 blocks of 8 channels (the packed weights of 3 fill PASS_WEIGHTS),
+        // then the last 6 channels.
+        let (cin, h, w, k, cout) = (600, 3, 9, 3, 30);
+        let x: Vec<i8> = (0..cin * h * w).map(|_| rng.i8_edgy(0)).collect();
+        let wt: Vec<i8> = (0..cout * cin * k * k)
+            .map(|_| rng.range(-127, 127) as i8)
+            .collect();
+        let bias: Vec<i32> = (0..cout).map(|_| rng.range(-1000, 1000) as i32).collect();
+        let mt: Vec<i32> = (0..cout).flat_map(|_| [1 << 30, 24]).collect();
+        let (b, r) = (le(&bias), le(&mt));
+        let params = ConvParams {
+            weight: &wt,
+            bias: i32_tensor(&b, &[cout]),
+            requant: i32_tensor(&r, &[cout, 2]),
+            cout,
+            cin,
+            k,
+            fill: 5,
+        };
+        let mut buf = std::vec![0.0f32; 1 << 18];
+        let mut arena = Arena::new(&mut buf, ALIGN);
+        let m = arena.put::<i8>((cin, h, w), &x);
+        let rule = |v: i64| v.clamp(-128, 127) as i8;
+        let out = conv(&mut arena, &[m], &params, 1, rule, true).unwrap();
+        let want = naive(&x, [cin, h, w], &wt, &bias, &mt, (cout, k, 1, 5), (0, -128));
+        assert_eq!(arena.get(out).unwrap(), &want[..]);
     }
 
     #[test]

@@ -14,8 +14,8 @@ use super::conv::rows_portable;
 use super::conv::{Kern, Rows};
 
 /// [`rows_portable`]'s sums with SIMD; returns false, touching nothing, where the CPU lacks
-/// the instructions or the call is not one the kernel takes (stride > 2, n > 8, rows or
-/// buffers shorter than the tiles read).
+/// the instructions or the call is not one the kernel takes (n > 8, more than `MAX_K` taps,
+/// rows or buffers shorter than the tiles read).
 pub fn rows(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) -> bool {
     #[cfg(target_arch = "x86_64")]
     if crate::ops::simd::avx2_fma() {
@@ -29,43 +29,41 @@ pub fn rows(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) -> bool {
 mod x86 {
     use super::{Kern, Rows};
     use crate::int8::ops::conv::TILE;
+    use crate::ops::conv::MAX_K;
     use core::arch::x86_64::*;
 
     pub fn rows(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) -> bool {
-        let Kern {
-            n,
-            k,
-            stride,
-            wo,
-            rw,
-        } = *g;
+        let Kern { n, wo, rw, win } = *g;
+        let k = win.k;
         let tiles = wo.div_ceil(TILE);
-        // A tile loads 16 bytes at s·x + kx of each row (stride 1 uses the first 8, stride 2
-        // the even ones), so row reads end before s·8·tiles + k + 7.
-        let span = (stride * TILE * tiles).checked_add(k + 7);
+        // A tile loads 16 bytes at tap(kx) + x (using 8): with x + 8 ≤ 8·tiles ≤ rw and
+        // plen ≥ rw + (k − 1)/s + 8, every load ends inside its row of len = s·plen bytes.
         let acc_end = (n.wrapping_sub(1))
             .checked_mul(rw)
             .map(|v| v + tiles * TILE);
         let w_len = (rows.offs.len() / 2).checked_mul(k * n);
-        let (Some(span), Some(acc_end), Some(w_len)) = (span, acc_end, w_len) else {
+        let (Ok(len), Some(acc_end), Some(w_len)) = (win.row_len(), acc_end, w_len) else {
             return false;
         };
         if !(1..=8).contains(&n)
-            || k == 0
-            || !(1..=2).contains(&stride)
+            || !(1..=MAX_K).contains(&k)
             || tiles == 0
             || tiles * TILE > rw
+            || rw + (k - 1) / win.stride + TILE > win.plen
             || acc.len() < acc_end
             || w.len() < w_len
-            || span > rows.len
             || rows.offs.iter().any(|&o| {
                 (o as usize)
-                    .checked_add(span)
+                    .checked_add(len)
                     .is_none_or(|end| end > rows.bytes.len())
             })
         {
             return false;
         }
+        let taps: [usize; MAX_K] = core::array::from_fn(|kx| win.tap(kx));
+        let Some(taps) = taps.get(..k) else {
+            return false;
+        };
         let (a, b, offs) = (
             acc.as_mut_ptr(),
             rows.bytes.as_ptr(),
@@ -73,12 +71,11 @@ mod x86 {
         );
         macro_rules! run {
             ($($n:literal)*) => {
-                match (n, stride) {
+                match n {
                     $(
                         // SAFETY: AVX2 is present (the caller probed it); the checks above
                         // keep every access inside `acc` and `rows.bytes`.
-                        ($n, 1) => unsafe { kernel::<$n, 1>(a, rw, tiles, b, offs, w.as_chunks().0, k) },
-                        ($n, _) => unsafe { kernel::<$n, 2>(a, rw, tiles, b, offs, w.as_chunks().0, k) },
+                        $n => unsafe { kernel::<$n>(a, rw, tiles, b, offs, w.as_chunks().0, taps) },
                     )*
                     _ => return false,
                 }
@@ -93,19 +90,18 @@ mod x86 {
     /// parity tests run) keeps the release loop.
     ///
     /// # Safety
-    /// AVX2 must be present; `acc` holds `(N − 1)·rw + 8·tiles` i32; for every row offset o,
-    /// bytes o … o + S·8·tiles + k + 7 lie in `bytes`.
+    /// AVX2 must be present; `acc` holds `(N − 1)·rw + 8·tiles` i32; for every row offset o
+    /// and tap t, bytes o + t … o + t + 8·tiles + 8 lie in `bytes`.
     #[target_feature(enable = "avx2")]
-    unsafe fn kernel<const N: usize, const S: usize>(
+    unsafe fn kernel<const N: usize>(
         acc: *mut i32,
         rw: usize,
         tiles: usize,
         bytes: *const i8,
         offs: &[[u32; 2]],
         w: &[[i32; N]],
-        k: usize,
+        taps: &[usize],
     ) {
-        let even = _mm_setr_epi8(0, 2, 4, 6, 8, 10, 12, 14, -1, -1, -1, -1, -1, -1, -1, -1);
         let all = _mm256_set1_epi32(-1);
         for t in 0..tiles {
             let x = t * TILE;
@@ -115,25 +111,20 @@ mod x86 {
                 // SAFETY: j·rw + x + 8 ≤ (N − 1)·rw + 8·tiles.
                 *s = unsafe { _mm256_lddqu_si256(at(j).cast()) };
             }
-            let mut taps = w.iter();
+            let mut wk = w.iter();
             for &[a, b] in offs {
-                let ra = bytes.wrapping_add((a as usize).wrapping_add(S.wrapping_mul(x)));
-                let rb = bytes.wrapping_add((b as usize).wrapping_add(S.wrapping_mul(x)));
-                for kx in 0..k {
-                    let Some(wv) = taps.next() else {
+                let ra = bytes.wrapping_add((a as usize).wrapping_add(x));
+                let rb = bytes.wrapping_add((b as usize).wrapping_add(x));
+                for &tap in taps {
+                    let Some(wv) = wk.next() else {
                         break;
                     };
-                    // SAFETY: S·x + kx + 16 ≤ S·8·tiles + k + 7 bytes past the row's offset.
+                    // SAFETY: tap + x + 16 bytes past the row's offset lie in the row.
                     let (va, vb) = unsafe {
                         (
-                            _mm_lddqu_si128(ra.wrapping_add(kx).cast()),
-                            _mm_lddqu_si128(rb.wrapping_add(kx).cast()),
+                            _mm_lddqu_si128(ra.wrapping_add(tap).cast()),
+                            _mm_lddqu_si128(rb.wrapping_add(tap).cast()),
                         )
-                    };
-                    let (va, vb) = if S == 1 {
-                        (va, vb)
-                    } else {
-                        (_mm_shuffle_epi8(va, even), _mm_shuffle_epi8(vb, even))
                     };
                     // (a_x, b_x) pairs as i16 for the 8 columns of the tile.
                     let p = _mm256_cvtepi8_epi16(_mm_unpacklo_epi8(va, vb));
@@ -156,11 +147,13 @@ mod tests {
     use super::*;
     use crate::int8::ops::conv::{TILE, pair_word};
     use crate::int8::ops::testing::Rng;
+    use crate::ops::conv::MAX_K;
+    use crate::ops::window::Window;
     use std::vec::Vec;
 
-    /// One random call: `nrows` padded rows of a `w`-wide input (fill on both sides), a row
-    /// table with repeats and the fill row, weights at the i8 edges; both kernels from the same
-    /// accumulators, compared on the outputs.
+    /// One random call: `nrows` rows of a window over a `w`-wide input (padded with the
+    /// fill, in stride phases), a row table with repeats and the fill row, weights at the i8
+    /// edges; both kernels from the same accumulators, compared on the outputs.
     fn case(rng: &mut Rng, fill: i8, (k, s, n, w): (usize, usize, usize, usize)) -> bool {
         let pad = k / 2;
         if w + 2 * pad < k {
@@ -168,17 +161,24 @@ mod tests {
         }
         let wo = (w + 2 * pad - k) / s + 1;
         let rw = wo.div_ceil(TILE) * TILE + TILE * rng.below(2) as usize;
-        let len = s * rw + k + 7;
         let nrows = rng.range(1, 9) as usize;
-        let mut bytes = std::vec![fill; (nrows + 1) * len];
-        for r in 0..nrows {
-            for x in 0..w {
-                bytes[r * len + pad + x] = rng.i8_edgy(fill.into());
-            }
-        }
+        let win = Window::new((k, s), (nrows, 1, w), rw, TILE).unwrap();
+        let len = win.row_len().unwrap();
+        let mut ring = std::vec![fill; win.ring_len().unwrap()];
+        let mut offs = std::vec![0u32; nrows * k];
+        let plane: Vec<i8> = (0..nrows * w).map(|_| rng.i8_edgy(fill.into())).collect();
+        let mut buf = std::vec![0.0f32; plane.len().div_ceil(4) + 4];
+        let mut arena = crate::arena::Arena::new(&mut buf, 4);
+        let m = arena.put::<i8>((nrows, 1, w), &plane);
+        win.advance(&mut ring, &mut offs, arena.in_use(), &[m], 0, true, fill)
+            .unwrap();
+        // Pairs of any rows of the window, or the fill row.
         let pairs = rng.range(1, 6) as usize;
         let offs: Vec<u32> = (0..2 * pairs)
-            .map(|_| (rng.below(nrows as u64 + 1) as usize * len) as u32)
+            .map(|_| match rng.below(nrows as u64 + 1) as usize {
+                r if r < nrows => offs[r * k + rng.below(k as u64) as usize],
+                _ => (nrows * k * len) as u32,
+            })
             .collect();
         let edgy = |rng: &mut Rng| match rng.below(6) {
             0 => -128,
@@ -192,17 +192,10 @@ mod tests {
             .collect();
         let start: Vec<i32> = (0..n * rw).map(|_| rng.u64() as i32).collect();
         let rows = Rows {
-            bytes: &bytes,
+            bytes: &ring,
             offs: &offs,
-            len,
         };
-        let g = Kern {
-            n,
-            k,
-            stride: s,
-            wo,
-            rw,
-        };
+        let g = Kern { n, wo, rw, win };
         let mut fast = start.clone();
         if !super::rows(&mut fast, &rows, &wt, &g) {
             assert_eq!(
@@ -248,20 +241,19 @@ mod tests {
         let rows = Rows {
             bytes: &bytes,
             offs: &[0, 0],
-            len: 24,
         };
         let mut acc = [1i32; 32];
         let w = [pair_word(1, 1); 27];
-        // (n, k, stride, wo, rw): stride 3, nine channels, a row shorter than the tiles read.
-        for g in [(1, 1, 3, 8, 8), (9, 1, 1, 1, 1), (1, 3, 1, 24, 24)] {
-            let (n, k, stride, wo, rw) = g;
-            let g = Kern {
-                n,
-                k,
-                stride,
-                wo,
-                rw,
-            };
+        let win = |k: usize, slack| Window::new((k, 1), (1, 1, 1), 8, slack).unwrap();
+        // (n, wo, rw, window): nine channels, a kernel wider than MAX_K, a row without the
+        // slack the 16-byte loads need, rows past the end of the bytes.
+        for (n, wo, rw, win) in [
+            (9, 1, 8, win(1, TILE)),
+            (1, 8, 8, win(MAX_K + 1, TILE)),
+            (1, 8, 8, win(3, 0)),
+            (1, 24, 24, win(3, TILE)),
+        ] {
+            let g = Kern { n, wo, rw, win };
             assert!(!super::rows(&mut acc, &rows, &w, &g), "{g:?}");
             assert_eq!(acc, [1; 32]);
         }
