@@ -13,11 +13,12 @@
 //! empty shape has an empty buffer, so both give no chunk.
 
 use crate::Error;
+use crate::exec::{Executor, MAX_WORKERS, Serial, in_parts};
 use crate::net::TapData;
 use core::marker::PhantomData;
 
 /// An element type of the maps: f32 for the float network; i8, i16 and i32 for the integer one.
-pub trait Elem: bytemuck::Pod + Default + core::fmt::Debug {
+pub trait Elem: bytemuck::Pod + Default + core::fmt::Debug + Send + Sync {
     /// The observer's view of a map of this type.
     fn tap(data: &[Self]) -> TapData<'_>;
 }
@@ -130,6 +131,21 @@ pub fn copy_slice<T: Copy>(dst: &mut [T], src: &[T]) -> Result<(), Error> {
     Ok(())
 }
 
+/// The first Σ `sizes` elements of `buf` cut into consecutive pieces of `sizes`.
+pub fn split<T, const N: usize>(
+    mut buf: &mut [T],
+    sizes: [usize; N],
+) -> Result<[&mut [T]; N], Error> {
+    let mut parts: [&mut [T]; N] = core::array::from_fn(|_| &mut [][..]);
+    for (part, &size) in parts.iter_mut().zip(&sizes) {
+        let (head, tail) = core::mem::take(&mut buf)
+            .split_at_mut_checked(size)
+            .ok_or(Error::LAYOUT)?;
+        (*part, buf) = (head, tail);
+    }
+    Ok(parts)
+}
+
 /// `buf.copy_within(src, dst)` without its panics: `Error::Layout` out of range. The
 /// optimiser reassociates checks made beforehand and then keeps `copy_within`'s own (and its
 /// panic), so a move down runs inside the window from `dst`, to the window's start (nothing
@@ -172,6 +188,9 @@ pub struct Arena<'s> {
     planning: bool,
     /// Multiply-accumulates of the convolutions run (or planned) in this arena.
     macs: u64,
+    /// What runs the kernels' jobs, and the worker count the scratch is planned for.
+    exec: &'s dyn Executor,
+    workers: usize,
 }
 
 impl<'s> Arena<'s> {
@@ -184,6 +203,8 @@ impl<'s> Arena<'s> {
             granule,
             planning: true,
             macs: 0,
+            exec: &Serial,
+            workers: 1,
         }
     }
 
@@ -196,7 +217,21 @@ impl<'s> Arena<'s> {
             granule,
             planning: false,
             macs: 0,
+            exec: &Serial,
+            workers: 1,
         }
+    }
+
+    /// Kernels split their work over `exec`'s workers (and a planner plans for that many).
+    pub fn with_executor(mut self, exec: &'s dyn Executor) -> Self {
+        self.exec = exec;
+        self.workers = exec.workers().clamp(1, MAX_WORKERS);
+        self
+    }
+
+    /// The executor and its worker count (1 ..= [`MAX_WORKERS`]).
+    pub fn executor(&self) -> (&'s dyn Executor, usize) {
+        (self.exec, self.workers)
     }
 
     /// Counts a convolution's multiply-accumulates (the figure `s3m bench`'s GMAC/s divide).
@@ -301,9 +336,13 @@ impl<'s> Arena<'s> {
     }
 
     /// Applies `f` to every element of `x`.
-    pub fn map<T: Elem>(&mut self, x: Map<T>, f: impl Fn(T) -> T) -> Result<(), Error> {
+    pub fn map<T: Elem>(&mut self, x: Map<T>, f: impl Fn(T) -> T + Sync) -> Result<(), Error> {
         if !self.planning {
-            self.get_mut(x)?.iter_mut().for_each(|v| *v = f(*v));
+            let exec = self.executor();
+            in_parts(exec, (self.get_mut(x)?, &[(); 0]), (1, 0), &|_, d, _| {
+                d.iter_mut().for_each(|v| *v = f(*v));
+                Ok(())
+            })?;
         }
         Ok(())
     }
@@ -313,14 +352,18 @@ impl<'s> Arena<'s> {
         &mut self,
         dst: Map<T>,
         src: Map<U>,
-        f: impl Fn(T, U) -> T,
+        f: impl Fn(T, U) -> T + Sync,
     ) -> Result<(), Error> {
         if dst.len() != src.len() {
             return Err(Error::LAYOUT);
         }
         if !self.planning {
+            let exec = self.executor();
             let (d, s) = self.pair(dst, src)?;
-            d.iter_mut().zip(s).for_each(|(d, &s)| *d = f(*d, s));
+            in_parts(exec, (d, s), (1, 1), &|_, d, s| {
+                d.iter_mut().zip(s).for_each(|(d, &s)| *d = f(*d, s));
+                Ok(())
+            })?;
         }
         Ok(())
     }

@@ -26,6 +26,7 @@ pub mod arith;
 pub mod classes;
 pub mod config;
 pub mod error;
+pub mod exec;
 pub mod file;
 pub mod int8;
 pub mod metrics;

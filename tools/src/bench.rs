@@ -13,9 +13,11 @@ use crate::CliError;
 use crate::infer::predict;
 use crate::inspect::{self, bytes_and_mib, parse_size};
 use crate::peak::Peak;
+use crate::threads::Threads;
 use clap::Args;
 use image::RgbImage;
 use s3m_core::Model;
+use s3m_core::exec::Executor;
 use s3m_data::weights::Header;
 use s3m_synth::synthetic_pair;
 use std::path::PathBuf;
@@ -35,6 +37,10 @@ pub struct BenchArgs {
     /// An int8 file of the same network: one more row, the core's integer path.
     #[arg(long)]
     pub quant: Option<PathBuf>,
+    /// Workers the core splits each layer over; repeat for a row per count (e.g. --threads 1
+    /// --threads 2: the speed-up in one run).
+    #[arg(long = "threads", default_values_t = [1], value_parser = crate::args::at_least_one)]
+    pub threads: Vec<usize>,
 }
 
 /// One implementation of the network's inference on a pair.
@@ -43,11 +49,20 @@ pub trait Engine {
     fn name(&self) -> String;
     /// Runs one inference; the disparity (px, row-major) where the model predicts one.
     fn run(&mut self, left: &RgbImage, right: &RgbImage) -> Result<Option<Vec<f32>>, CliError>;
-    /// The convolutions' multiply-accumulates of one run at `width` × `height`, and the
-    /// arithmetic they run in, where the engine knows them.
-    fn conv_macs(&self, _width: usize, _height: usize) -> Option<(u64, Arithmetic)> {
+    /// The convolutions' multiply-accumulates of one run at `width` × `height`, the
+    /// arithmetic they run in and on how many cores, where the engine knows them.
+    fn conv_macs(&self, _width: usize, _height: usize) -> Option<Macs> {
         None
     }
+}
+
+/// What an engine's GMAC/s are compared with: `workers` times the one-core peak of its
+/// arithmetic.
+#[derive(Clone, Copy, Debug)]
+pub struct Macs {
+    pub macs: u64,
+    pub arithmetic: Arithmetic,
+    pub workers: usize,
 }
 
 /// What an engine's MACs run on, for the peak its rate is compared with.
@@ -57,28 +72,44 @@ pub enum Arithmetic {
     Int8,
 }
 
-/// The core's forward pass of a float or int8 file (single-threaded by construction).
+/// The core's forward pass of a float or int8 file, its layers on `threads`' workers.
 pub struct Core<'m, 'a> {
     pub model: &'m Model<'a>,
     pub scratch: Vec<f32>,
+    pub threads: &'m Threads,
 }
 
 impl Engine for Core<'_, '_> {
     fn name(&self) -> String {
-        format!("core {}", self.model.file().precision().name())
+        let name = format!("core {}", self.model.file().precision().name());
+        match self.threads.workers() {
+            1 => name,
+            n => format!("{name}, {n} threads"),
+        }
     }
 
     fn run(&mut self, left: &RgbImage, right: &RgbImage) -> Result<Option<Vec<f32>>, CliError> {
-        let pred = predict(self.model, left, right, &mut self.scratch, &mut ())?;
+        let pred = predict(
+            self.model,
+            left,
+            right,
+            &mut self.scratch,
+            &mut (),
+            self.threads,
+        )?;
         Ok(pred.disparity)
     }
 
-    fn conv_macs(&self, width: usize, height: usize) -> Option<(u64, Arithmetic)> {
+    fn conv_macs(&self, width: usize, height: usize) -> Option<Macs> {
         let arithmetic = match self.model.file().precision() {
             s3m_core::file::Precision::Int8 => Arithmetic::Int8,
             _ => Arithmetic::Float,
         };
-        Some((self.model.conv_macs(height, width).ok()?, arithmetic))
+        Some(Macs {
+            macs: self.model.conv_macs(height, width).ok()?,
+            arithmetic,
+            workers: self.threads.workers(),
+        })
     }
 }
 
@@ -98,21 +129,24 @@ impl Extra<'_> {
     }
 }
 
-/// The engines of a file, the reference first.
+/// The engines of a file, the reference (the core on the first thread count) first.
 fn engines<'m, 'a>(
-    model: &'m Model<'a>,
-    quant: Option<&'m Model<'a>>,
+    (model, quant): (&'m Model<'a>, Option<&'m Model<'a>>),
+    threads: &'m [Threads],
     extra: Vec<Box<dyn Engine + 'm>>,
 ) -> Vec<Box<dyn Engine + 'm>> {
-    let core = |model| -> Box<dyn Engine + 'm> {
+    let core = |model, threads| -> Box<dyn Engine + 'm> {
         Box::new(Core {
             model,
             scratch: Vec::new(),
+            threads,
         })
     };
-    let mut list = vec![core(model)];
+    let mut list: Vec<_> = threads.iter().map(|t| core(model, t)).collect();
     list.extend(extra);
-    list.extend(quant.map(core));
+    if let Some(m) = quant {
+        list.extend(threads.iter().map(|t| core(m, t)));
+    }
     list
 }
 
@@ -122,7 +156,7 @@ pub struct Row {
     /// The timed runs (the warm-up excluded).
     pub times: Vec<Duration>,
     pub disparity: Option<Vec<f32>>,
-    pub macs: Option<(u64, Arithmetic)>,
+    pub macs: Option<Macs>,
 }
 
 impl Row {
@@ -222,7 +256,16 @@ pub fn run_with<'e>(
         )
         .collect();
     let extra = extra(&bytes, &header).map_err(named)?;
-    let mut engines = engines(&model, quant.as_ref().map(|q| &q.1), extra.engines);
+    let threads = args
+        .threads
+        .iter()
+        .map(|&n| Threads::new(n))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut engines = engines(
+        (&model, quant.as_ref().map(|q| &q.1)),
+        &threads,
+        extra.engines,
+    );
     for (p, m, len) in &models {
         outln!(
             "{}: {} {}, model {}",
@@ -232,7 +275,12 @@ pub fn run_with<'e>(
             bytes_and_mib(*len),
         );
     }
-    outln!("1 thread, {} runs after 1 warm-up", args.runs);
+    let counts: Vec<String> = args.threads.iter().map(usize::to_string).collect();
+    outln!(
+        "threads {} (the core's layers split over them; other engines: their own), {} runs after 1 warm-up",
+        counts.join(", "),
+        args.runs
+    );
     let peak = crate::peak::measure();
     outln!("{}", peak_line(&peak));
     for &(w, h) in &args.sizes {
@@ -271,10 +319,11 @@ fn peak_line(peak: &Peak) -> String {
 }
 
 /// The table of one size: the first row is the reference. GMAC/s are the convolutions'
-/// MACs over the median time (all the other work included), next to `peak`.
+/// MACs over the median time (all the other work included); % peak is of `peak` times the
+/// engine's cores.
 pub fn print_rows(rows: &[Row], peak: &Peak) {
     outln!(
-        "  {:<10} {:>8} {:>10} {:>10} {:>10} {:>9} {:>14} {:>8} {:>7}",
+        "  {:<22} {:>8} {:>10} {:>10} {:>10} {:>9} {:>14} {:>8} {:>7}",
         "engine",
         "fps",
         "p50 ms",
@@ -295,18 +344,21 @@ pub fn print_rows(rows: &[Row], peak: &Peak) {
             (Some(a), Some(b)) => format!("{:.2e}", max_abs_difference(a, b)),
             _ => "-".into(),
         };
-        let rate = row
-            .macs
-            .map(|(macs, a)| (macs as f64 / row.median().as_secs_f64().max(1e-12) / 1e9, a));
-        let of_peak = rate.and_then(|(r, a)| {
-            let p = match a {
+        let rate = row.macs.map(|m| {
+            (
+                m.macs as f64 / row.median().as_secs_f64().max(1e-12) / 1e9,
+                m,
+            )
+        });
+        let of_peak = rate.and_then(|(r, m)| {
+            let p = match m.arithmetic {
                 Arithmetic::Float => peak.f32,
                 Arithmetic::Int8 => peak.int8,
             };
-            p.map(|p| format!("{:.0}", 100.0 * r / p))
+            p.map(|p| format!("{:.0}", 100.0 * r / (p * m.workers as f64)))
         });
         outln!(
-            "  {:<10} {:>8.3} {:>10.1} {:>10.1} {:>10.1} {:>9.2} {:>14} {:>8} {:>7}",
+            "  {:<22} {:>8.3} {:>10.1} {:>10.1} {:>10.1} {:>9.2} {:>14} {:>8} {:>7}",
             row.engine,
             1.0 / row.median().as_secs_f64().max(1e-12),
             ms(row.median()),

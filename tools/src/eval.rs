@@ -15,6 +15,7 @@ use crate::inspect;
 use crate::score::{Accumulators, Scores, label_space, print_scores};
 use clap::Args;
 use s3m_core::classes::Class;
+use s3m_core::exec::Serial;
 use s3m_core::metrics::MAX_DISPARITY;
 use s3m_data::weights::Header;
 use s3m_data::{self as data, Format};
@@ -108,7 +109,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<(Scores, SetTiming), CliError> {
         &model,
         set.as_ref(),
         frames,
-        args.jobs,
+        (args.jobs, &Serial),
         || empty.clone(),
         |acc, i, sample, pred| {
             let frame = || format!("{}: frame {}", set.root().display(), set.id(i));

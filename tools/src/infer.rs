@@ -17,10 +17,12 @@ use crate::CliError;
 use crate::inspect::{self, bytes_and_mib};
 use crate::memory::scratch_for;
 use crate::score::{fold_frames, label_space, result_name};
+use crate::threads::Threads;
 use clap::Args;
 use image::{GrayImage, RgbImage};
 use s3m_core::classes::{Class, cityscapes_label_id};
 use s3m_core::config::PAD_MULTIPLE;
+use s3m_core::exec::Executor;
 use s3m_core::net::Outputs;
 use s3m_core::{Image, Model, Observer, Stage};
 use s3m_data::output::{output_folder, save_png};
@@ -54,6 +56,9 @@ pub struct InferArgs {
     /// Frames of --data run at once, each on one thread with its own scratch (default 1).
     #[arg(long, value_parser = crate::args::at_least_one)]
     pub jobs: Option<usize>,
+    /// Workers each frame's layers are split over (outputs bit-identical for any number).
+    #[arg(long, default_value_t = 1, value_parser = crate::args::at_least_one)]
+    pub threads: usize,
     /// Disparity (px) drawn at the warm end of disparity_color.png; default: the pair's maximum.
     #[arg(long, value_parser = crate::args::positive)]
     pub disparity_max: Option<f32>,
@@ -110,11 +115,12 @@ pub fn predict(
     right: &RgbImage,
     scratch: &mut Vec<f32>,
     observer: &mut dyn Observer,
+    exec: &dyn Executor,
 ) -> Result<Prediction, CliError> {
     let (w, h) = left.dimensions();
     let n = (w as usize) * (h as usize);
     let task = model.config().task;
-    scratch_for(model, w as usize, h as usize, scratch)?;
+    scratch_for(model, (w as usize, h as usize), scratch, exec)?;
     let mut disparity = task.has_stereo().then(|| vec![0.0f32; n]);
     let mut labels = task.has_semantics().then(|| vec![0u8; n]);
     let mut outputs = Outputs {
@@ -122,12 +128,13 @@ pub fn predict(
         labels: labels.as_deref_mut(),
         logits: None,
     };
-    model.infer(
+    model.infer_on(
         &core_image(left),
         &core_image(right),
         scratch,
         &mut outputs,
         observer,
+        exec,
     )?;
     Ok(Prediction {
         width: w,
@@ -193,13 +200,14 @@ fn run_pair(
             left_path.display()
         );
     }
+    let threads = Threads::new(args.threads)?;
     let scratch_bytes = model
-        .scratch_bytes(h as usize, w as usize)
+        .scratch_bytes_on(h as usize, w as usize, &threads)
         .map_err(|e| format!("{}: {e}", left_path.display()))?;
     let mut scratch = Vec::new();
     let mut timer = StageTimer::default();
     let start = Instant::now();
-    let pred = predict(model, &left, &right, &mut scratch, &mut timer)
+    let pred = predict(model, &left, &right, &mut scratch, &mut timer, &threads)
         .map_err(|e| format!("{}: {e}", left_path.display()))?;
     let end = Instant::now();
 
@@ -312,14 +320,15 @@ impl std::fmt::Display for SetTiming {
 }
 
 /// Runs `model` on samples `0..frames` of `set` with a progress bar, `jobs` (default 1, at
-/// most `frames`) at once, each on one thread with its own scratch: `frame(acc, i, sample, prediction)` adds
+/// most `frames`) at once, each with its own scratch and its layers on `exec`'s workers:
+/// `frame(acc, i, sample, prediction)` adds
 /// sample `i` to a fresh `identity()`, and `merge` pools them. Returns the pooled value and
 /// the time it all took (reading the samples included).
 pub fn over_set<A: Send>(
     model: &Model,
     set: &dyn StereoDataset,
     frames: usize,
-    jobs: Option<usize>,
+    (jobs, exec): (Option<usize>, &(dyn Executor + Sync)),
     identity: impl Fn() -> A + Sync + Send,
     frame: impl Fn(&mut A, usize, &Sample, &Prediction) -> Result<(), CliError> + Sync + Send,
     merge: impl Fn(A, A) -> Result<A, CliError> + Sync + Send,
@@ -338,7 +347,7 @@ pub fn over_set<A: Send>(
             identity,
             |scratch, acc, i| {
                 let sample = set.sample(i)?;
-                let pred = predict(model, &sample.left, &sample.right, scratch, &mut ())
+                let pred = predict(model, &sample.left, &sample.right, scratch, &mut (), exec)
                     .map_err(|e| format!("{}: frame {}: {e}", set.root().display(), set.id(i)))?;
                 frame(acc, i, &sample, &pred)
             },
@@ -383,11 +392,12 @@ fn run_set(args: &InferArgs, model: &Model, header: &Header, root: &Path) -> Res
     if mapping.is_some() {
         output_folder(&sem_dir, &[root])?;
     }
+    let threads = Threads::new(args.threads)?;
     let ((), timing) = over_set(
         model,
         set.as_ref(),
         set.len(),
-        args.jobs,
+        (args.jobs, &threads),
         || (),
         |(), i, _, pred| {
             let name = result_name(format, set.as_ref(), i);

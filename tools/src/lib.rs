@@ -11,6 +11,7 @@ pub mod memory;
 pub mod parity;
 pub mod peak;
 pub mod score;
+pub mod threads;
 
 /// Error of any `s3m` command: a message that names the file and the problem.
 pub type CliError = Box<dyn std::error::Error + Send + Sync>;

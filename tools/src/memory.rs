@@ -9,6 +9,7 @@
 use crate::CliError;
 use crate::inspect::bytes_and_mib;
 use s3m_core::Model;
+use s3m_core::exec::Executor;
 use s3m_core::file::Precision;
 use std::path::Path;
 
@@ -29,16 +30,17 @@ pub fn available() -> Option<(u64, &'static str)> {
 }
 
 /// Grows `scratch` to what `model` needs for a `width`×`height` pair ([`grow_scratch`]).
+/// `exec`: the workers the run splits its layers over (each has rows of its own).
 pub fn scratch_for(
     model: &Model,
-    width: usize,
-    height: usize,
+    (width, height): (usize, usize),
     scratch: &mut Vec<f32>,
+    exec: &dyn Executor,
 ) -> Result<(), CliError> {
-    let needed = model.scratch_len(height, width)?;
+    let needed = model.scratch_bytes_on(height, width, exec)?.div_ceil(4);
     let smaller = || {
         model
-            .scratch_bytes(height.div_ceil(2), width.div_ceil(2))
+            .scratch_bytes_on(height.div_ceil(2), width.div_ceil(2), exec)
             .ok()
     };
     let int8 = model.file().precision() == Precision::Int8;

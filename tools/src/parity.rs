@@ -9,6 +9,7 @@ use crate::inspect;
 use crate::memory::scratch_for;
 use crate::score::{Scores, Tables, to_json};
 use clap::Args;
+use s3m_core::exec::Serial;
 use s3m_core::{Image, Model, Observer, Outputs, Stage, TapData};
 use s3m_data::weights::Header;
 use s3m_data::{self as data, Format};
@@ -230,7 +231,8 @@ pub fn layers(
         let frame = |e: s3m_core::Error| format!("{}: frame {}: {e}", set.root().display(), s.id);
         let mut rec = Recorder::default();
         let mut scratch = Vec::new();
-        scratch_for(float, w, h, &mut scratch).map_err(|e| format!("frame {}: {e}", s.id))?;
+        scratch_for(float, (w, h), &mut scratch, &Serial)
+            .map_err(|e| format!("frame {}: {e}", s.id))?;
         float
             .infer(&l, &r, &mut scratch, &mut Outputs::default(), &mut rec)
             .map_err(frame)?;
@@ -241,7 +243,8 @@ pub fn layers(
             layers: &mut out,
             error: None,
         };
-        scratch_for(quant, w, h, &mut scratch).map_err(|e| format!("frame {}: {e}", s.id))?;
+        scratch_for(quant, (w, h), &mut scratch, &Serial)
+            .map_err(|e| format!("frame {}: {e}", s.id))?;
         quant
             .infer(&l, &r, &mut scratch, &mut Outputs::default(), &mut cmp)
             .map_err(frame)?;

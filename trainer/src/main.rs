@@ -338,6 +338,7 @@ fn run_forward_bench(a: &BenchArgs) -> Result<(), Failure> {
         sizes: a.sizes.clone(),
         runs: a.runs,
         quant: a.quant.clone(),
+        threads: vec![1],
     };
     s3m::bench::run_with(&args, s3m_trainer::forward::bench_extra).map_err(|e| -> Failure { e })
 }

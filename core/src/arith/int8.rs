@@ -97,7 +97,7 @@ fn conv_of<T: Int>(
     inputs: &[Map<i8>],
     (cout, k, stride): (usize, usize, usize),
     (kind, tap): (Kind, bool),
-    out: impl Fn(i64, i32) -> T,
+    out: impl Fn(i64, i32) -> T + Sync,
 ) -> R<Map<T>> {
     let cin = inputs.iter().map(|m| m.c).sum();
     let (p, z_out) = conv_params(ctx, name, (cin, cout, k))?;

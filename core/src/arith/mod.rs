@@ -134,7 +134,7 @@ pub trait Arith: Sized {
     /// The GRU's σ and tanh.
     type Gates;
     /// What convex upsampling needs (int8: its exp table).
-    type Upsampling;
+    type Upsampling: Sync;
     /// The decoder's output as the output writer reads it.
     type Logits: Copy;
     /// The arena's allocation granule in bytes.

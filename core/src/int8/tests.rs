@@ -5,6 +5,8 @@
 extern crate std;
 
 use super::*;
+use crate::exec::tests::Threads;
+use crate::exec::{Executor, Serial};
 use crate::file::{INTEGER_SCHEME, crc32};
 use crate::int8::ops::testing::Rng;
 use crate::name::Name;
@@ -259,6 +261,11 @@ struct Run {
 }
 
 fn run(model: &Int8Model, h: usize, w: usize) -> Run {
+    run_on(model, h, w, &Serial)
+}
+
+/// `model` on the test pair, its convs split over `exec`'s workers.
+fn run_on(model: &Int8Model, h: usize, w: usize, exec: &dyn Executor) -> Run {
     let (l, r) = pair(h, w);
     let (left, right) = (
         Image {
@@ -278,7 +285,8 @@ fn run(model: &Int8Model, h: usize, w: usize) -> Run {
         std::vec![255u8; h * w],
         std::vec![f32::NAN; classes * h * w],
     );
-    let mut scratch = std::vec![0.0f32; model.scratch_len(h, w).unwrap()];
+    let bytes = model.scratch_bytes_on(h, w, exec).unwrap();
+    let mut scratch = std::vec![0.0f32; bytes.div_ceil(4)];
     let mut rec = Recorder::default();
     let mut out = Outputs {
         disparity: Some(&mut disparity),
@@ -286,16 +294,17 @@ fn run(model: &Int8Model, h: usize, w: usize) -> Run {
         logits: Some(&mut logits),
     };
     let stats = model
-        .infer(&left, &right, &mut scratch, &mut out, &mut rec)
+        .infer_on(&left, &right, &mut scratch, &mut out, &mut rec, exec)
         .unwrap();
     // Too small by one element: refused before anything runs.
     scratch.pop();
-    let e = model.infer(
+    let e = model.infer_on(
         &left,
         &right,
         &mut scratch,
         &mut Outputs::default(),
         &mut (),
+        exec,
     );
     assert!(matches!(e, Err(Error::ScratchTooSmall { .. })), "{e:?}");
     Run {
@@ -532,6 +541,29 @@ fn every_task_and_knob_runs_with_the_planned_scratch() {
             model.scratch_bytes(h, w).unwrap(),
             "{config}"
         );
+        // Any number of workers: the same bits (each worker's rows in scratch of their own);
+        // at twice the size the resizes and element-wise work are split too.
+        for (workers, (h, w)) in [(2, (h, w)), (3, (h, w)), (2, (2 * h, 4 * w))] {
+            let r = match h {
+                33 => &r,
+                _ => &run(&model, h, w),
+            };
+            let t = run_on(&model, h, w, &Threads(workers));
+            let bits = |v: &[f32]| v.iter().map(|d| d.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                bits(&t.disparity),
+                bits(&r.disparity),
+                "{workers} workers {config}"
+            );
+            assert_eq!(
+                bits(&t.logits),
+                bits(&r.logits),
+                "{workers} workers {config}"
+            );
+            assert_eq!(t.labels, r.labels, "{workers} workers {config}");
+            assert!(t.stats.scratch_high_water >= r.stats.scratch_high_water);
+            assert_eq!(t.stats.conv_macs, r.stats.conv_macs);
+        }
         let cfg = model.config();
         let names: Vec<&str> = r.rec.taps.iter().map(|t| t.0.as_str()).collect();
         for name in tensors.keys() {

@@ -18,6 +18,7 @@ use crate::Error;
 use crate::arena::Arena;
 use crate::arith::{Arith, Describe, Disp, F32, Feat, Int8, Pyramid, QuantOp};
 use crate::config::Config;
+use crate::exec::{Executor, Serial};
 use crate::file::{Precision, TensorTable, WeightFile};
 use crate::name::Name;
 use blocks::Ctx;
@@ -146,21 +147,30 @@ impl<'a> Model<'a> {
     }
 
     /// Exact scratch size in bytes for an input of `height` × `width` (for int8 files a
-    /// multiple of 16).
+    /// multiple of 16), run on one worker.
     pub fn scratch_bytes(&self, height: usize, width: usize) -> Result<usize, Error> {
-        Ok(by_precision!(self.file, plan(&self.file, height, width))?.high_water())
+        self.scratch_bytes_on(height, width, &Serial)
+    }
+
+    /// [`Model::scratch_bytes`] for a run on `exec`'s workers (each has its own rows).
+    pub fn scratch_bytes_on(
+        &self,
+        height: usize,
+        width: usize,
+        exec: &dyn Executor,
+    ) -> Result<usize, Error> {
+        Ok(by_precision!(self.file, plan(&self.file, height, width, exec))?.bytes)
     }
 
     /// Multiply-accumulates of the network's convolutions for an input of `height` ×
     /// `width` (what one inference runs of them; the correlation, resizes and element-wise
     /// work are not counted).
     pub fn conv_macs(&self, height: usize, width: usize) -> Result<u64, Error> {
-        Ok(by_precision!(self.file, plan(&self.file, height, width))?.macs())
+        Ok(by_precision!(self.file, plan(&self.file, height, width, &Serial))?.macs)
     }
 
-    /// Runs the network on a rectified pair (RGB8, same size). Single-threaded, no
-    /// allocation, deterministic; an int8 file's network computes in integers only up to
-    /// the outputs.
+    /// Runs the network on a rectified pair (RGB8, same size) on one worker. No allocation,
+    /// deterministic; an int8 file's network computes in integers only up to the outputs.
     pub fn infer(
         &self,
         left: &Image,
@@ -169,10 +179,24 @@ impl<'a> Model<'a> {
         outputs: &mut Outputs,
         observer: &mut dyn Observer,
     ) -> Result<Stats, Error> {
+        self.infer_on(left, right, scratch, outputs, observer, &Serial)
+    }
+
+    /// [`Model::infer`] with the convolutions split over `exec`'s workers, in a scratch of
+    /// [`Model::scratch_bytes_on`]: outputs bit-identical for any number of workers.
+    pub fn infer_on(
+        &self,
+        left: &Image,
+        right: &Image,
+        scratch: &mut [f32],
+        outputs: &mut Outputs,
+        observer: &mut dyn Observer,
+        exec: &dyn Executor,
+    ) -> Result<Stats, Error> {
         let pair = (left, right);
         by_precision!(
             self.file,
-            infer(&self.file, pair, scratch, outputs, observer)
+            infer(&self.file, pair, scratch, (outputs, observer), exec)
         )
     }
 }
@@ -180,9 +204,11 @@ impl<'a> Model<'a> {
 impl Model<'_> {
     /// Scratch length in f32 elements for [`Model::describe`].
     pub fn describe_len(&self) -> Result<usize, Error> {
-        Ok(plan::<Describe>(&self.file, PLAN_PROBE, PLAN_PROBE)?
-            .high_water()
-            .div_ceil(4))
+        Ok(
+            plan::<Describe>(&self.file, PLAN_PROBE, PLAN_PROBE, &Serial)?
+                .bytes
+                .div_ceil(4),
+        )
     }
 
     /// Walks a float file's network the way its int8 network will run, telling `observer`
@@ -222,14 +248,27 @@ fn validate<A: Arith>(file: &WeightFile) -> Result<(), Error> {
 }
 
 /// Exact scratch bytes of `A`'s network for an input of `height` × `width`.
-/// The network planned for `height` × `width`: its arena after the walk holds the scratch
-/// size and the MAC count.
-fn plan<A: Arith>(file: &WeightFile, height: usize, width: usize) -> Result<Arena<'static>, Error> {
+/// What the walk of a network planned for one size and worker count counts.
+struct Planned {
+    bytes: usize,
+    macs: u64,
+}
+
+fn plan<A: Arith>(
+    file: &WeightFile,
+    height: usize,
+    width: usize,
+    exec: &dyn Executor,
+) -> Result<Planned, Error> {
     let pad = Padding::new(height, width)?;
     let mut quiet = ();
-    let mut ctx = Ctx::new(file, Arena::planner(A::GRANULE), &mut quiet);
+    let arena = Arena::planner(A::GRANULE).with_executor(exec);
+    let mut ctx = Ctx::new(file, arena, &mut quiet);
     forward::<A>(&mut ctx, &pad, None, None)?;
-    Ok(ctx.arena)
+    Ok(Planned {
+        bytes: ctx.arena.high_water(),
+        macs: ctx.arena.macs(),
+    })
 }
 
 /// Runs `A`'s network on a checked pair, in a scratch of at least the planned size.
@@ -237,19 +276,20 @@ fn infer<A: Arith>(
     file: &WeightFile,
     (left, right): (&Image, &Image),
     scratch: &mut [f32],
-    outputs: &mut Outputs,
-    observer: &mut dyn Observer,
+    (outputs, observer): (&mut Outputs, &mut dyn Observer),
+    exec: &dyn Executor,
 ) -> Result<Stats, Error> {
     let pad = input::check_pair(left, right)?;
     input::check_outputs(&pad, file.config(), outputs)?;
-    let needed = plan::<A>(file, pad.height, pad.width)?.high_water();
+    let needed = plan::<A>(file, pad.height, pad.width, exec)?.bytes;
     if scratch.len() * 4 < needed {
         return Err(Error::ScratchTooSmall {
             needed,
             got: scratch.len() * 4,
         });
     }
-    let mut ctx = Ctx::new(file, Arena::new(scratch, A::GRANULE), observer);
+    let arena = Arena::new(scratch, A::GRANULE).with_executor(exec);
+    let mut ctx = Ctx::new(file, arena, observer);
     forward::<A>(&mut ctx, &pad, Some((left, right)), Some(outputs))?;
     let used = ctx.arena.high_water();
     // The run allocates exactly what the plan did.

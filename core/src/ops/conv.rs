@@ -3,7 +3,8 @@
 //! the GRU's `[h, x]` and the decoder's dense skips are never copied together.
 
 use crate::Error;
-use crate::arena::{Arena, Map, copy_slice};
+use crate::arena::{Arena, Map, copy_slice, split};
+use crate::exec::{MAX_WORKERS, for_each, share};
 use crate::file::Tensor;
 use crate::ops::window::Window;
 
@@ -52,28 +53,23 @@ pub fn conv2d(
     // PASS_WEIGHTS (at least one group), so the window is filled once per pass.
     let pass = (PASS_WEIGHTS / wlen.max(1) / group).max(1) * group;
     let pass = pass.min(cout.div_ceil(group) * group);
+    let (exec, workers) = arena.executor();
+    // Per worker: accumulators, row table, window, one group's weights as read.
+    let per_worker = [group * rw, nrows, win.ring_len()?, group * wlen];
     let sizes = [
-        group * rw,
         pass.min(cout) * wlen,
-        group * wlen,
         pass.min(cout),
-        nrows,
-        win.ring_len()?,
+        workers * total_of(&per_worker)?,
     ];
-    let total = sizes
-        .iter()
-        .try_fold(0usize, |a, &b| a.checked_add(b))
-        .ok_or(Error::LAYOUT)?;
-    let tmp = arena.alloc::<f32>(1, 1, total)?;
+    let tmp = arena.alloc::<f32>(1, 1, total_of(&sizes)?)?;
     arena.count_macs(&[cout, wlen, ho, wo]);
     if arena.planning() {
         arena.release(tmp.off);
         return Ok(out);
     }
     let (lo, dst, tmp_buf) = arena.io2(out, tmp)?;
-    let [acc, packed, raw, biases, offs, ring] = split(tmp_buf, sizes)?;
-    let offs: &mut [u32] = bytemuck::cast_slice_mut(offs);
-    win.init(ring, 0.0)?;
+    let [packed, biases, work] = split(tmp_buf, sizes)?;
+    let plane = ho * wo;
     for p0 in (0..cout).step_by(pass) {
         let np = pass.min(cout - p0);
         let biases = biases.get_mut(..np).ok_or(Error::LAYOUT)?;
@@ -81,57 +77,110 @@ pub fn conv2d(
             Some(bias) => bias.read(p0, biases)?,
             None => biases.fill(0.0),
         }
-        for (g0, packed) in (0..np).step_by(group).zip(packed.chunks_mut(group * wlen)) {
-            let n = group.min(np - g0);
-            let raw = raw.get_mut(..n * wlen).ok_or(Error::LAYOUT)?;
-            weight.read((p0 + g0) * wlen, raw)?;
-            // [j][r·k + kx] → [r·k + kx][j]: the kernel broadcasts one tap's n weights together.
-            for (t, p) in packed.chunks_exact_mut(n).take(wlen).enumerate() {
-                for (j, p) in p.iter_mut().enumerate() {
-                    *p = raw.get(j * wlen + t).copied().ok_or(Error::LAYOUT)?;
-                }
-            }
+        // The pass's groups shared out between the workers, each with its output channels
+        // and its groups' packed weights.
+        let groups = np.div_ceil(group);
+        let used = workers.min(groups);
+        let mut parts = heapless::Vec::<Part, MAX_WORKERS>::new();
+        let mut out_rest = dst
+            .get_mut(p0 * plane..(p0 + np) * plane)
+            .ok_or(Error::LAYOUT)?;
+        let mut packed_rest = packed.get_mut(..np * wlen).ok_or(Error::LAYOUT)?;
+        let chunks = work.chunks_exact_mut(total_of(&per_worker)?.max(1));
+        for (i, mem) in chunks.take(used).enumerate() {
+            let [acc, offs, ring, raw] = split(mem, per_worker)?;
+            win.init(ring, 0.0)?;
+            let groups = share(groups, i, used);
+            let channels = (groups.end * group).min(np) - groups.start * group;
+            let (dst, rest) = out_rest
+                .split_at_mut_checked(channels * plane)
+                .ok_or(Error::LAYOUT)?;
+            out_rest = rest;
+            let (packed, rest) = core::mem::take(&mut packed_rest)
+                .split_at_mut_checked(channels * wlen)
+                .ok_or(Error::LAYOUT)?;
+            packed_rest = rest;
+            let offs = bytemuck::cast_slice_mut(offs);
+            let part = Part {
+                acc,
+                offs,
+                ring,
+                raw,
+                packed,
+                dst,
+                groups,
+            };
+            parts.push(part).map_err(|_| Error::LAYOUT)?;
         }
-        for oy in 0..ho {
-            win.advance(ring, offs, lo, inputs, oy, oy == 0, 0.0)?;
-            let rows = Rows { data: ring, offs };
-            for (g0, packed) in (0..np).step_by(group).zip(packed.chunks(group * wlen)) {
+        let biases = &*biases;
+        for_each(exec, &mut parts, &|part: &mut Part| {
+            let first = part.groups.start * group;
+            for (g0, packed) in part
+                .groups
+                .clone()
+                .map(|g| g * group)
+                .zip(part.packed.chunks_mut(group * wlen))
+            {
                 let n = group.min(np - g0);
-                let mut b = [0.0f32; GROUP];
-                let gb = biases.get(g0..g0 + n).ok_or(Error::LAYOUT)?;
-                copy_slice(b.get_mut(..n).ok_or(Error::LAYOUT)?, gb)?;
-                let g = Kern { n, rw, win };
-                if !crate::ops::simd::conv_rows(acc, &rows, packed, &b, &g) {
-                    rows_portable(acc, &rows, packed, &b, &g);
-                }
-                for (j, a) in acc.chunks_exact(rw.max(1)).take(n).enumerate() {
-                    let at = ((p0 + g0 + j) * ho + oy) * wo;
-                    let a = a.get(..wo).ok_or(Error::LAYOUT)?;
-                    copy_slice(dst.get_mut(at..at + wo).ok_or(Error::LAYOUT)?, a)?;
+                let raw = part.raw.get_mut(..n * wlen).ok_or(Error::LAYOUT)?;
+                weight.read((p0 + g0) * wlen, raw)?;
+                // [j][r·k + kx] → [r·k + kx][j]: the kernel broadcasts one tap's n weights
+                // together.
+                for (t, p) in packed.chunks_exact_mut(n).take(wlen).enumerate() {
+                    for (j, p) in p.iter_mut().enumerate() {
+                        *p = raw.get(j * wlen + t).copied().ok_or(Error::LAYOUT)?;
+                    }
                 }
             }
-        }
+            for oy in 0..ho {
+                win.advance(part.ring, part.offs, lo, inputs, oy, oy == 0, 0.0)?;
+                let rows = Rows {
+                    data: part.ring,
+                    offs: part.offs,
+                };
+                for g0 in part.groups.clone().map(|g| g * group) {
+                    let n = group.min(np - g0);
+                    let at = (g0 - first) * wlen;
+                    let w = part.packed.get(at..at + n * wlen).ok_or(Error::LAYOUT)?;
+                    let mut b = [0.0f32; GROUP];
+                    let gb = biases.get(g0..g0 + n).ok_or(Error::LAYOUT)?;
+                    copy_slice(b.get_mut(..n).ok_or(Error::LAYOUT)?, gb)?;
+                    let g = Kern { n, rw, win };
+                    if !crate::ops::simd::conv_rows(part.acc, &rows, w, &b, &g) {
+                        rows_portable(part.acc, &rows, w, &b, &g);
+                    }
+                    for (j, a) in part.acc.chunks_exact(rw.max(1)).take(n).enumerate() {
+                        let at = (g0 - first + j) * plane + oy * wo;
+                        let a = a.get(..wo).ok_or(Error::LAYOUT)?;
+                        copy_slice(part.dst.get_mut(at..at + wo).ok_or(Error::LAYOUT)?, a)?;
+                    }
+                }
+            }
+            Ok(())
+        })?;
     }
     arena.release(tmp.off);
     Ok(out)
 }
 
-/// `buf` cut into consecutive pieces of `sizes` (the last takes the rest).
-fn split<const N: usize>(mut buf: &mut [f32], sizes: [usize; N]) -> Result<[&mut [f32]; N], Error> {
-    let mut parts = [const { None }; N];
-    for (part, &size) in parts.iter_mut().zip(&sizes) {
-        let (head, tail) = buf.split_at_mut_checked(size).ok_or(Error::LAYOUT)?;
-        *part = Some(head);
-        buf = tail;
-    }
-    let mut parts = parts.into_iter().flatten();
-    let parts = core::array::from_fn(|_| parts.next());
-    if let Some(last) = parts.last()
-        && last.is_none()
-    {
-        return Err(Error::LAYOUT);
-    }
-    Ok(parts.map(|p| p.unwrap_or_default()))
+/// One worker's share of a pass: its scratch, its output channels (`groups` of the pass)
+/// and their packed weights.
+struct Part<'a> {
+    acc: &'a mut [f32],
+    offs: &'a mut [u32],
+    ring: &'a mut [f32],
+    raw: &'a mut [f32],
+    packed: &'a mut [f32],
+    dst: &'a mut [f32],
+    groups: core::ops::Range<usize>,
+}
+
+/// The sum of `sizes`, checked.
+fn total_of(sizes: &[usize]) -> Result<usize, Error> {
+    sizes
+        .iter()
+        .try_fold(0usize, |a, &b| a.checked_add(b))
+        .ok_or(Error::LAYOUT)
 }
 
 /// Packed weights of one pass (f32 elements, 256 KiB): at least one group, else as many as
@@ -200,6 +249,8 @@ pub(crate) mod tests {
     extern crate std;
     use super::*;
     use crate::Shape;
+    use crate::exec::tests::Threads;
+    use crate::exec::{Executor, Serial};
     use crate::file::DType;
     use std::vec;
     use std::vec::Vec;
@@ -266,31 +317,37 @@ pub(crate) mod tests {
         let (mut wb, mut bb) = (vec![0u8; wt.len() * 4], vec![0u8; cout * 4]);
         let weight = tensor(&mut wb, &wt, &[cout, c, k, k]);
         let b = tensor(&mut bb, &bias, &[cout]);
-        let mut plan = Arena::planner(4);
-        let maps: Vec<_> = parts
-            .iter()
-            .map(|&pc| plan.alloc::<f32>(pc, h, w).unwrap())
-            .collect();
-        conv2d(&mut plan, &maps, &weight, Some(&b), s).unwrap();
-        let mut buf = vec![0.0f32; plan.high_water() / 4];
-        let mut arena = Arena::new(&mut buf, 4);
-        let mut at = 0;
-        let maps: Vec<_> = parts
-            .iter()
-            .map(|&pc| {
-                at += pc * h * w;
-                arena.put::<f32>((pc, h, w), &x[at - pc * h * w..at])
-            })
-            .collect();
-        let out = conv2d(&mut arena, &maps, &weight, Some(&b), s).unwrap();
-        assert_eq!((out.h, out.w), (out_side(h, k, s), out_side(w, k, s)));
         let want = naive(&x, [c, h, w], &wt, &bias, k, s);
-        for (i, (g, w)) in arena.get(out).unwrap().iter().zip(want).enumerate() {
-            assert_eq!(
-                g.to_bits(),
-                w.to_bits(),
-                "k {k} s {s} element {i}: {g} vs {w}"
-            );
+        // On one worker, and split over two and over three (more workers than groups).
+        for exec in [&Serial as &dyn Executor, &Threads(2), &Threads(3)] {
+            let mut plan = Arena::planner(4).with_executor(exec);
+            let maps: Vec<_> = parts
+                .iter()
+                .map(|&pc| plan.alloc::<f32>(pc, h, w).unwrap())
+                .collect();
+            conv2d(&mut plan, &maps, &weight, Some(&b), s).unwrap();
+            let mut buf = vec![0.0f32; plan.high_water() / 4];
+            let mut arena = Arena::new(&mut buf, 4).with_executor(exec);
+            let mut at = 0;
+            let maps: Vec<_> = parts
+                .iter()
+                .map(|&pc| {
+                    at += pc * h * w;
+                    arena.put::<f32>((pc, h, w), &x[at - pc * h * w..at])
+                })
+                .collect();
+            let out = conv2d(&mut arena, &maps, &weight, Some(&b), s).unwrap();
+            assert_eq!((out.h, out.w), (out_side(h, k, s), out_side(w, k, s)));
+            let got = arena.get(out).unwrap();
+            assert_eq!(got.len(), want.len());
+            for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                let n = exec.workers();
+                assert_eq!(
+                    g.to_bits(),
+                    w.to_bits(),
+                    "k {k} s {s} {n} workers element {i}: {g} vs {w}"
+                );
+            }
         }
     }
 

@@ -3,6 +3,7 @@
 
 use crate::Error;
 use crate::arena::{Arena, Map};
+use crate::exec::in_parts;
 use crate::file::Tensor;
 
 /// The four tensors of one batch-norm layer, `[channels]` each.
@@ -20,21 +21,24 @@ pub fn batch_norm(arena: &mut Arena, x: Map<f32>, bn: &BatchNorm) -> Result<(), 
         return Ok(());
     }
     let plane = x.plane();
+    let exec = arena.executor();
     let data = arena.get_mut(x)?;
-    for (c, values) in data.chunks_exact_mut(plane.max(1)).enumerate() {
-        let mut p = [0.0f32; 4];
-        for (v, t) in p.iter_mut().zip([bn.gamma, bn.beta, bn.mean, bn.var]) {
-            let mut one = [0.0f32];
-            t.read(c, &mut one)?;
-            *v = one[0];
+    in_parts(exec, (data, &[(); 0]), (plane, 0), &|first, data, _| {
+        for (c, values) in (first..).zip(data.chunks_exact_mut(plane.max(1))) {
+            let mut p = [0.0f32; 4];
+            for (v, t) in p.iter_mut().zip([bn.gamma, bn.beta, bn.mean, bn.var]) {
+                let mut one = [0.0f32];
+                t.read(c, &mut one)?;
+                *v = one[0];
+            }
+            let [gamma, beta, mean, var] = p;
+            let std = libm::sqrtf(var + bn.epsilon);
+            for v in values {
+                *v = (*v - mean) / std * gamma + beta;
+            }
         }
-        let [gamma, beta, mean, var] = p;
-        let std = libm::sqrtf(var + bn.epsilon);
-        for v in values {
-            *v = (*v - mean) / std * gamma + beta;
-        }
-    }
-    Ok(())
+        Ok(())
+    })
 }
 
 /// In place: each channel normalised by its own mean and biased variance over the plane.
@@ -44,13 +48,17 @@ pub fn instance_norm(arena: &mut Arena, x: Map<f32>, epsilon: f32) -> Result<(),
     }
     let plane = x.plane();
     let n = plane as f32;
-    for values in arena.get_mut(x)?.chunks_exact_mut(plane.max(1)) {
-        let mean = values.iter().sum::<f32>() / n;
-        let var = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / n;
-        let std = libm::sqrtf(var + epsilon);
-        for v in values {
-            *v = (*v - mean) / std;
+    let exec = arena.executor();
+    let data = arena.get_mut(x)?;
+    in_parts(exec, (data, &[(); 0]), (plane, 0), &|_, data, _| {
+        for values in data.chunks_exact_mut(plane.max(1)) {
+            let mean = values.iter().sum::<f32>() / n;
+            let var = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / n;
+            let std = libm::sqrtf(var + epsilon);
+            for v in values {
+                *v = (*v - mean) / std;
+            }
         }
-    }
-    Ok(())
+        Ok(())
+    })
 }

@@ -3,6 +3,7 @@
 
 use crate::Error;
 use crate::arena::{Arena, Map, view};
+use crate::exec::in_parts;
 
 /// Source indices and weight of output index `o` over `n_in` samples, computed in f64 as
 /// burn-flex does (ratio (n_in − 1)/(n_out − 1), weight rounded to f32 once).
@@ -36,29 +37,34 @@ pub fn bilinear_rows(
     if arena.planning() {
         return Ok(out);
     }
+    let exec = arena.executor();
     let (lo, dst) = arena.io(out)?;
     let src = view(lo, x)?;
-    // Not a `zip` of the two chunk iterators: its constructor, not always inlined, divides by
-    // their chunk sizes and so keeps a panic path.
-    let mut planes = dst.chunks_exact_mut((n * w).max(1));
-    for i in src.chunks_exact(x.plane().max(1)) {
-        let Some(o) = planes.next() else { break };
-        for (r, oy) in rows.clone().enumerate() {
-            let (y0, y1, wy) = source(oy, x.h, h);
-            let row = |y: usize| i.get(y * x.w..(y + 1) * x.w).ok_or(Error::LAYOUT);
-            let (row0, row1) = (row(y0)?, row(y1)?);
-            let out = o.get_mut(r * w..(r + 1) * w).ok_or(Error::LAYOUT)?;
-            for (ox, o) in out.iter_mut().enumerate() {
-                let (x0, x1, wx) = source(ox, x.w, w);
-                let at = |row: &[f32], x: usize| row.get(x).copied().ok_or(Error::LAYOUT);
-                let (a, b) = (at(row0, x0)?, at(row0, x1)?);
-                let (c, d) = (at(row1, x0)?, at(row1, x1)?);
-                *o = a * (1.0 - wx) * (1.0 - wy)
-                    + b * wx * (1.0 - wy)
-                    + c * (1.0 - wx) * wy
-                    + d * wx * wy;
+    // Channels shared between the workers, each plane resized on its own.
+    in_parts(exec, (dst, src), (n * w, x.plane()), &|_, dst, src| {
+        // Not a `zip` of the two chunk iterators: its constructor, not always inlined,
+        // divides by their chunk sizes and so keeps a panic path.
+        let mut planes = dst.chunks_exact_mut((n * w).max(1));
+        for i in src.chunks_exact(x.plane().max(1)) {
+            let Some(o) = planes.next() else { break };
+            for (r, oy) in rows.clone().enumerate() {
+                let (y0, y1, wy) = source(oy, x.h, h);
+                let row = |y: usize| i.get(y * x.w..(y + 1) * x.w).ok_or(Error::LAYOUT);
+                let (row0, row1) = (row(y0)?, row(y1)?);
+                let out = o.get_mut(r * w..(r + 1) * w).ok_or(Error::LAYOUT)?;
+                for (ox, o) in out.iter_mut().enumerate() {
+                    let (x0, x1, wx) = source(ox, x.w, w);
+                    let at = |row: &[f32], x: usize| row.get(x).copied().ok_or(Error::LAYOUT);
+                    let (a, b) = (at(row0, x0)?, at(row0, x1)?);
+                    let (c, d) = (at(row1, x0)?, at(row1, x1)?);
+                    *o = a * (1.0 - wx) * (1.0 - wy)
+                        + b * wx * (1.0 - wy)
+                        + c * (1.0 - wx) * wy
+                        + d * wx * wy;
+                }
             }
         }
-    }
+        Ok(())
+    })?;
     Ok(out)
 }

@@ -138,6 +138,7 @@ impl Work {
             format: None,
             out: out.clone(),
             jobs: None,
+            threads: 1,
             disparity_max: None,
         };
         s3m::infer::run(&args).expect("s3m infer runs");
@@ -182,7 +183,15 @@ fn against_s3m_infer(int8: bool) {
         }
         // The values too (the pictures quantise them): against the core run directly.
         let (l, r) = (left(&w, i), s3m_data::read_rgb(&w.frames[i].right).unwrap());
-        let pred = s3m::infer::predict(&model, &l, &r, &mut Vec::new(), &mut ()).unwrap();
+        let pred = s3m::infer::predict(
+            &model,
+            &l,
+            &r,
+            &mut Vec::new(),
+            &mut (),
+            &s3m_core::exec::Serial,
+        )
+        .unwrap();
         let d = tool::disparity(rec).unwrap();
         let dmax = d
             .iter()

@@ -14,7 +14,8 @@
 
 use super::Requant;
 use crate::Error;
-use crate::arena::{Arena, Map};
+use crate::arena::{Arena, Map, split};
+use crate::exec::{MAX_WORKERS, for_each, share};
 use crate::file::Tensor;
 use crate::int8::ops::Int;
 use crate::name::Name;
@@ -133,7 +134,7 @@ pub fn conv<T: Int>(
     inputs: &[Map<i8>],
     p: &ConvParams,
     stride: usize,
-    out: impl Fn(i64) -> T,
+    out: impl Fn(i64) -> T + Sync,
     simd: bool,
 ) -> Result<Map<T>, Error> {
     let first = inputs.first().ok_or(Error::LAYOUT)?;
@@ -163,17 +164,17 @@ pub fn conv<T: Int>(
     // PASS_WEIGHTS words (at least one block), so the window is filled once per pass.
     let pass = (PASS_WEIGHTS / block_words.max(1)).max(1) * block;
     let pass = pass.min(p.cout.div_ceil(block) * block);
-    // i32 words: accumulators, packed weights, the row table (u32), the ring.
+    let (exec, workers) = arena.executor();
+    // i32 words per worker: accumulators, the row table (u32), the ring of bytes.
     let ring_bytes = win.ring_len()?;
-    let sizes = [
-        mul(block, rw)?,
-        mul(pass / block, block_words)?,
-        2 * pairs,
-        ring_bytes.div_ceil(4),
-    ];
-    let total = sizes
+    let per_worker = [mul(block, rw)?, 2 * pairs, ring_bytes.div_ceil(4)];
+    let worker_len = per_worker
         .iter()
         .try_fold(0usize, |a, &b| a.checked_add(b))
+        .ok_or(Error::LAYOUT)?;
+    let packed_len = mul(pass / block, block_words)?;
+    let total = mul(workers, worker_len)?
+        .checked_add(packed_len)
         .ok_or(Error::LAYOUT)?;
     let tmp = arena.alloc::<i32>(1, 1, total)?;
     arena.count_macs(&[p.cout, nrows, k, ho, wo]);
@@ -182,59 +183,110 @@ pub fn conv<T: Int>(
         return Ok(dst_map);
     }
     let (lo, dst, tmp_buf) = arena.io2(dst_map, tmp)?;
-    let (acc, rest) = tmp_buf
-        .split_at_mut_checked(sizes[0])
-        .ok_or(Error::LAYOUT)?;
-    let (wbuf, rest) = rest.split_at_mut_checked(sizes[1]).ok_or(Error::LAYOUT)?;
-    let (offs, ring) = rest.split_at_mut_checked(sizes[2]).ok_or(Error::LAYOUT)?;
-    let offs: &mut [u32] = bytemuck::cast_slice_mut(offs);
-    let ring: &mut [i8] = bytemuck::cast_slice_mut(ring);
-    let ring = ring.get_mut(..ring_bytes).ok_or(Error::LAYOUT)?;
-    win.init(ring, fill)?;
-    // An odd last row pairs with the fill row (at weight 0).
-    if let Some(o) = offs.get_mut(nrows) {
-        *o = win.fill_offset()?;
-    }
+    let [wbuf, work] = split(tmp_buf, [packed_len, workers * worker_len])?;
+    let plane = ho * wo;
     for p0 in (0..p.cout).step_by(pass) {
         let np = pass.min(p.cout - p0);
-        for (b0, words) in (0..np)
-            .step_by(block)
-            .zip(wbuf.chunks_exact_mut(block_words))
+        // The pass's blocks shared out between the workers, each with its output channels.
+        let blocks = np.div_ceil(block);
+        let used = workers.min(blocks);
+        let mut parts = heapless::Vec::<Part<T>, MAX_WORKERS>::new();
+        let mut out_rest = dst
+            .get_mut(p0 * plane..(p0 + np) * plane)
+            .ok_or(Error::LAYOUT)?;
+        let mut words_rest = &mut wbuf[..];
+        for (i, mem) in work
+            .chunks_exact_mut(worker_len.max(1))
+            .take(used)
+            .enumerate()
         {
-            let n = block.min(np - b0);
-            pack(
-                words.get_mut(..pairs * k * n).ok_or(Error::LAYOUT)?,
-                p,
-                p0 + b0,
-                n,
-            )?;
+            let [acc, offs, ring] = split(mem, per_worker)?;
+            let offs: &mut [u32] = bytemuck::cast_slice_mut(offs);
+            let ring: &mut [i8] = bytemuck::cast_slice_mut(ring);
+            let ring = ring.get_mut(..ring_bytes).ok_or(Error::LAYOUT)?;
+            win.init(ring, fill)?;
+            // An odd last row pairs with the fill row (at weight 0).
+            if let Some(o) = offs.get_mut(nrows) {
+                *o = win.fill_offset()?;
+            }
+            let blocks = share(blocks, i, used);
+            let channels = (blocks.end * block).min(np) - blocks.start * block;
+            let (mine, rest) = out_rest
+                .split_at_mut_checked(channels * plane)
+                .ok_or(Error::LAYOUT)?;
+            out_rest = rest;
+            let (words, rest) = core::mem::take(&mut words_rest)
+                .split_at_mut_checked(blocks.len() * block_words)
+                .ok_or(Error::LAYOUT)?;
+            words_rest = rest;
+            let part = Part {
+                acc,
+                offs,
+                ring,
+                words,
+                dst: mine,
+                blocks,
+            };
+            parts.push(part).map_err(|_| Error::LAYOUT)?;
         }
-        for oy in 0..ho {
-            win.advance(ring, offs, lo, inputs, oy, oy == 0, fill)?;
-            for (b0, words) in (0..np).step_by(block).zip(wbuf.chunks_exact(block_words)) {
-                let (o0, n) = (p0 + b0, block.min(np - b0));
-                let g = Kern { n, wo, rw, win };
-                for (a, o) in acc.chunks_exact_mut(rw.max(1)).zip(o0..o0 + n) {
-                    a.fill(p.bias.i32_at(o)?);
-                }
-                let rows = Rows { bytes: ring, offs };
-                let words = words.get(..pairs * k * n).ok_or(Error::LAYOUT)?;
-                if !(simd && super::simd::rows(acc, &rows, words, &g)) {
-                    rows_portable(acc, &rows, words, &g);
-                }
-                for (j, a) in acc.chunks_exact(rw.max(1)).take(n).enumerate() {
-                    let q = p.requant(o0 + j)?;
-                    let at = ((o0 + j) * ho + oy) * wo;
-                    let row = dst.get_mut(at..at + wo).ok_or(Error::LAYOUT)?;
-                    for (d, &a) in row.iter_mut().zip(a) {
-                        *d = out(q.apply(a));
+        for_each(exec, &mut parts, &|part: &mut Part<T>| {
+            let first = part.blocks.start * block;
+            for (b0, words) in part
+                .blocks
+                .clone()
+                .map(|b| b * block)
+                .zip(part.words.chunks_exact_mut(block_words))
+            {
+                let n = block.min(np - b0);
+                let words = words.get_mut(..pairs * k * n).ok_or(Error::LAYOUT)?;
+                pack(words, p, p0 + b0, n)?;
+            }
+            for oy in 0..ho {
+                win.advance(part.ring, part.offs, lo, inputs, oy, oy == 0, fill)?;
+                for b0 in part.blocks.clone().map(|b| b * block) {
+                    let (o0, n) = (p0 + b0, block.min(np - b0));
+                    let g = Kern { n, wo, rw, win };
+                    for (a, o) in part.acc.chunks_exact_mut(rw.max(1)).zip(o0..o0 + n) {
+                        a.fill(p.bias.i32_at(o)?);
+                    }
+                    let rows = Rows {
+                        bytes: part.ring,
+                        offs: part.offs,
+                    };
+                    let at = (b0 - first) / block * block_words;
+                    let words = part
+                        .words
+                        .get(at..at + pairs * k * n)
+                        .ok_or(Error::LAYOUT)?;
+                    if !(simd && super::simd::rows(part.acc, &rows, words, &g)) {
+                        rows_portable(part.acc, &rows, words, &g);
+                    }
+                    for (j, a) in part.acc.chunks_exact(rw.max(1)).take(n).enumerate() {
+                        let q = p.requant(o0 + j)?;
+                        let at = (b0 - first + j) * plane + oy * wo;
+                        let row = part.dst.get_mut(at..at + wo).ok_or(Error::LAYOUT)?;
+                        for (d, &a) in row.iter_mut().zip(a) {
+                            *d = out(q.apply(a));
+                        }
                     }
                 }
             }
-        }
+            Ok(())
+        })?;
     }
     arena.release(tmp.off);
     Ok(dst_map)
+}
+
+/// One worker's share of a pass: its scratch and its output channels (`blocks` of the pass).
+struct Part<'a, T> {
+    acc: &'a mut [i32],
+    offs: &'a mut [u32],
+    ring: &'a mut [i8],
+    /// Its blocks' packed weights.
+    words: &'a mut [i32],
+    dst: &'a mut [T],
+    blocks: core::ops::Range<usize>,
 }
 
 /// Packed weight words of one pass (i32, 256 KiB): at least one block, else as many as fit.

@@ -4,6 +4,7 @@
 use super::{Requant, zero_point};
 use crate::Error;
 use crate::arena::{Arena, Map, view};
+use crate::exec::in_parts;
 use crate::file::Tensor;
 use crate::int8::ops::Int;
 use crate::name::Name;
@@ -81,11 +82,15 @@ pub fn add(
         true => (x, y),
         false => (y, x),
     };
+    let exec = arena.executor();
     let (d, s) = arena.pair(dst, other)?;
-    for (d, &s) in d.iter_mut().zip(s) {
-        let (xv, yv) = if into_x { (*d, s) } else { (s, *d) };
-        *d = p.apply(xv, yv, lo);
-    }
+    in_parts(exec, (d, s), (1, 1), &|_, d, s| {
+        for (d, &s) in d.iter_mut().zip(s) {
+            let (xv, yv) = if into_x { (*d, s) } else { (s, *d) };
+            *d = p.apply(xv, yv, lo);
+        }
+        Ok(())
+    })?;
     Ok(dst)
 }
 

@@ -5,6 +5,7 @@
 use super::rshr;
 use crate::Error;
 use crate::arena::{Arena, Map, view};
+use crate::exec::in_parts;
 use crate::int8::ops::Int;
 
 /// Fraction bits of the interpolation weight.
@@ -56,26 +57,31 @@ pub fn bilinear_rows<T: Int>(
     if arena.planning() || out.is_empty() {
         return Ok(out);
     }
+    let exec = arena.executor();
     let (lo, dst) = arena.io(out)?;
     let src = view(lo, x)?;
     let at = |p: &[T], y: usize, x0: usize| -> Result<i64, Error> {
         p.get(y * x.w + x0).map(|&v| v.into()).ok_or(Error::LAYOUT)
     };
-    // Not a `zip` of the two chunk iterators: its constructor, not always inlined, divides by
-    // their chunk sizes and so keeps a panic path.
-    let mut planes = dst.chunks_exact_mut((n * w).max(1));
-    for p in src.chunks_exact(x.plane().max(1)) {
-        let Some(o) = planes.next() else { break };
-        for (r, oy) in rows.clone().enumerate() {
-            let (y0, y1, wy) = axis(oy, x.h, h);
-            for ox in 0..w {
-                let (x0, x1, wx) = axis(ox, x.w, w);
-                let top = lerp(at(p, y0, x0)?, at(p, y0, x1)?, wx);
-                let bottom = lerp(at(p, y1, x0)?, at(p, y1, x1)?, wx);
-                *o.get_mut(r * w + ox).ok_or(Error::LAYOUT)? = T::sat(lerp(top, bottom, wy));
+    // Channels shared between the workers, each plane resized on its own.
+    in_parts(exec, (dst, src), (n * w, x.plane()), &|_, dst, src| {
+        // Not a `zip` of the two chunk iterators: its constructor, not always inlined,
+        // divides by their chunk sizes and so keeps a panic path.
+        let mut planes = dst.chunks_exact_mut((n * w).max(1));
+        for p in src.chunks_exact(x.plane().max(1)) {
+            let Some(o) = planes.next() else { break };
+            for (r, oy) in rows.clone().enumerate() {
+                let (y0, y1, wy) = axis(oy, x.h, h);
+                for ox in 0..w {
+                    let (x0, x1, wx) = axis(ox, x.w, w);
+                    let top = lerp(at(p, y0, x0)?, at(p, y0, x1)?, wx);
+                    let bottom = lerp(at(p, y1, x0)?, at(p, y1, x1)?, wx);
+                    *o.get_mut(r * w + ox).ok_or(Error::LAYOUT)? = T::sat(lerp(top, bottom, wy));
+                }
             }
         }
-    }
+        Ok(())
+    })?;
     Ok(out)
 }
 
