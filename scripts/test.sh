@@ -22,6 +22,8 @@ cargo test "${MAIN_CRATES[@]}"
 # libFuzzer (fuzz/README.md): a workspace of its own, built in a target folder of its own.
 CARGO_TARGET_DIR=target/fuzz cargo clippy --manifest-path fuzz/Cargo.toml --no-default-features --locked --all-targets -- -D warnings
 CARGO_TARGET_DIR=target/fuzz cargo test --manifest-path fuzz/Cargo.toml --no-default-features --locked
+# The core's suite on aarch64 under qemu-user: the NEON kernels against their portable twins.
+bash scripts/test-aarch64.sh
 bash scripts/audit-no-std.sh
 bash firmware-sim/canary.sh
 # The image end to end (host build, and the aarch64 image under QEMU where they install).

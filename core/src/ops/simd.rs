@@ -1,5 +1,6 @@
 //! The one SIMD kernel of the f32 path: the convolution's register-blocked microkernel (most
-//! of the network's MACs) with AVX2 + FMA on x86-64 CPUs that have them, found at run time.
+//! of the network's MACs) with AVX2 + FMA on x86-64 CPUs that have them, found at run time,
+//! and with NEON `fmla` on every aarch64 target (chosen at compile time).
 //! Its portable twin is [`rows_portable`]: both compute every output as the same chain of
 //! fused multiply-adds, so they agree bit for bit; the tests compare the two.
 //!
@@ -10,7 +11,7 @@
 
 #[cfg(test)]
 use crate::ops::conv::rows_portable;
-use crate::ops::conv::{Kern, Rows};
+use crate::ops::conv::{GROUP, Kern, MAX_K, Rows, TILE};
 
 /// [`rows_portable`]'s sums with SIMD; returns false, touching nothing, where the CPU lacks
 /// the instructions or the call is not one the kernel takes (more than [`GROUP`] channels or
@@ -19,12 +20,68 @@ use crate::ops::conv::{Kern, Rows};
 /// [`GROUP`]: crate::ops::conv::GROUP
 /// [`MAX_K`]: crate::ops::conv::MAX_K
 pub fn conv_rows(acc: &mut [f32], rows: &Rows, w: &[f32], bias: &[f32; 6], g: &Kern) -> bool {
-    #[cfg(target_arch = "x86_64")]
-    if x86::available() {
-        return x86::conv_rows(acc, rows, w, bias, g);
+    let present = present();
+    let Some(taps) = accepts(acc, rows, w, g).filter(|_| present) else {
+        return false;
+    };
+    let Some(taps) = taps.get(..g.win.k) else {
+        return false;
+    };
+    let (a, d, rw) = (acc.as_mut_ptr(), rows.data.as_ptr(), g.rw);
+    macro_rules! run {
+        ($($n:literal)*) => {
+            match g.n {
+                $(
+                    // SAFETY: the CPU has the kernel's instructions (above); `accepts` keeps
+                    // every access inside `acc` and `rows.data`.
+                    $n => unsafe { arch::kernel::<$n>(a, rw, d, rows.offs, taps, w.as_chunks().0, bias) },
+                )*
+                _ => return false,
+            }
+        };
     }
-    let _ = (acc, rows, w, bias, g);
-    false
+    #[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+    run!(1 2 3 4 5 6);
+    present
+}
+
+/// The taps' offsets where the kernels take the call: 1 ..= [`GROUP`] channels, 1 ..=
+/// [`MAX_K`] taps, rows padded to whole tiles, and every tile's reads inside `acc`,
+/// `rows.data` and `w`.
+///
+/// [`GROUP`]: crate::ops::conv::GROUP
+/// [`MAX_K`]: crate::ops::conv::MAX_K
+fn accepts(acc: &[f32], rows: &Rows, w: &[f32], g: &Kern) -> Option<[usize; MAX_K]> {
+    let Kern { n, rw, win } = *g;
+    let k = win.k;
+    let len = win.row_len().ok()?;
+    // Tile x reads phase elements x .. x + 16 of tap kx's phase, at most rw + (k − 1)/s
+    // ≤ plen into it, so each row's reads end inside its len = s·plen elements.
+    let fits = (1..=GROUP).contains(&n)
+        && (1..=MAX_K).contains(&k)
+        && rw != 0
+        && rw % TILE == 0
+        && rw + (k - 1) / win.stride <= win.plen
+        && acc.len() >= n.checked_mul(rw)?
+        && w.len() >= rows.offs.len().checked_mul(k * n)?
+        && rows.offs.iter().all(|&o| {
+            (o as usize)
+                .checked_add(len)
+                .is_some_and(|end| end <= rows.data.len())
+        });
+    fits.then(|| core::array::from_fn(|kx| win.tap(kx)))
+}
+
+/// Whether this CPU runs the f32 kernel: AVX2 + FMA on x86-64 (probed at run time); NEON,
+/// which every aarch64 target s3m builds for has (aarch64-unknown-none included).
+pub fn present() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    let found = x86::available();
+    #[cfg(target_arch = "aarch64")]
+    let found = true;
+    #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
+    let found = false;
+    found
 }
 
 /// Whether the CPU has AVX2 and FMA (probed once, here): the int8 kernels ask the same probe.
@@ -37,8 +94,11 @@ pub fn avx2_fma() -> bool {
 }
 
 #[cfg(target_arch = "x86_64")]
+use x86 as arch;
+
+#[cfg(target_arch = "x86_64")]
 mod x86 {
-    use crate::ops::conv::{GROUP, Kern, MAX_K, Rows, TILE};
+    use crate::ops::conv::TILE;
     use core::arch::x86_64::*;
     use core::sync::atomic::{AtomicU8, Ordering};
 
@@ -76,63 +136,13 @@ mod x86 {
         unsafe { _xgetbv(0) }
     }
 
-    pub fn conv_rows(acc: &mut [f32], rows: &Rows, w: &[f32], bias: &[f32; 6], g: &Kern) -> bool {
-        let Kern { n, rw, win } = *g;
-        let k = win.k;
-        let (Ok(len), Some(w_len), Some(acc_len)) = (
-            win.row_len(),
-            rows.offs.len().checked_mul(k * n),
-            n.checked_mul(rw),
-        ) else {
-            return false;
-        };
-        // Tile x reads phase elements x .. x + 16 of tap kx's phase, at most rw + (k − 1)/s
-        // ≤ plen into it, so each row's reads end inside its len = s·plen elements.
-        if !(1..=GROUP).contains(&n)
-            || !(1..=MAX_K).contains(&k)
-            || rw == 0
-            || rw % TILE != 0
-            || rw + (k - 1) / win.stride > win.plen
-            || acc.len() < acc_len
-            || w.len() < w_len
-            || rows.offs.iter().any(|&o| {
-                (o as usize)
-                    .checked_add(len)
-                    .is_none_or(|end| end > rows.data.len())
-            })
-        {
-            return false;
-        }
-        let taps: [usize; MAX_K] = core::array::from_fn(|kx| win.tap(kx));
-        let (a, d) = (acc.as_mut_ptr(), rows.data.as_ptr());
-        let Some(taps) = taps.get(..k) else {
-            return false;
-        };
-        macro_rules! run {
-            ($($n:literal)*) => {
-                match n {
-                    $(
-                        // SAFETY: AVX2 and FMA are present (probed); the checks above keep
-                        // every access inside `acc` and `rows.data`.
-                        $n => unsafe {
-                            kernel::<$n>(a, rw, d, rows.offs, taps, w.as_chunks().0, bias)
-                        },
-                    )*
-                    _ => return false,
-                }
-            };
-        }
-        run!(1 2 3 4 5 6);
-        true
-    }
-
     /// The tiles' sums.
     ///
     /// # Safety
     /// AVX2 and FMA must be present; `acc` holds N·rw f32 (rw a multiple of 16); for every
     /// row offset o and tap t, elements o + t … o + t + rw lie in `data`.
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn kernel<const N: usize>(
+    pub unsafe fn kernel<const N: usize>(
         acc: *mut f32,
         rw: usize,
         data: *const f32,
@@ -170,6 +180,72 @@ mod x86 {
                 unsafe {
                     _mm256_storeu_ps(at, s[0]);
                     _mm256_storeu_ps(at.wrapping_add(8), s[1]);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "aarch64")]
+use neon as arch;
+
+#[cfg(target_arch = "aarch64")]
+mod neon {
+    use crate::ops::conv::TILE;
+    use core::arch::aarch64::*;
+
+    /// The tiles' sums, as the AVX2 kernel computes them: 4 × 4 lanes of 16 columns per
+    /// channel (24 of the 32 vector registers for 6 channels), `fmla` by a weight
+    /// broadcast once per tap and channel.
+    ///
+    /// # Safety
+    /// `acc` holds N·rw f32 (rw a multiple of 16); for every row offset o and tap t,
+    /// elements o + t … o + t + rw lie in `data`.
+    #[target_feature(enable = "neon")]
+    pub unsafe fn kernel<const N: usize>(
+        acc: *mut f32,
+        rw: usize,
+        data: *const f32,
+        offs: &[u32],
+        taps: &[usize],
+        w: &[[f32; N]],
+        bias: &[f32; 6],
+    ) {
+        for x in (0..rw).step_by(TILE) {
+            let mut sum = [[vdupq_n_f32(0.0); 4]; N];
+            for (s, &b) in sum.iter_mut().zip(bias) {
+                *s = [vdupq_n_f32(b); 4];
+            }
+            let mut wk = w.iter();
+            for &off in offs {
+                let row = data.wrapping_add((off as usize).wrapping_add(x));
+                for &t in taps {
+                    let Some(wv) = wk.next() else {
+                        break;
+                    };
+                    let p = row.wrapping_add(t);
+                    // SAFETY: x + 16 ≤ rw, so p .. p + 16 lies in the row (see above).
+                    let v = unsafe {
+                        [
+                            vld1q_f32(p),
+                            vld1q_f32(p.wrapping_add(4)),
+                            vld1q_f32(p.wrapping_add(8)),
+                            vld1q_f32(p.wrapping_add(12)),
+                        ]
+                    };
+                    for (s, &wj) in sum.iter_mut().zip(wv) {
+                        let b = vdupq_n_f32(wj);
+                        for (s, &v) in s.iter_mut().zip(&v) {
+                            *s = vfmaq_f32(*s, v, b);
+                        }
+                    }
+                }
+            }
+            for (j, s) in sum.iter().enumerate() {
+                let at = acc.wrapping_add(j.wrapping_mul(rw).wrapping_add(x));
+                for (q, &s) in s.iter().enumerate() {
+                    // SAFETY: j·rw + x + 16 ≤ N·rw.
+                    unsafe { vst1q_f32(at.wrapping_add(4 * q), s) };
                 }
             }
         }
@@ -261,7 +337,7 @@ mod tests {
             let wo = rng.range(1, 70) as usize;
             used += usize::from(case(&mut rng, (k, s, n, wo)));
         }
-        if avx2_fma() {
+        if present() {
             assert_eq!(used, 600, "the SIMD kernel refused a call it takes");
         }
     }

@@ -1,6 +1,7 @@
 //! The int8 path's one SIMD kernel: the conv's row sums ([`rows_portable`]) with AVX2 on
 //! x86-64 CPUs that have it, found at run time by the f32 kernel's probe
-//! ([`crate::ops::simd::avx2_fma`]). Integer sums are exact and wrap alike in both, so the two
+//! ([`crate::ops::simd::avx2_fma`]), and with NEON on every aarch64 target (ARMv8.0
+//! `smlal`; below). Integer sums are exact and wrap alike in both, so the two
 //! agree bit for bit; the tests compare them on random rows, weights and sizes.
 //!
 //! Per tile of 8 output columns the block's (≤ 8) accumulators stay in registers across every
@@ -11,79 +12,88 @@
 
 #[cfg(test)]
 use super::conv::rows_portable;
-use super::conv::{Kern, Rows};
+use super::conv::{Kern, Rows, TILE};
+use crate::ops::conv::MAX_K;
 
 /// [`rows_portable`]'s sums with SIMD; returns false, touching nothing, where the CPU lacks
 /// the instructions or the call is not one the kernel takes (n > 8, more than `MAX_K` taps,
 /// rows or buffers shorter than the tiles read).
 pub fn rows(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) -> bool {
-    #[cfg(target_arch = "x86_64")]
-    if crate::ops::simd::avx2_fma() {
-        return x86::rows(acc, rows, w, g);
+    let present = present();
+    let tiles = g.wo.div_ceil(TILE);
+    let Some(taps) = accepts(acc, rows, w, g).filter(|_| present) else {
+        return false;
+    };
+    let Some(taps) = taps.get(..g.win.k) else {
+        return false;
+    };
+    let (a, b, offs) = (
+        acc.as_mut_ptr(),
+        rows.bytes.as_ptr(),
+        rows.offs.as_chunks().0,
+    );
+    macro_rules! run {
+        ($($n:literal)*) => {
+            match g.n {
+                $(
+                    // SAFETY: the CPU has the kernel's instructions (above); `accepts` keeps
+                    // every access inside `acc` and `rows.bytes`.
+                    $n => unsafe {
+                        arch::kernel::<$n>(a, g.rw, tiles, b, offs, w.as_chunks().0, taps)
+                    },
+                )*
+                _ => return false,
+            }
+        };
     }
-    let _ = (acc, rows, w, g);
-    false
+    #[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+    run!(1 2 3 4 5 6 7 8);
+    let _ = (a, b, offs, tiles);
+    present
+}
+
+/// Whether this CPU runs the kernel: AVX2 on x86-64 (probed at run time), NEON on aarch64.
+pub fn present() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    let found = crate::ops::simd::avx2_fma();
+    #[cfg(target_arch = "aarch64")]
+    let found = true;
+    #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
+    let found = false;
+    found
+}
+
+/// The taps' offsets where the kernels take the call: 1 ..= 8 channels, 1 ..= `MAX_K` taps,
+/// and every tile's reads inside `acc`, `rows.bytes` and `w`.
+fn accepts(acc: &[i32], rows: &Rows, w: &[i32], g: &Kern) -> Option<[usize; MAX_K]> {
+    let Kern { n, wo, rw, win } = *g;
+    let k = win.k;
+    let tiles = wo.div_ceil(TILE);
+    let len = win.row_len().ok()?;
+    // A tile loads 16 bytes at tap(kx) + x (using 8): with x + 8 ≤ 8·tiles ≤ rw and
+    // plen ≥ rw + (k − 1)/s + 8, every load ends inside its row of len = s·plen bytes.
+    let fits = (1..=8).contains(&n)
+        && (1..=MAX_K).contains(&k)
+        && tiles != 0
+        && tiles * TILE <= rw
+        && rw + (k - 1) / win.stride + TILE <= win.plen
+        && acc.len() >= (n - 1).checked_mul(rw)? + tiles * TILE
+        && w.len() >= (rows.offs.len() / 2).checked_mul(k * n)?
+        && rows.offs.iter().all(|&o| {
+            (o as usize)
+                .checked_add(len)
+                .is_some_and(|end| end <= rows.bytes.len())
+        });
+    fits.then(|| core::array::from_fn(|kx| win.tap(kx)))
 }
 
 #[cfg(target_arch = "x86_64")]
-mod x86 {
-    use super::{Kern, Rows};
-    use crate::int8::ops::conv::TILE;
-    use crate::ops::conv::MAX_K;
-    use core::arch::x86_64::*;
+use x86 as arch;
 
-    pub fn rows(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) -> bool {
-        let Kern { n, wo, rw, win } = *g;
-        let k = win.k;
-        let tiles = wo.div_ceil(TILE);
-        // A tile loads 16 bytes at tap(kx) + x (using 8): with x + 8 ≤ 8·tiles ≤ rw and
-        // plen ≥ rw + (k − 1)/s + 8, every load ends inside its row of len = s·plen bytes.
-        let acc_end = (n.wrapping_sub(1))
-            .checked_mul(rw)
-            .map(|v| v + tiles * TILE);
-        let w_len = (rows.offs.len() / 2).checked_mul(k * n);
-        let (Ok(len), Some(acc_end), Some(w_len)) = (win.row_len(), acc_end, w_len) else {
-            return false;
-        };
-        if !(1..=8).contains(&n)
-            || !(1..=MAX_K).contains(&k)
-            || tiles == 0
-            || tiles * TILE > rw
-            || rw + (k - 1) / win.stride + TILE > win.plen
-            || acc.len() < acc_end
-            || w.len() < w_len
-            || rows.offs.iter().any(|&o| {
-                (o as usize)
-                    .checked_add(len)
-                    .is_none_or(|end| end > rows.bytes.len())
-            })
-        {
-            return false;
-        }
-        let taps: [usize; MAX_K] = core::array::from_fn(|kx| win.tap(kx));
-        let Some(taps) = taps.get(..k) else {
-            return false;
-        };
-        let (a, b, offs) = (
-            acc.as_mut_ptr(),
-            rows.bytes.as_ptr(),
-            rows.offs.as_chunks().0,
-        );
-        macro_rules! run {
-            ($($n:literal)*) => {
-                match n {
-                    $(
-                        // SAFETY: AVX2 is present (the caller probed it); the checks above
-                        // keep every access inside `acc` and `rows.bytes`.
-                        $n => unsafe { kernel::<$n>(a, rw, tiles, b, offs, w.as_chunks().0, taps) },
-                    )*
-                    _ => return false,
-                }
-            };
-        }
-        run!(1 2 3 4 5 6 7 8);
-        true
-    }
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use crate::int8::ops::conv::TILE;
+    use core::arch::x86_64::*;
 
     /// The tiles' sums. The loads and stores are `lddqu` and `maskstore` and the pointer steps
     /// wrapping: none of them carries a debug-build check, so the dev profile (which the
@@ -93,7 +103,7 @@ mod x86 {
     /// AVX2 must be present; `acc` holds `(N − 1)·rw + 8·tiles` i32; for every row offset o
     /// and tap t, bytes o + t … o + t + 8·tiles + 8 lie in `bytes`.
     #[target_feature(enable = "avx2")]
-    unsafe fn kernel<const N: usize>(
+    pub unsafe fn kernel<const N: usize>(
         acc: *mut i32,
         rw: usize,
         tiles: usize,
@@ -136,6 +146,75 @@ mod x86 {
             for (j, s) in sum.iter().enumerate() {
                 // SAFETY: as for the loads.
                 unsafe { _mm256_maskstore_epi32(at(j), all, *s) };
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "aarch64")]
+use neon as arch;
+
+#[cfg(target_arch = "aarch64")]
+mod neon {
+    use crate::int8::ops::conv::TILE;
+    use core::arch::aarch64::*;
+
+    /// The tiles' sums on ARMv8.0 NEON: per tap the pair's 8 bytes widened to i16 once
+    /// (`sxtl`), then per channel four `smlal`/`smlal2` by the pair's weights into two i32x4
+    /// accumulators (16-bit products, exact; sums wrap as the portable kernel's do).
+    ///
+    /// # Safety
+    /// `acc` holds `(N − 1)·rw + 8·tiles` i32; for every row offset o and tap t, bytes o + t
+    /// … o + t + 8·tiles lie in `bytes`.
+    #[target_feature(enable = "neon")]
+    pub unsafe fn kernel<const N: usize>(
+        acc: *mut i32,
+        rw: usize,
+        tiles: usize,
+        bytes: *const i8,
+        offs: &[[u32; 2]],
+        w: &[[i32; N]],
+        taps: &[usize],
+    ) {
+        for t in 0..tiles {
+            let x = t * TILE;
+            let at = |j: usize| acc.wrapping_add(j.wrapping_mul(rw).wrapping_add(x));
+            let mut sum = [[vdupq_n_s32(0); 2]; N];
+            for (j, s) in sum.iter_mut().enumerate() {
+                // SAFETY: j·rw + x + 8 ≤ (N − 1)·rw + 8·tiles.
+                *s = unsafe { [vld1q_s32(at(j)), vld1q_s32(at(j).wrapping_add(4))] };
+            }
+            let mut wk = w.iter();
+            for &[a, b] in offs {
+                let ra = bytes.wrapping_add((a as usize).wrapping_add(x));
+                let rb = bytes.wrapping_add((b as usize).wrapping_add(x));
+                for &tap in taps {
+                    let Some(wv) = wk.next() else {
+                        break;
+                    };
+                    // SAFETY: tap + x + 8 bytes past the row's offset lie in the row.
+                    let (va, vb) = unsafe {
+                        (
+                            vmovl_s8(vld1_s8(ra.wrapping_add(tap))),
+                            vmovl_s8(vld1_s8(rb.wrapping_add(tap))),
+                        )
+                    };
+                    let (la, lb) = (vget_low_s16(va), vget_low_s16(vb));
+                    for (s, &word) in sum.iter_mut().zip(wv) {
+                        let (wa, wb) = (word as i16, (word >> 16) as i16);
+                        s[0] = vmlal_n_s16(s[0], la, wa);
+                        s[1] = vmlal_high_n_s16(s[1], va, wa);
+                        s[0] = vmlal_n_s16(s[0], lb, wb);
+                        s[1] = vmlal_high_n_s16(s[1], vb, wb);
+                    }
+                }
+            }
+            for (j, s) in sum.iter().enumerate() {
+                // SAFETY: as for the loads.
+                unsafe {
+                    vst1q_s32(at(j), s[0]);
+                    vst1q_s32(at(j).wrapping_add(4), s[1]);
+                }
             }
         }
     }
@@ -230,7 +309,7 @@ mod tests {
                 used += usize::from(case(&mut rng, fill, (k, s, n, w)));
             }
         }
-        if crate::ops::simd::avx2_fma() {
+        if present() {
             assert!(used > 900, "the SIMD kernel took {used} calls");
         }
     }
