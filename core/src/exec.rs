@@ -56,10 +56,11 @@ pub fn for_each<P: Send>(
         let closure = move || *result = job(part);
         closures.push(closure).map_err(|_| Error::LAYOUT)?;
     }
-    let mut jobs: heapless::Vec<&mut (dyn FnMut() + Send), MAX_WORKERS> = closures
-        .iter_mut()
-        .map(|c| c as &mut (dyn FnMut() + Send))
-        .collect();
+    // Pushed, not collected: heapless's `FromIterator` panics on overflow.
+    let mut jobs = heapless::Vec::<&mut (dyn FnMut() + Send), MAX_WORKERS>::new();
+    for c in closures.iter_mut() {
+        jobs.push(c).map_err(|_| Error::LAYOUT)?;
+    }
     exec.run(&mut jobs);
     drop(jobs);
     drop(closures);

@@ -31,7 +31,8 @@ pub fn disparity<A: Arith>(
     let plane = h * w;
     // Low-resolution rows shared between the workers: row y writes output rows y·f … + f.
     in_parts(exec, (dst, &[(); 0]), (f * f * w, 0), &|first, dst, _| {
-        for (r, y) in (first..).take(dst.len() / (f * f * w).max(1)).enumerate() {
+        for r in 0..dst.len() / (f * f * w).max(1) {
+            let y = first.wrapping_add(r);
             for x in 0..w {
                 let p = y * w + x;
                 // The 3×3 neighbourhood of the field, row-major, zero outside.

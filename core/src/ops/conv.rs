@@ -51,8 +51,8 @@ pub fn conv2d(
     let wlen = nrows * k;
     // Output channels per pass over the input: whole groups whose packed weights fit
     // PASS_WEIGHTS (at least one group), so the window is filled once per pass.
-    let pass = (PASS_WEIGHTS / wlen.max(1) / group).max(1) * group;
-    let pass = pass.min(cout.div_ceil(group) * group);
+    let pass = (PASS_WEIGHTS / wlen.max(1) / group.max(1)).max(1) * group;
+    let pass = pass.min(cout.div_ceil(group.max(1)) * group);
     let (exec, workers) = arena.executor();
     // Per worker: accumulators, row table, window, one group's weights as read.
     let per_worker = [group * rw, nrows, win.ring_len()?, group * wlen];
@@ -70,7 +70,7 @@ pub fn conv2d(
     let (lo, dst, tmp_buf) = arena.io2(out, tmp)?;
     let [packed, biases, work] = split(tmp_buf, sizes)?;
     let plane = ho * wo;
-    for p0 in (0..cout).step_by(pass) {
+    for p0 in (0..cout.div_ceil(pass.max(1))).map(|i| i * pass) {
         let np = pass.min(cout - p0);
         let biases = biases.get_mut(..np).ok_or(Error::LAYOUT)?;
         match bias {
@@ -79,7 +79,7 @@ pub fn conv2d(
         }
         // The pass's groups shared out between the workers, each with its output channels
         // and its groups' packed weights.
-        let groups = np.div_ceil(group);
+        let groups = np.div_ceil(group.max(1));
         let used = workers.min(groups);
         let mut parts = heapless::Vec::<Part, MAX_WORKERS>::new();
         let mut out_rest = dst
@@ -119,14 +119,14 @@ pub fn conv2d(
                 .groups
                 .clone()
                 .map(|g| g * group)
-                .zip(part.packed.chunks_mut(group * wlen))
+                .zip(part.packed.chunks_mut((group * wlen).max(1)))
             {
                 let n = group.min(np - g0);
                 let raw = part.raw.get_mut(..n * wlen).ok_or(Error::LAYOUT)?;
                 weight.read((p0 + g0) * wlen, raw)?;
                 // [j][r·k + kx] → [r·k + kx][j]: the kernel broadcasts one tap's n weights
                 // together.
-                for (t, p) in packed.chunks_exact_mut(n).take(wlen).enumerate() {
+                for (t, p) in packed.chunks_exact_mut(n.max(1)).take(wlen).enumerate() {
                     for (j, p) in p.iter_mut().enumerate() {
                         *p = raw.get(j * wlen + t).copied().ok_or(Error::LAYOUT)?;
                     }

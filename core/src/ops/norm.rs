@@ -24,7 +24,8 @@ pub fn batch_norm(arena: &mut Arena, x: Map<f32>, bn: &BatchNorm) -> Result<(), 
     let exec = arena.executor();
     let data = arena.get_mut(x)?;
     in_parts(exec, (data, &[(); 0]), (plane, 0), &|first, data, _| {
-        for (c, values) in (first..).zip(data.chunks_exact_mut(plane.max(1))) {
+        for (i, values) in data.chunks_exact_mut(plane.max(1)).enumerate() {
+            let c = first.wrapping_add(i);
             let mut p = [0.0f32; 4];
             for (v, t) in p.iter_mut().zip([bn.gamma, bn.beta, bn.mean, bn.var]) {
                 let mut one = [0.0f32];

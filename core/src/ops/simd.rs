@@ -61,7 +61,7 @@ fn accepts(acc: &[f32], rows: &Rows, w: &[f32], g: &Kern) -> Option<[usize; MAX_
         && (1..=MAX_K).contains(&k)
         && rw != 0
         && rw % TILE == 0
-        && rw + (k - 1) / win.stride <= win.plen
+        && rw + k.saturating_sub(1) / win.stride.max(1) <= win.plen
         && acc.len() >= n.checked_mul(rw)?
         && w.len() >= rows.offs.len().checked_mul(k * n)?
         && rows.offs.iter().all(|&o| {

@@ -117,7 +117,7 @@ impl Window {
                 .filter(|&y| y < self.h);
             // Rows iy − k … are out of the window, so slot iy mod k is free; the row is
             // already there unless it was outside the previous output row's window.
-            let slot = iy.map(|y| y % k);
+            let slot = iy.map(|y| y % k.max(1));
             if let (Some(iy), Some(slot), true) = (iy, slot, fresh || ky + self.stride >= k) {
                 let mut ci = 0;
                 for m in inputs {

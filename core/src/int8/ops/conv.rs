@@ -163,7 +163,7 @@ pub fn conv<T: Int>(
     // Output channels per pass over the input: whole blocks whose packed weights fit
     // PASS_WEIGHTS words (at least one block), so the window is filled once per pass.
     let pass = (PASS_WEIGHTS / block_words.max(1)).max(1) * block;
-    let pass = pass.min(p.cout.div_ceil(block) * block);
+    let pass = pass.min(p.cout.div_ceil(block.max(1)) * block);
     let (exec, workers) = arena.executor();
     // i32 words per worker: accumulators, the row table (u32), the ring of bytes.
     let ring_bytes = win.ring_len()?;
@@ -172,7 +172,7 @@ pub fn conv<T: Int>(
         .iter()
         .try_fold(0usize, |a, &b| a.checked_add(b))
         .ok_or(Error::LAYOUT)?;
-    let packed_len = mul(pass / block, block_words)?;
+    let packed_len = mul(pass / block.max(1), block_words)?;
     let total = mul(workers, worker_len)?
         .checked_add(packed_len)
         .ok_or(Error::LAYOUT)?;
@@ -185,10 +185,10 @@ pub fn conv<T: Int>(
     let (lo, dst, tmp_buf) = arena.io2(dst_map, tmp)?;
     let [wbuf, work] = split(tmp_buf, [packed_len, workers * worker_len])?;
     let plane = ho * wo;
-    for p0 in (0..p.cout).step_by(pass) {
+    for p0 in (0..p.cout.div_ceil(pass.max(1))).map(|i| i * pass) {
         let np = pass.min(p.cout - p0);
         // The pass's blocks shared out between the workers, each with its output channels.
-        let blocks = np.div_ceil(block);
+        let blocks = np.div_ceil(block.max(1));
         let used = workers.min(blocks);
         let mut parts = heapless::Vec::<Part<T>, MAX_WORKERS>::new();
         let mut out_rest = dst
@@ -235,7 +235,7 @@ pub fn conv<T: Int>(
                 .blocks
                 .clone()
                 .map(|b| b * block)
-                .zip(part.words.chunks_exact_mut(block_words))
+                .zip(part.words.chunks_exact_mut(block_words.max(1)))
             {
                 let n = block.min(np - b0);
                 let words = words.get_mut(..pairs * k * n).ok_or(Error::LAYOUT)?;
@@ -253,7 +253,7 @@ pub fn conv<T: Int>(
                         bytes: part.ring,
                         offs: part.offs,
                     };
-                    let at = (b0 - first) / block * block_words;
+                    let at = (b0 - first) / block.max(1) * block_words;
                     let words = part
                         .words
                         .get(at..at + pairs * k * n)

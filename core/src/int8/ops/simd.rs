@@ -76,8 +76,8 @@ fn accepts(acc: &[i32], rows: &Rows, w: &[i32], g: &Kern) -> Option<[usize; MAX_
         && (1..=MAX_K).contains(&k)
         && tiles != 0
         && tiles * TILE <= rw
-        && rw + (k - 1) / win.stride + TILE <= win.plen
-        && acc.len() >= (n - 1).checked_mul(rw)? + tiles * TILE
+        && rw + k.saturating_sub(1) / win.stride.max(1) + TILE <= win.plen
+        && acc.len() >= n.saturating_sub(1).checked_mul(rw)? + tiles * TILE
         && w.len() >= (rows.offs.len() / 2).checked_mul(k * n)?
         && rows.offs.iter().all(|&o| {
             (o as usize)
