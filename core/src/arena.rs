@@ -146,6 +146,15 @@ pub fn split<T, const N: usize>(
     Ok(parts)
 }
 
+/// The first `n` elements of `*rest`, which keeps the others.
+pub fn take_front<'a, T>(rest: &mut &'a mut [T], n: usize) -> Result<&'a mut [T], Error> {
+    let (head, tail) = core::mem::take(rest)
+        .split_at_mut_checked(n)
+        .ok_or(Error::LAYOUT)?;
+    *rest = tail;
+    Ok(head)
+}
+
 /// `buf.copy_within(src, dst)` without its panics: `Error::Layout` out of range. The
 /// optimiser reassociates checks made beforehand and then keeps `copy_within`'s own (and its
 /// panic), so a move down runs inside the window from `dst`, to the window's start (nothing

@@ -109,6 +109,19 @@ pub fn in_parts<T: Send, U: Sync>(
     for_each(exec, &mut parts, &|(first, d, s)| f(*first, d, s))
 }
 
+/// Worker `i` of `used`'s share of a pass of `channels` output channels computed in groups
+/// of `group`: its groups, and how many channels they hold.
+pub fn channel_share(
+    channels: usize,
+    group: usize,
+    i: usize,
+    used: usize,
+) -> (core::ops::Range<usize>, usize) {
+    let groups = share(channels.div_ceil(group.max(1)), i, used);
+    let n = (groups.end * group).min(channels) - (groups.start * group).min(channels);
+    (groups, n)
+}
+
 /// The range of `n` items worker `i` of `workers` takes (contiguous, sizes differing by at
 /// most one).
 pub fn share(n: usize, i: usize, workers: usize) -> core::ops::Range<usize> {

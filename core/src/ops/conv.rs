@@ -3,8 +3,8 @@
 //! the GRU's `[h, x]` and the decoder's dense skips are never copied together.
 
 use crate::Error;
-use crate::arena::{Arena, Map, copy_slice, split};
-use crate::exec::{MAX_WORKERS, for_each, share};
+use crate::arena::{Arena, Map, copy_slice, split, take_front};
+use crate::exec::{MAX_WORKERS, channel_share, for_each};
 use crate::file::Tensor;
 use crate::ops::window::Window;
 
@@ -90,24 +90,14 @@ pub fn conv2d(
         for (i, mem) in chunks.take(used).enumerate() {
             let [acc, offs, ring, raw] = split(mem, per_worker)?;
             win.init(ring, 0.0)?;
-            let groups = share(groups, i, used);
-            let channels = (groups.end * group).min(np) - groups.start * group;
-            let (dst, rest) = out_rest
-                .split_at_mut_checked(channels * plane)
-                .ok_or(Error::LAYOUT)?;
-            out_rest = rest;
-            let (packed, rest) = core::mem::take(&mut packed_rest)
-                .split_at_mut_checked(channels * wlen)
-                .ok_or(Error::LAYOUT)?;
-            packed_rest = rest;
-            let offs = bytemuck::cast_slice_mut(offs);
+            let (groups, channels) = channel_share(np, group, i, used);
             let part = Part {
                 acc,
-                offs,
+                offs: bytemuck::cast_slice_mut(offs),
                 ring,
                 raw,
-                packed,
-                dst,
+                packed: take_front(&mut packed_rest, channels * wlen)?,
+                dst: take_front(&mut out_rest, channels * plane)?,
                 groups,
             };
             parts.push(part).map_err(|_| Error::LAYOUT)?;

@@ -14,8 +14,8 @@
 
 use super::Requant;
 use crate::Error;
-use crate::arena::{Arena, Map, split};
-use crate::exec::{MAX_WORKERS, for_each, share};
+use crate::arena::{Arena, Map, split, take_front};
+use crate::exec::{MAX_WORKERS, channel_share, for_each};
 use crate::file::Tensor;
 use crate::int8::ops::Int;
 use crate::name::Name;
@@ -195,11 +195,8 @@ pub fn conv<T: Int>(
             .get_mut(p0 * plane..(p0 + np) * plane)
             .ok_or(Error::LAYOUT)?;
         let mut words_rest = &mut wbuf[..];
-        for (i, mem) in work
-            .chunks_exact_mut(worker_len.max(1))
-            .take(used)
-            .enumerate()
-        {
+        let chunks = work.chunks_exact_mut(worker_len.max(1));
+        for (i, mem) in chunks.take(used).enumerate() {
             let [acc, offs, ring] = split(mem, per_worker)?;
             let offs: &mut [u32] = bytemuck::cast_slice_mut(offs);
             let ring: &mut [i8] = bytemuck::cast_slice_mut(ring);
@@ -209,22 +206,13 @@ pub fn conv<T: Int>(
             if let Some(o) = offs.get_mut(nrows) {
                 *o = win.fill_offset()?;
             }
-            let blocks = share(blocks, i, used);
-            let channels = (blocks.end * block).min(np) - blocks.start * block;
-            let (mine, rest) = out_rest
-                .split_at_mut_checked(channels * plane)
-                .ok_or(Error::LAYOUT)?;
-            out_rest = rest;
-            let (words, rest) = core::mem::take(&mut words_rest)
-                .split_at_mut_checked(blocks.len() * block_words)
-                .ok_or(Error::LAYOUT)?;
-            words_rest = rest;
+            let (blocks, channels) = channel_share(np, block, i, used);
             let part = Part {
                 acc,
                 offs,
                 ring,
-                words,
-                dst: mine,
+                words: take_front(&mut words_rest, blocks.len() * block_words)?,
+                dst: take_front(&mut out_rest, channels * plane)?,
                 blocks,
             };
             parts.push(part).map_err(|_| Error::LAYOUT)?;
