@@ -7,7 +7,7 @@
 # 3. runs the host build of the image over the frames, decodes its defmt log, writes `s3m
 #    infer`'s files from its results and compares them byte for byte;
 # 4. builds the aarch64 image with M linked in (build.sh: installs the target and QEMU when it
-#    can), runs it under qemu-system-aarch64 (virt, cortex-a53, semihosting, -icount shift=0:
+#    can), runs it under qemu-system-aarch64 (virt, cortex-a53 or $S3M_ECU_CPU, semihosting, -icount shift=0:
 #    the cycle count is the instruction count), and compares the same way; then a copy of the
 #    image with one bit of its linked weights flipped must refuse to boot.
 # The model defaults to a random tiny int8 one. int8 results must be identical; f32 ones
@@ -92,7 +92,7 @@ esac
 if [ "$decision" = run ]; then
   size -A "$elf" | awk '$1 ~ /^\.(text|rodata|data|bss|stack)$/ {printf "  %-8s %10d B\n", $1, $2}'
   mem=${S3M_ECU_QEMU_MEM:-2G}
-  qemu() { qemu-system-aarch64 -machine virt -cpu cortex-a53 -m "$mem" -nographic -nic none \
+  qemu() { qemu-system-aarch64 -machine virt -cpu "${S3M_ECU_CPU:-cortex-a53}" -m "$mem" -nographic -nic none \
              -semihosting -icount shift=0 -kernel "$1"; }
   mkdir -p "$work/qemu"
   start=$(date +%s.%N)

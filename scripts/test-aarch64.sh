@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # The core's whole test suite on aarch64 Linux under qemu-user (issue 21): the NEON kernels
-# against their portable twins, and everything else as on the host. Installs Debian's
+# against their portable twins, and everything else as on the host; twice: for ARMv8.0
+# (Cortex-A53/A72: the smlal int8 kernel) and with dotprod (Cortex-A55/A76: sdot, a build of
+# its own in target/aarch64-dotprod, run on QEMU's `max` CPU). Installs Debian's
 # qemu-user and the aarch64 cross toolchain, and the Rust target, when they are missing.
 # Under CI=true a machine that cannot install them fails; elsewhere it says so and skips.
 set -euo pipefail
@@ -20,5 +22,9 @@ fi
 export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER=aarch64-linux-gnu-gcc
 export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_RUNNER="qemu-aarch64 -L /usr/aarch64-linux-gnu"
 # The aarch64-only code (the NEON kernels) under the same lints as the host's.
+cargo clippy -p s3m-core --locked --target aarch64-unknown-linux-gnu --all-targets -- -D warnings
+cargo test -p s3m-core --locked --target aarch64-unknown-linux-gnu --lib
+export CARGO_TARGET_DIR=target/aarch64-dotprod RUSTFLAGS="-C target-feature=+dotprod"
+export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_RUNNER="qemu-aarch64 -cpu max -L /usr/aarch64-linux-gnu"
 cargo clippy -p s3m-core --locked --target aarch64-unknown-linux-gnu --all-targets -- -D warnings
 cargo test -p s3m-core --locked --target aarch64-unknown-linux-gnu --lib

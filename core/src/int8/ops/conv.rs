@@ -68,14 +68,33 @@ pub struct Kern {
     pub win: Window,
 }
 
-/// A pair's two weights as one i32 (row a's in the low half, row b's in the high half), the
-/// operand layout of `pmaddwd`.
-pub const fn pair_word(a: i8, b: i8) -> i32 {
-    ((a as i16 as u16 as u32) | ((b as i16 as u16 as u32) << 16)) as i32
+/// Rows whose weights share one i32 word of the packed weights, and that the kernels take
+/// together: two (as i16 halves, the operand layout of `pmaddwd` and of the 16-bit `smlal`),
+/// or four (as bytes, the operand layout of `sdot`) where the target has dotprod.
+pub const ROWS: usize = if cfg!(all(target_arch = "aarch64", target_feature = "dotprod")) {
+    4
+} else {
+    2
+};
+
+/// The [`ROWS`] weights of one tap as one word: row i's weight in half (ROWS = 2) or byte
+/// (ROWS = 4) i.
+pub fn weight_word(w: [i8; ROWS]) -> i32 {
+    w.iter().enumerate().fold(0u32, |word, (i, &v)| {
+        let bits = 32 / ROWS as u32;
+        let v = (v as i32 as u32) & (u32::MAX >> (32 - bits));
+        word | (v << (bits * i as u32))
+    }) as i32
 }
 
-/// acc[j·rw + x] += Σ_i Σ_kx a_i[tap(kx) + x]·w_a + b_i[tap(kx) + x]·w_b for x < wo, where
-/// (w_a, w_b) is `w[(i·k + kx)·n + j]` (see [`pair_word`]). Rows or weights out of range are
+/// [`weight_word`]'s weights.
+pub fn word_weights(word: i32) -> [i8; ROWS] {
+    let bits = 32 / ROWS as u32;
+    core::array::from_fn(|i| (word >> (bits * i as u32)) as i8)
+}
+
+/// acc[j·rw + x] += Σ_i Σ_kx Σ_r row_{i,r}[tap(kx) + x]·w_r for x < wo over groups i of
+/// [`ROWS`] rows, where (w_0, …) is `w[(i·k + kx)·n + j]` (see [`weight_word`]). Rows or weights out of range are
 /// skipped (the callers never pass them).
 pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
     let (n, k) = (g.n, g.win.k);
@@ -93,25 +112,25 @@ pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
         let off = off as usize;
         rows.bytes.get(off..off.checked_add(len)?)
     };
-    for (&[pa, pb], wi) in rows
+    for (group, wi) in rows
         .offs
-        .as_chunks::<2>()
+        .as_chunks::<ROWS>()
         .0
         .iter()
         .zip(w.chunks_exact((k * n).max(1)))
     {
-        let (Some(a), Some(b)) = (row(pa), row(pb)) else {
+        let group = group.map(row);
+        if group.iter().any(Option::is_none) {
             continue;
-        };
+        }
         for (j, out) in acc.chunks_exact_mut(g.rw.max(1)).take(n).enumerate() {
             let Some(out) = out.get_mut(..g.wo) else {
                 continue;
             };
             for kx in 0..k {
                 let v = wi.get(kx * n + j).copied().unwrap_or(0);
-                let (wa, wb) = (v as i8, (v >> 16) as i8);
                 let tap = g.win.tap(kx);
-                for (row, wv) in [(a, wa), (b, wb)] {
+                for (row, wv) in group.iter().flatten().zip(word_weights(v)) {
                     let Some(row) = row.get(tap..) else {
                         continue;
                     };
@@ -158,8 +177,12 @@ pub fn conv<T: Int>(
     // 8 elements of slack: the SIMD kernel loads 16 bytes for a tile's 8 columns.
     let win = Window::new((k, stride), (cin, h, w), rw, TILE)?;
     let nrows = win.rows()?;
-    let pairs = nrows.div_ceil(2);
-    let block_words = mul(mul(pairs, k)?, block)?;
+    let groups = nrows.div_ceil(ROWS);
+    // The scratch is planned for either layout (2 or 4 rows a word), so that a host plans
+    // the scratch of an ECU image built with dotprod: the words of 2-row groups (the more),
+    // the row table of 4-row groups (the longer).
+    let block_words = mul(mul(nrows.div_ceil(2), k)?, block)?;
+    let table = 4 * nrows.div_ceil(4);
     // Output channels per pass over the input: whole blocks whose packed weights fit
     // PASS_WEIGHTS words (at least one block), so the window is filled once per pass.
     let pass = (PASS_WEIGHTS / block_words.max(1)).max(1) * block;
@@ -167,7 +190,7 @@ pub fn conv<T: Int>(
     let (exec, workers) = arena.executor();
     // i32 words per worker: accumulators, the row table (u32), the ring of bytes.
     let ring_bytes = win.ring_len()?;
-    let per_worker = [mul(block, rw)?, 2 * pairs, ring_bytes.div_ceil(4)];
+    let per_worker = [mul(block, rw)?, table, ring_bytes.div_ceil(4)];
     let worker_len = per_worker
         .iter()
         .try_fold(0usize, |a, &b| a.checked_add(b))
@@ -202,10 +225,9 @@ pub fn conv<T: Int>(
             let ring: &mut [i8] = bytemuck::cast_slice_mut(ring);
             let ring = ring.get_mut(..ring_bytes).ok_or(Error::LAYOUT)?;
             win.init(ring, fill)?;
-            // An odd last row pairs with the fill row (at weight 0).
-            if let Some(o) = offs.get_mut(nrows) {
-                *o = win.fill_offset()?;
-            }
+            // A last group short of rows is filled up with the fill row (at weight 0).
+            let fill_row = win.fill_offset()?;
+            offs.get_mut(nrows..).ok_or(Error::LAYOUT)?.fill(fill_row);
             let (blocks, channels) = channel_share(np, block, i, used);
             let part = Part {
                 acc,
@@ -226,7 +248,7 @@ pub fn conv<T: Int>(
                 .zip(part.words.chunks_exact_mut(block_words.max(1)))
             {
                 let n = block.min(np - b0);
-                let words = words.get_mut(..pairs * k * n).ok_or(Error::LAYOUT)?;
+                let words = words.get_mut(..groups * k * n).ok_or(Error::LAYOUT)?;
                 pack(words, p, p0 + b0, n)?;
             }
             for oy in 0..ho {
@@ -237,14 +259,15 @@ pub fn conv<T: Int>(
                     for (a, o) in part.acc.chunks_exact_mut(rw.max(1)).zip(o0..o0 + n) {
                         a.fill(p.bias.i32_at(o)?);
                     }
+                    let offs = part.offs.get(..ROWS * groups).ok_or(Error::LAYOUT)?;
                     let rows = Rows {
                         bytes: part.ring,
-                        offs: part.offs,
+                        offs,
                     };
                     let at = (b0 - first) / block.max(1) * block_words;
                     let words = part
                         .words
-                        .get(at..at + pairs * k * n)
+                        .get(at..at + groups * k * n)
                         .ok_or(Error::LAYOUT)?;
                     if !(simd && super::simd::rows(part.acc, &rows, words, &g)) {
                         rows_portable(part.acc, &rows, words, &g);
@@ -285,8 +308,8 @@ fn mul(a: usize, b: usize) -> Result<usize, Error> {
 }
 
 /// Output channels o0..o0 + n's weights in the kernel's order: row r = ci·k + ky (the
-/// order of the window's row table), pairs of rows, then kx, then the channel; an odd last
-/// row pairs with the fill row at weight 0.
+/// order of the window's row table), groups of [`ROWS`] rows, then kx, then the channel; a
+/// short last group is filled up with the fill row at weight 0.
 fn pack(wbuf: &mut [i32], p: &ConvParams, o0: usize, n: usize) -> Result<(), Error> {
     let (k, cin) = (p.k, p.cin);
     let wlen = cin * k * k;
@@ -301,10 +324,9 @@ fn pack(wbuf: &mut [i32], p: &ConvParams, o0: usize, n: usize) -> Result<(), Err
             }
         };
         for (i, chunk) in wbuf.chunks_exact_mut((k * n).max(1)).enumerate() {
-            let (a, b) = (taps(2 * i), taps(2 * i + 1));
+            let rows: [&[i8]; ROWS] = core::array::from_fn(|r| taps(ROWS * i + r));
             for (kx, word) in chunk.iter_mut().skip(j).step_by(n.max(1)).enumerate() {
-                let tap = |t: &[i8]| t.get(kx).copied().unwrap_or(0);
-                *word = pair_word(tap(a), tap(b));
+                *word = weight_word(rows.map(|t| t.get(kx).copied().unwrap_or(0)));
             }
         }
     }
@@ -513,6 +535,22 @@ mod tests {
         let out = conv(&mut arena, &[m], &params, 1, rule, true).unwrap();
         let want = naive(&x, [cin, h, w], &wt, &bias, &mt, (cout, k, 1, 5), (0, -128));
         assert_eq!(arena.get(out).unwrap(), &want[..]);
+    }
+
+    #[test]
+    fn weight_words_hold_each_rows_weight_in_its_half_or_byte() {
+        for v in [-128i8, -127, -1, 0, 1, 5, 127] {
+            let w: [i8; ROWS] = core::array::from_fn(|i| v.wrapping_add(i as i8 * 37));
+            let word = weight_word(w);
+            assert_eq!(word_weights(word), w);
+            let bits = 32 / ROWS;
+            let field = |i: usize| (word >> (bits * i)) & ((1i64 << bits) - 1) as i32;
+            // Sign-extended to the field's width: what pmaddwd (i16 halves) and sdot (bytes) read.
+            for (i, &x) in w.iter().enumerate() {
+                let sign_extended = (i32::from(x) as u32 & ((1u64 << bits) - 1) as u32) as i32;
+                assert_eq!(field(i), sign_extended, "{w:?} row {i}");
+            }
+        }
     }
 
     #[test]

@@ -12,7 +12,7 @@
 
 #[cfg(test)]
 use super::conv::rows_portable;
-use super::conv::{Kern, Rows, TILE};
+use super::conv::{Kern, ROWS, Rows, TILE};
 use crate::ops::conv::MAX_K;
 
 /// [`rows_portable`]'s sums with SIMD; returns false, touching nothing, where the CPU lacks
@@ -78,7 +78,7 @@ fn accepts(acc: &[i32], rows: &Rows, w: &[i32], g: &Kern) -> Option<[usize; MAX_
         && tiles * TILE <= rw
         && rw + k.saturating_sub(1) / win.stride.max(1) + TILE <= win.plen
         && acc.len() >= n.saturating_sub(1).checked_mul(rw)? + tiles * TILE
-        && w.len() >= (rows.offs.len() / 2).checked_mul(k * n)?
+        && w.len() >= (rows.offs.len() / ROWS).checked_mul(k * n)?
         && rows.offs.iter().all(|&o| {
             (o as usize)
                 .checked_add(len)
@@ -151,10 +151,100 @@ mod x86 {
     }
 }
 
-#[cfg(target_arch = "aarch64")]
+#[cfg(all(target_arch = "aarch64", not(target_feature = "dotprod")))]
 use neon as arch;
 
-#[cfg(target_arch = "aarch64")]
+#[cfg(all(target_arch = "aarch64", target_feature = "dotprod"))]
+use sdot as arch;
+
+#[cfg(all(target_arch = "aarch64", target_feature = "dotprod"))]
+mod sdot {
+    use crate::int8::ops::conv::TILE;
+    use core::arch::aarch64::*;
+
+    /// acc += the dot products of a's and b's 4-byte groups, lane by lane (`sdot`; its
+    /// intrinsic is not stable yet). Exact in i32, wrapping as the portable sums do.
+    #[inline(always)]
+    fn dot(mut acc: int32x4_t, a: int8x16_t, b: int8x16_t) -> int32x4_t {
+        // SAFETY: the module is compiled only where the target has dotprod; registers only.
+        unsafe {
+            core::arch::asm!(
+                "sdot {acc:v}.4s, {a:v}.16b, {b:v}.16b",
+                acc = inout(vreg) acc,
+                a = in(vreg) a,
+                b = in(vreg) b,
+                options(pure, nomem, nostack),
+            );
+        }
+        acc
+    }
+
+    /// Four rows' 8 columns as (r0, r1, r2, r3) byte groups: columns 0–3, then 4–7.
+    #[inline]
+    #[target_feature(enable = "neon")]
+    fn interleave(r: [int8x8_t; 4]) -> [int8x16_t; 2] {
+        let (ab, cd) = (vzip_s8(r[0], r[1]), vzip_s8(r[2], r[3]));
+        let quads = |x: int8x8_t, y: int8x8_t| {
+            let z = vzip_s16(vreinterpret_s16_s8(x), vreinterpret_s16_s8(y));
+            vreinterpretq_s8_s16(vcombine_s16(z.0, z.1))
+        };
+        [quads(ab.0, cd.0), quads(ab.1, cd.1)]
+    }
+
+    /// The tiles' sums with ARMv8.2 `sdot` (Cortex-A55/A76 and later): per tap the group's
+    /// four rows interleaved once, then per channel two `sdot`s by its four weights (a
+    /// [`crate::int8::ops::conv::weight_word`]) for 32 MACs.
+    ///
+    /// # Safety
+    /// `acc` holds `(N − 1)·rw + 8·tiles` i32; for every row offset o and tap t, bytes o + t
+    /// … o + t + 8·tiles lie in `bytes`.
+    #[target_feature(enable = "neon,dotprod")]
+    pub unsafe fn kernel<const N: usize>(
+        acc: *mut i32,
+        rw: usize,
+        tiles: usize,
+        bytes: *const i8,
+        offs: &[[u32; 4]],
+        w: &[[i32; N]],
+        taps: &[usize],
+    ) {
+        for t in 0..tiles {
+            let x = t * TILE;
+            let at = |j: usize| acc.wrapping_add(j.wrapping_mul(rw).wrapping_add(x));
+            let mut sum = [[vdupq_n_s32(0); 2]; N];
+            for (j, s) in sum.iter_mut().enumerate() {
+                // SAFETY: j·rw + x + 8 ≤ (N − 1)·rw + 8·tiles.
+                *s = unsafe { [vld1q_s32(at(j)), vld1q_s32(at(j).wrapping_add(4))] };
+            }
+            let mut wk = w.iter();
+            for group in offs {
+                let rows = group.map(|o| bytes.wrapping_add((o as usize).wrapping_add(x)));
+                for &tap in taps {
+                    let Some(wv) = wk.next() else {
+                        break;
+                    };
+                    // SAFETY: tap + x + 8 bytes past each row's offset lie in the row.
+                    let [lo, hi] =
+                        interleave(rows.map(|r| unsafe { vld1_s8(r.wrapping_add(tap)) }));
+                    for (s, &word) in sum.iter_mut().zip(wv) {
+                        let word = vreinterpretq_s8_s32(vdupq_n_s32(word));
+                        s[0] = dot(s[0], lo, word);
+                        s[1] = dot(s[1], hi, word);
+                    }
+                }
+            }
+            for (j, s) in sum.iter().enumerate() {
+                // SAFETY: as for the loads.
+                unsafe {
+                    vst1q_s32(at(j), s[0]);
+                    vst1q_s32(at(j).wrapping_add(4), s[1]);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(all(target_arch = "aarch64", not(target_feature = "dotprod")))]
 mod neon {
     use crate::int8::ops::conv::TILE;
     use core::arch::aarch64::*;
@@ -224,7 +314,7 @@ mod neon {
 mod tests {
     extern crate std;
     use super::*;
-    use crate::int8::ops::conv::{TILE, pair_word};
+    use crate::int8::ops::conv::{ROWS, TILE, weight_word};
     use crate::int8::ops::testing::Rng;
     use crate::ops::conv::MAX_K;
     use crate::ops::window::Window;
@@ -251,9 +341,9 @@ mod tests {
         let m = arena.put::<i8>((nrows, 1, w), &plane);
         win.advance(&mut ring, &mut offs, arena.in_use(), &[m], 0, true, fill)
             .unwrap();
-        // Pairs of any rows of the window, or the fill row.
-        let pairs = rng.range(1, 6) as usize;
-        let offs: Vec<u32> = (0..2 * pairs)
+        // Groups of any rows of the window, or the fill row.
+        let groups = rng.range(1, 6) as usize;
+        let offs: Vec<u32> = (0..ROWS * groups)
             .map(|_| match rng.below(nrows as u64 + 1) as usize {
                 r if r < nrows => offs[r * k + rng.below(k as u64) as usize],
                 _ => (nrows * k * len) as u32,
@@ -266,8 +356,8 @@ mod tests {
             3 => 0,
             _ => rng.u64() as i8,
         };
-        let wt: Vec<i32> = (0..pairs * k * n)
-            .map(|_| pair_word(edgy(rng), edgy(rng)))
+        let wt: Vec<i32> = (0..groups * k * n)
+            .map(|_| weight_word(core::array::from_fn(|_| edgy(rng))))
             .collect();
         let start: Vec<i32> = (0..n * rw).map(|_| rng.u64() as i32).collect();
         let rows = Rows {
@@ -319,10 +409,10 @@ mod tests {
         let bytes = [0i8; 64];
         let rows = Rows {
             bytes: &bytes,
-            offs: &[0, 0],
+            offs: &[0; ROWS],
         };
         let mut acc = [1i32; 32];
-        let w = [pair_word(1, 1); 27];
+        let w = [weight_word([1; ROWS]); 27];
         let win = |k: usize, slack| Window::new((k, 1), (1, 1, 1), 8, slack).unwrap();
         // (n, wo, rw, window): nine channels, a kernel wider than MAX_K, a row without the
         // slack the 16-byte loads need, rows past the end of the bytes.
