@@ -1,5 +1,5 @@
-//! `s3m bench`: inference speed of a weight file on one thread — frames per second, latency
-//! p50/p99 — with its model bytes and scratch bytes: the core's forward and, with `--quant`,
+//! `s3m bench`: inference speed of a weight file on `--threads` workers (default one) — frames
+//! per second, latency p50/p99, conv GMAC/s against this CPU's measured peak — with its model bytes and scratch bytes: the core's forward and, with `--quant`,
 //! the core's int8 path, on a synthetic textured pair at each `--size` (default 1248×384 and
 //! 640×192).
 //!

@@ -26,7 +26,7 @@ enum Command {
     Inspect(s3m::inspect::InspectArgs),
     /// Run the core on a stereo pair (pictures) or a dataset (KITTI's result layout).
     Infer(s3m::infer::InferArgs),
-    /// Time the core's inference (f32, int8) on one thread.
+    /// Time the core's inference (f32, int8) on one or more threads.
     Bench(s3m::bench::BenchArgs),
     /// Float vs int8, per layer (max/mean error, SQNR) and in end metrics over a set.
     Parity(s3m::parity::ParityArgs),

@@ -1,4 +1,4 @@
-//! The one SIMD kernel of the f32 path: the convolution's register-blocked microkernel (most
+//! The SIMD kernel of the f32 path: the convolution's register-blocked microkernel (most
 //! of the network's MACs) with AVX2 + FMA on x86-64 CPUs that have them, found at run time,
 //! and with NEON `fmla` on every aarch64 target (chosen at compile time).
 //! Its portable twin is [`rows_portable`]: both compute every output as the same chain of

@@ -3,14 +3,17 @@
 //! then (m, t) per output channel and the caller's output rule (int8 with zero point and
 //! optional ReLU, Q3.12 or Q16.16).
 //!
-//! Each input row is copied once per block of output channels into a ring of padded rows (the
-//! fill on both sides, as the definition reads it), so the kernel sums x·w over every tap with
-//! no edge cases; sums wrap modulo 2^32, so the result is the definition's whenever the
-//! exporter's no-overflow proof holds, and defined (never a panic) when a file breaks it.
+//! Each input row is copied once per pass of output channels into the window of padded rows
+//! ([`crate::ops::window`]: the fill on both sides, as the definition reads it), so the kernel
+//! sums x·w over every tap with no edge cases; sums wrap modulo 2^32, so the result is the
+//! definition's whenever the exporter's no-overflow proof holds, and defined (never a panic)
+//! when a file breaks it. A pass's blocks of output channels are shared between the
+//! executor's workers ([`crate::exec`]).
 //!
-//! The kernel ([`rows_portable`], and its AVX2 twin in [`super::simd`]) takes the rows in
-//! pairs and keeps a block's accumulators across all of them: the AVX2 one multiplies the two
-//! rows' bytes with one `pmaddwd` (|x·w| ≤ 2^14, so the pair's sum is exact in i32).
+//! The kernel ([`rows_portable`], and its SIMD twins in [`super::simd`]) takes the rows in
+//! groups of [`ROWS`] and keeps a block's accumulators across all of them: AVX2 multiplies a
+//! pair's bytes with one `pmaddwd` (|x·w| ≤ 2^14, so the pair's sum is exact in i32), NEON
+//! with `smlal`, or four rows at once with `sdot` where the target has dotprod.
 
 use super::Requant;
 use crate::Error;
@@ -145,8 +148,8 @@ pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
 
 /// `p` over the concatenation of `inputs` (equal sizes, Σc = cin) with `stride`; each
 /// output value is `out(requant(acc, m[o], t[o]))`, by the SIMD kernel where `simd` allows
-/// and the CPU has it, else the portable one (what non-x86 targets run). The accumulator
-/// rows, the block's packed weights, the row table and the ring of padded input rows live
+/// and the CPU has it (x86 with AVX2, aarch64), else the portable one. The accumulator
+/// rows, the packed weights, the row table and the window of padded input rows live
 /// above the output.
 pub fn conv<T: Int>(
     arena: &mut Arena,

@@ -1,4 +1,4 @@
-//! The int8 path's one SIMD kernel: the conv's row sums ([`rows_portable`]) with AVX2 on
+//! The int8 path's SIMD kernel: the conv's row sums ([`rows_portable`]) with AVX2 on
 //! x86-64 CPUs that have it, found at run time by the f32 kernel's probe
 //! ([`crate::ops::simd::avx2_fma`]), and with NEON on every aarch64 target (ARMv8.0
 //! `smlal`; below). Integer sums are exact and wrap alike in both, so the two
