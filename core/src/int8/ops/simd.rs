@@ -151,60 +151,27 @@ mod x86 {
     }
 }
 
-#[cfg(all(target_arch = "aarch64", not(target_feature = "dotprod")))]
+#[cfg(target_arch = "aarch64")]
 use neon as arch;
 
-#[cfg(all(target_arch = "aarch64", target_feature = "dotprod"))]
-use sdot as arch;
-
-#[cfg(all(target_arch = "aarch64", target_feature = "dotprod"))]
-mod sdot {
-    use crate::int8::ops::conv::TILE;
+#[cfg(target_arch = "aarch64")]
+mod neon {
+    use crate::int8::ops::conv::{ROWS, TILE};
     use core::arch::aarch64::*;
 
-    /// acc += the dot products of a's and b's 4-byte groups, lane by lane (`sdot`; its
-    /// intrinsic is not stable yet). Exact in i32, wrapping as the portable sums do.
-    #[inline(always)]
-    fn dot(mut acc: int32x4_t, a: int8x16_t, b: int8x16_t) -> int32x4_t {
-        // SAFETY: the module is compiled only where the target has dotprod; registers only.
-        unsafe {
-            core::arch::asm!(
-                "sdot {acc:v}.4s, {a:v}.16b, {b:v}.16b",
-                acc = inout(vreg) acc,
-                a = in(vreg) a,
-                b = in(vreg) b,
-                options(pure, nomem, nostack),
-            );
-        }
-        acc
-    }
-
-    /// Four rows' 8 columns as (r0, r1, r2, r3) byte groups: columns 0–3, then 4–7.
-    #[inline]
-    #[target_feature(enable = "neon")]
-    fn interleave(r: [int8x8_t; 4]) -> [int8x16_t; 2] {
-        let (ab, cd) = (vzip_s8(r[0], r[1]), vzip_s8(r[2], r[3]));
-        let quads = |x: int8x8_t, y: int8x8_t| {
-            let z = vzip_s16(vreinterpret_s16_s8(x), vreinterpret_s16_s8(y));
-            vreinterpretq_s8_s16(vcombine_s16(z.0, z.1))
-        };
-        [quads(ab.0, cd.0), quads(ab.1, cd.1)]
-    }
-
-    /// The tiles' sums with ARMv8.2 `sdot` (Cortex-A55/A76 and later): per tap the group's
-    /// four rows interleaved once, then per channel two `sdot`s by its four weights (a
-    /// [`crate::int8::ops::conv::weight_word`]) for 32 MACs.
+    /// The tiles' sums on NEON: per tile of 8 columns each channel's two i32x4 accumulators
+    /// stay in registers across every row group and tap; [`step`] adds one tap of one group.
     ///
     /// # Safety
     /// `acc` holds `(N − 1)·rw + 8·tiles` i32; for every row offset o and tap t, bytes o + t
     /// … o + t + 8·tiles lie in `bytes`.
-    #[target_feature(enable = "neon,dotprod")]
+    #[target_feature(enable = "neon")]
     pub unsafe fn kernel<const N: usize>(
         acc: *mut i32,
         rw: usize,
         tiles: usize,
         bytes: *const i8,
-        offs: &[[u32; 4]],
+        offs: &[[u32; ROWS]],
         w: &[[i32; N]],
         taps: &[usize],
     ) {
@@ -224,13 +191,8 @@ mod sdot {
                         break;
                     };
                     // SAFETY: tap + x + 8 bytes past each row's offset lie in the row.
-                    let [lo, hi] =
-                        interleave(rows.map(|r| unsafe { vld1_s8(r.wrapping_add(tap)) }));
-                    for (s, &word) in sum.iter_mut().zip(wv) {
-                        let word = vreinterpretq_s8_s32(vdupq_n_s32(word));
-                        s[0] = dot(s[0], lo, word);
-                        s[1] = dot(s[1], hi, word);
-                    }
+                    let r = rows.map(|r| unsafe { vld1_s8(r.wrapping_add(tap)) });
+                    step(&mut sum, r, wv);
                 }
             }
             for (j, s) in sum.iter().enumerate() {
@@ -242,71 +204,62 @@ mod sdot {
             }
         }
     }
-}
 
-#[cfg(all(target_arch = "aarch64", not(target_feature = "dotprod")))]
-mod neon {
-    use crate::int8::ops::conv::TILE;
-    use core::arch::aarch64::*;
-
-    /// The tiles' sums on ARMv8.0 NEON: per tap the pair's 8 bytes widened to i16 once
-    /// (`sxtl`), then per channel four `smlal`/`smlal2` by the pair's weights into two i32x4
-    /// accumulators (16-bit products, exact; sums wrap as the portable kernel's do).
-    ///
-    /// # Safety
-    /// `acc` holds `(N − 1)·rw + 8·tiles` i32; for every row offset o and tap t, bytes o + t
-    /// … o + t + 8·tiles lie in `bytes`.
+    /// ARMv8.0 (Cortex-A53/A72): the pair's bytes widened to i16 once (`sxtl`), then per
+    /// channel four `smlal`/`smlal2` by the pair's weights (16-bit products, exact; sums wrap
+    /// as the portable kernel's do).
+    #[cfg(not(target_feature = "dotprod"))]
+    #[inline]
     #[target_feature(enable = "neon")]
-    pub unsafe fn kernel<const N: usize>(
-        acc: *mut i32,
-        rw: usize,
-        tiles: usize,
-        bytes: *const i8,
-        offs: &[[u32; 2]],
-        w: &[[i32; N]],
-        taps: &[usize],
-    ) {
-        for t in 0..tiles {
-            let x = t * TILE;
-            let at = |j: usize| acc.wrapping_add(j.wrapping_mul(rw).wrapping_add(x));
-            let mut sum = [[vdupq_n_s32(0); 2]; N];
-            for (j, s) in sum.iter_mut().enumerate() {
-                // SAFETY: j·rw + x + 8 ≤ (N − 1)·rw + 8·tiles.
-                *s = unsafe { [vld1q_s32(at(j)), vld1q_s32(at(j).wrapping_add(4))] };
-            }
-            let mut wk = w.iter();
-            for &[a, b] in offs {
-                let ra = bytes.wrapping_add((a as usize).wrapping_add(x));
-                let rb = bytes.wrapping_add((b as usize).wrapping_add(x));
-                for &tap in taps {
-                    let Some(wv) = wk.next() else {
-                        break;
-                    };
-                    // SAFETY: tap + x + 8 bytes past the row's offset lie in the row.
-                    let (va, vb) = unsafe {
-                        (
-                            vmovl_s8(vld1_s8(ra.wrapping_add(tap))),
-                            vmovl_s8(vld1_s8(rb.wrapping_add(tap))),
-                        )
-                    };
-                    let (la, lb) = (vget_low_s16(va), vget_low_s16(vb));
-                    for (s, &word) in sum.iter_mut().zip(wv) {
-                        let (wa, wb) = (word as i16, (word >> 16) as i16);
-                        s[0] = vmlal_n_s16(s[0], la, wa);
-                        s[1] = vmlal_high_n_s16(s[1], va, wa);
-                        s[0] = vmlal_n_s16(s[0], lb, wb);
-                        s[1] = vmlal_high_n_s16(s[1], vb, wb);
-                    }
-                }
-            }
-            for (j, s) in sum.iter().enumerate() {
-                // SAFETY: as for the loads.
-                unsafe {
-                    vst1q_s32(at(j), s[0]);
-                    vst1q_s32(at(j).wrapping_add(4), s[1]);
-                }
-            }
+    fn step<const N: usize>(sum: &mut [[int32x4_t; 2]; N], r: [int8x8_t; ROWS], wv: &[i32; N]) {
+        let (va, vb) = (vmovl_s8(r[0]), vmovl_s8(r[1]));
+        let (la, lb) = (vget_low_s16(va), vget_low_s16(vb));
+        for (s, &word) in sum.iter_mut().zip(wv) {
+            let (wa, wb) = (word as i16, (word >> 16) as i16);
+            s[0] = vmlal_n_s16(s[0], la, wa);
+            s[1] = vmlal_high_n_s16(s[1], va, wa);
+            s[0] = vmlal_n_s16(s[0], lb, wb);
+            s[1] = vmlal_high_n_s16(s[1], vb, wb);
         }
+    }
+
+    /// ARMv8.2 dotprod (Cortex-A55/A76 and later): the group's four rows interleaved once
+    /// into (r0, r1, r2, r3) byte groups per column, then per channel two `sdot`s by its four
+    /// weights for 32 MACs.
+    #[cfg(target_feature = "dotprod")]
+    #[inline]
+    #[target_feature(enable = "neon")]
+    fn step<const N: usize>(sum: &mut [[int32x4_t; 2]; N], r: [int8x8_t; ROWS], wv: &[i32; N]) {
+        let (ab, cd) = (vzip_s8(r[0], r[1]), vzip_s8(r[2], r[3]));
+        let quads = |x: int8x8_t, y: int8x8_t| {
+            let z = vzip_s16(vreinterpret_s16_s8(x), vreinterpret_s16_s8(y));
+            vreinterpretq_s8_s16(vcombine_s16(z.0, z.1))
+        };
+        // Columns 0–3, then 4–7.
+        let (lo, hi) = (quads(ab.0, cd.0), quads(ab.1, cd.1));
+        for (s, &word) in sum.iter_mut().zip(wv) {
+            let word = vreinterpretq_s8_s32(vdupq_n_s32(word));
+            s[0] = dot(s[0], lo, word);
+            s[1] = dot(s[1], hi, word);
+        }
+    }
+
+    /// acc += the dot products of a's and b's 4-byte groups, lane by lane (`sdot`; its
+    /// intrinsic is not stable yet). Exact in i32, wrapping as the portable sums do.
+    #[cfg(target_feature = "dotprod")]
+    #[inline(always)]
+    fn dot(mut acc: int32x4_t, a: int8x16_t, b: int8x16_t) -> int32x4_t {
+        // SAFETY: compiled only where the target has dotprod; registers only.
+        unsafe {
+            core::arch::asm!(
+                "sdot {acc:v}.4s, {a:v}.16b, {b:v}.16b",
+                acc = inout(vreg) acc,
+                a = in(vreg) a,
+                b = in(vreg) b,
+                options(pure, nomem, nostack),
+            );
+        }
+        acc
     }
 }
 
