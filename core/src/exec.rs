@@ -50,7 +50,8 @@ pub fn for_each<P: Send>(
     if let [part] = parts {
         return job(part);
     }
-    let mut results = [const { Ok::<(), Error>(()) }; MAX_WORKERS];
+    // A job the executor never ran leaves its error: wrong output is never silent.
+    let mut results = [const { Err::<(), Error>(Error::LAYOUT) }; MAX_WORKERS];
     let mut closures = heapless::Vec::<_, MAX_WORKERS>::new();
     for (part, result) in parts.iter_mut().zip(&mut results) {
         let closure = move || *result = job(part);
@@ -64,7 +65,12 @@ pub fn for_each<P: Send>(
     exec.run(&mut jobs);
     drop(jobs);
     drop(closures);
-    results.into_iter().find(Result::is_err).unwrap_or(Ok(()))
+    let ran = parts.len();
+    results
+        .into_iter()
+        .take(ran)
+        .find(Result::is_err)
+        .unwrap_or(Ok(()))
 }
 
 /// Below this many output elements a kernel's work is not split: handing it to another core
@@ -189,6 +195,27 @@ pub(crate) mod tests {
             Ok(())
         });
         assert_eq!((e, many), (Err(Error::LAYOUT), [0; MAX_WORKERS + 1]));
+    }
+
+    /// An executor that drops its jobs.
+    struct Lazy;
+
+    impl Executor for Lazy {
+        fn workers(&self) -> usize {
+            2
+        }
+
+        fn run(&self, _: &mut [&mut (dyn FnMut() + Send)]) {}
+    }
+
+    #[test]
+    fn jobs_an_executor_never_ran_are_an_error() {
+        let mut parts = [0u32; 2];
+        let e = for_each(&Lazy, &mut parts, &|p: &mut u32| {
+            *p = 1;
+            Ok(())
+        });
+        assert_eq!((e, parts), (Err(Error::LAYOUT), [0, 0]));
     }
 
     #[test]
