@@ -10,6 +10,7 @@ use s3m_trainer::export::Precision;
 use s3m_trainer::loss::LossConfig;
 use s3m_trainer::model::blocks::BatchStatistics;
 use s3m_trainer::train::evaluate::evaluate;
+use s3m_trainer::train::loader::LoaderConfig;
 use s3m_trainer::train::run::{OptimConfig, RunOptions, Start, TrainConfig, load_model, train};
 use std::path::Path;
 use std::sync::Mutex;
@@ -43,6 +44,7 @@ fn config(data: &Path, steps: usize, lr: f64) -> TrainConfig {
         init: None,
         steps,
         batch: 1,
+        accumulate: 1,
         seed: 7,
         data: data.to_path_buf(),
         format: Format::Kitti2015,
@@ -185,7 +187,21 @@ fn resumed_run_continues_the_uninterrupted_loss_sequence() {
         train(Start::New(&cfg), &b, &RunOptions::default(), &device).is_err(),
         "a second new run into the same folder is refused"
     );
-    let rest = train(Start::Resume, &b, &RunOptions::default(), &device).unwrap();
+    // Resumed with another number of loader threads: the samples are the same.
+    let loader = LoaderConfig {
+        workers: 3,
+        ahead: 1,
+    };
+    let rest = train(
+        Start::Resume,
+        &b,
+        &RunOptions {
+            loader,
+            ..Default::default()
+        },
+        &device,
+    )
+    .unwrap();
     assert_eq!(
         rest.first().map(|l| l.step),
         Some(3),
@@ -199,6 +215,58 @@ fn resumed_run_continues_the_uninterrupted_loss_sequence() {
     let log = |run: &str| std::fs::read_to_string(dir.path().join(run).join("log.jsonl")).unwrap();
     assert_eq!(log("a"), log("b"), "the log holds each step once");
     assert!(whole.windows(2).any(|w| w[0].loss != w[1].loss));
+}
+
+/// Two forward passes of one sample with their gradients summed (each loss halved) make the
+/// step that one pass of a batch of both makes: the same loss, gradient norm and next loss.
+/// One frame, so both samples are that frame and the batch's pixel means are the passes'
+/// means; fixed statistics, so no batch norm sees the batch.
+#[test]
+fn accumulating_two_passes_of_one_equals_one_pass_of_two() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    synth_set(dir.path(), 1, (64, 32));
+    let data = dir.path().join("training");
+    let device = Device::flex();
+    let mut two = config(&data, 2, 1e-3);
+    two.batch_statistics = BatchStatistics::Fixed;
+    two.batch = 2;
+    let mut accumulated = two.clone();
+    accumulated.batch = 1;
+    accumulated.accumulate = 2;
+    let a = train(
+        Start::New(&two),
+        &dir.path().join("a"),
+        &RunOptions::default(),
+        &device,
+    )
+    .unwrap();
+    let b = train(
+        Start::New(&accumulated),
+        &dir.path().join("b"),
+        &RunOptions::default(),
+        &device,
+    )
+    .unwrap();
+    let rel = |x: f64, y: f64| (x - y).abs() / x.abs().max(1e-12);
+    for (x, y) in a.iter().zip(&b) {
+        eprintln!(
+            "step {}: loss {} vs {}, |g| {} vs {}",
+            x.step, x.loss, y.loss, x.grad_norm, y.grad_norm
+        );
+        assert!(rel(x.loss, y.loss) < 1e-5, "loss {} vs {}", x.loss, y.loss);
+        assert!(
+            rel(x.grad_norm, y.grad_norm) < 1e-4,
+            "|g| {} vs {}",
+            x.grad_norm,
+            y.grad_norm
+        );
+    }
+    assert!(a[0].loss != a[1].loss, "the first step changed the weights");
+    let mut zero = accumulated.clone();
+    zero.accumulate = 0;
+    let e = refusal(&zero, &dir.path().join("c"));
+    assert!(e.contains("--accumulate"), "{e}");
 }
 
 /// The error a new run of `cfg` into `out` ends with.

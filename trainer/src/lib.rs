@@ -4,6 +4,7 @@
 
 pub mod augment;
 pub mod config;
+pub mod device;
 pub mod export;
 pub mod forward;
 pub mod golden;
@@ -13,14 +14,8 @@ pub mod model;
 pub mod quant;
 pub mod train;
 
-/// The CPU device training and evaluation run on: burn-flex, or burn-ndarray (deprecated in
-/// Burn 0.22) when the crate is built with the `ndarray` feature — inference only, since its
-/// bilinear interpolation has no backward pass in 0.22.1 (measured: training panics there).
+/// The CPU device of the integer reference and of `bench --forward`'s Burn row: burn-flex,
+/// always built (training and evaluation take `--device`: [`device::DeviceSpec`]).
 pub fn cpu_device() -> burn::tensor::Device {
-    #[cfg(feature = "ndarray")]
-    #[allow(deprecated)]
-    let device = burn::tensor::Device::ndarray();
-    #[cfg(not(feature = "ndarray"))]
-    let device = burn::tensor::Device::flex();
-    device
+    burn::tensor::Device::flex()
 }

@@ -3,12 +3,14 @@
 use clap::{Args, Parser, Subcommand};
 use s3m_data::{self as data, Format, Summary};
 use s3m_trainer::config::{Preset, Task};
+use s3m_trainer::device::DeviceSpec;
 use s3m_trainer::export::{self as weights, Precision};
 use s3m_trainer::loss::LossConfig;
 use s3m_trainer::model::blocks::BatchStatistics;
 use s3m_trainer::quant::calibrate::RangeMethod;
 use s3m_trainer::quant::export::{Options, WeightClip};
 use s3m_trainer::quant::int8_from_float;
+use s3m_trainer::train::loader::LoaderConfig;
 use s3m_trainer::train::run::{OptimConfig, RunOptions, Start, TrainConfig, load_model, train};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -79,6 +81,8 @@ struct ExportArgs {
     /// The weight file to write (replaced atomically if it exists).
     #[arg(long)]
     out: PathBuf,
+    #[command(flatten)]
+    device: DeviceArg,
 }
 
 /// A weight file's precision on the command line.
@@ -98,6 +102,21 @@ impl std::str::FromStr for FilePrecision {
                 .map(FilePrecision::Float)
                 .map_err(|_| format!("unknown precision `{s}` (f32, f16 or int8)")),
         }
+    }
+}
+
+/// `--device`, for every command that builds the network.
+#[derive(Args)]
+struct DeviceArg {
+    /// The Burn device: flex (default), ndarray, cubecl-cpu, tch-cpu, tch-cuda:N, cuda:N,
+    /// rocm:N, wgpu or vulkan; each but flex needs its cargo feature.
+    #[arg(long, default_value = "flex")]
+    device: DeviceSpec,
+}
+
+impl DeviceArg {
+    fn device(&self) -> Result<burn::tensor::Device, Failure> {
+        Ok(self.device.device()?)
     }
 }
 
@@ -148,6 +167,27 @@ struct BenchArgs {
     /// joint, stereo-only or segmentation-only.
     #[arg(long, default_value = "joint")]
     task: Task,
+    /// Training: the devices to time side by side, one row each (repeat the flag); `all` is
+    /// the first device of every backend this build has.
+    #[arg(long = "device", conflicts_with = "forward", default_value = "flex")]
+    devices: Vec<BenchDevice>,
+}
+
+/// A `bench --device` value.
+#[derive(Clone, Copy)]
+enum BenchDevice {
+    One(DeviceSpec),
+    All,
+}
+
+impl std::str::FromStr for BenchDevice {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "all" => Ok(Self::All),
+            _ => s.parse().map(Self::One),
+        }
+    }
 }
 
 /// `HxW`, both multiples of nothing in particular (checked where it matters).
@@ -179,8 +219,17 @@ struct TrainArgs {
     /// Training crop HxW, multiples of 32 (decision 13).
     #[arg(long, value_parser = parse_size, default_value = "320x640")]
     crop: [usize; 2],
+    /// Samples per forward pass.
     #[arg(long, default_value_t = 1)]
     batch: usize,
+    /// Forward passes whose gradients one optimiser step sums: a step sees batch × accumulate
+    /// samples.
+    #[arg(long, default_value_t = 1)]
+    accumulate: usize,
+    /// Threads decoding and augmenting the samples ahead of the step (any number trains on
+    /// the same samples).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u64).range(1..=64))]
+    loader_workers: u64,
     /// Run folder: config.json, log.jsonl, checkpoints/.
     #[arg(long, required_unless_present = "resume")]
     out: Option<PathBuf>,
@@ -214,6 +263,9 @@ struct TrainArgs {
     val_fraction: f64,
     #[arg(long, default_value_t = 100)]
     checkpoint_every: usize,
+    /// A run may resume on another device than it started on.
+    #[command(flatten)]
+    device: DeviceArg,
 }
 
 #[derive(Args)]
@@ -228,6 +280,8 @@ struct EvalArgs {
     /// Evaluate only the first N samples.
     #[arg(long)]
     limit: Option<usize>,
+    #[command(flatten)]
+    device: DeviceArg,
 }
 
 #[derive(Args)]
@@ -241,6 +295,8 @@ struct InspectArgs {
     /// Input size HxW for the MAC count (padded to a multiple of 32, as the network does).
     #[arg(long, value_parser = parse_size, default_value = "375x1242")]
     size: [usize; 2],
+    #[command(flatten)]
+    device: DeviceArg,
 }
 
 #[derive(Args)]
@@ -274,34 +330,7 @@ fn main() -> ExitCode {
                 preset: Some(preset),
                 ..
             },
-        ) => {
-            let mut cfg = preset.config(args.classes);
-            cfg.task = args.task;
-            let t = s3m_trainer::train::bench::train_throughput(
-                &cfg,
-                args.crop,
-                args.batch,
-                args.steps as usize,
-                &s3m_trainer::cpu_device(),
-            );
-            s3m::outln!(
-                "{} {} training at {}x{}, batch {}, {} threads: {:.3} s/step, {:.3} steps/s, {:.0} pixels/s\n  forward {:.3} s, loss {:.3} s, backward+clip {:.3} s, AdamW {:.3} s",
-                preset,
-                args.task,
-                args.crop[0],
-                args.crop[1],
-                args.batch,
-                rayon::current_num_threads(),
-                t.seconds_per_step,
-                t.steps_per_second,
-                t.pixels_per_second,
-                t.phases[0],
-                t.phases[1],
-                t.phases[2],
-                t.phases[3]
-            );
-            ExitCode::SUCCESS
-        }
+        ) => report(run_train_bench(&args, preset)),
     }
 }
 
@@ -343,13 +372,76 @@ fn run_forward_bench(a: &BenchArgs) -> Result<(), Failure> {
     s3m::bench::run_with(&args, s3m_trainer::forward::bench_extra).map_err(|e| -> Failure { e })
 }
 
+/// One row per device, all in this process, so the rows compare.
+fn run_train_bench(a: &BenchArgs, preset: Preset) -> Result<(), Failure> {
+    let mut cfg = preset.config(a.classes);
+    cfg.task = a.task;
+    let mut devices: Vec<DeviceSpec> = Vec::new();
+    for d in &a.devices {
+        let named = match d {
+            BenchDevice::One(spec) => vec![*spec],
+            BenchDevice::All => DeviceSpec::compiled_in(),
+        };
+        for spec in named {
+            if !devices.contains(&spec) {
+                devices.push(spec);
+            }
+        }
+    }
+    s3m::outln!(
+        "{preset} {} training at {}x{}, batch {}, {} steps after one warm-up step, {} CPU threads",
+        a.task,
+        a.crop[0],
+        a.crop[1],
+        a.batch,
+        a.steps,
+        rayon::current_num_threads()
+    );
+    for spec in devices {
+        if !spec.trains() {
+            s3m::outln!("  {spec:<12} does not train (no bilinear backward in burn-ndarray 0.22)");
+            continue;
+        }
+        let t = s3m_trainer::train::bench::train_throughput(
+            &cfg,
+            a.crop,
+            a.batch,
+            a.steps as usize,
+            &spec.device()?,
+        );
+        let peak = t.peak_bytes.map_or("-".into(), |b| {
+            format!("{:.0} MiB", b as f64 / (1 << 20) as f64)
+        });
+        s3m::outln!(
+            "  {spec:<12} {:.3} s/step, {:.3} steps/s, {:.0} pixels/s; forward {:.3} s, loss {:.3} s, backward+clip {:.3} s, AdamW {:.3} s; peak memory {peak} ({})",
+            t.seconds_per_step,
+            t.steps_per_second,
+            t.pixels_per_second,
+            t.phases[0],
+            t.phases[1],
+            t.phases[2],
+            t.phases[3],
+            t.peak_source,
+        );
+    }
+    Ok(())
+}
+
 fn run_train(a: &TrainArgs) -> Result<(), Failure> {
+    let device = a.device.device()?;
+    if !a.device.device.trains() {
+        return Err(format!("--device {}: burn-ndarray 0.22 cannot train this network (no bilinear backward); use flex or a GPU backend", a.device.device).into());
+    }
     let opts = RunOptions {
         stop_after: None,
         progress: true,
+        loader: LoaderConfig {
+            workers: a.loader_workers as usize,
+            ..LoaderConfig::default()
+        },
     };
     if let Some(run) = &a.resume {
-        train(Start::Resume, run, &opts, &s3m_trainer::cpu_device())?;
+        train(Start::Resume, run, &opts, &device)?;
         return Ok(());
     }
     // clap makes these present without --resume.
@@ -376,6 +468,7 @@ fn run_train(a: &TrainArgs) -> Result<(), Failure> {
         init: a.init.clone(),
         steps: a.steps,
         batch: a.batch,
+        accumulate: a.accumulate,
         seed: a.seed,
         data,
         format,
@@ -384,12 +477,12 @@ fn run_train(a: &TrainArgs) -> Result<(), Failure> {
         val_frames: a.val_frames,
         checkpoint_every: a.checkpoint_every,
     };
-    train(Start::New(&cfg), &out, &opts, &s3m_trainer::cpu_device())?;
+    train(Start::New(&cfg), &out, &opts, &device)?;
     Ok(())
 }
 
 fn run_eval(a: &EvalArgs) -> Result<(), Failure> {
-    let device = s3m_trainer::cpu_device();
+    let device = a.device.device()?;
     let (model, _) = load_model(&a.checkpoint, &device)?;
     let set = data::open(a.format, &a.data)?;
     let n = a.limit.map_or(set.len(), |l| l.min(set.len()));
@@ -425,7 +518,7 @@ fn run_export(a: &ExportArgs) -> Result<(), Failure> {
     if !checkpoint.is_dir() {
         return Err(format!("{}: no such run or checkpoint folder", checkpoint.display()).into());
     }
-    let (mut model, cfg) = load_model(checkpoint, &s3m_trainer::cpu_device())?;
+    let (mut model, cfg) = load_model(checkpoint, &a.device.device()?)?;
     if let Some(iters) = a.iters {
         model = model
             .with_test_iters(iters)
@@ -496,7 +589,8 @@ fn export_int8(a: &ExportArgs, float: &[u8], from: &str) -> Result<(), Failure> 
 fn run_inspect(a: &InspectArgs) -> Result<(), Failure> {
     let mut cfg = a.preset.config(a.classes);
     cfg.task = a.task;
-    let model = s3m_trainer::model::network::S3mNet::new(&cfg, &s3m_trainer::cpu_device())?;
+    let device = a.device.device()?;
+    let model = s3m_trainer::model::network::S3mNet::new(&cfg, &device)?;
     let (rows, total) = s3m_trainer::inspect::parameters(&model);
     s3m::outln!(
         "{} ({:?}, {} classes): trainable parameters",
@@ -509,7 +603,7 @@ fn run_inspect(a: &InspectArgs) -> Result<(), Failure> {
     }
     s3m::outln!("  {:<24} {total:>12}", "total");
     let [h, w] = a.size;
-    let m = s3m_trainer::inspect::macs(&cfg, h, w, &s3m_trainer::cpu_device())?;
+    let m = s3m_trainer::inspect::macs(&cfg, h, w, &device)?;
     let g = |n: u64| n as f64 / 1e9;
     s3m::outln!(
         "MACs at {h}x{w} (padded {}x{}), {} test iterations: {:.2} G  ({:.2} G per iteration, correlation volume {:.2} G)",

@@ -467,6 +467,7 @@ mod tests {
             init: None,
             steps: 1,
             batch: 1,
+            accumulate: 1,
             seed: 0,
             data: dir.path().join("data"),
             format: Format::Kitti2015,

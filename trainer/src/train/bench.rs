@@ -18,14 +18,57 @@ pub struct Throughput {
     pub steps_per_second: f64,
     /// Input pixels (batch × crop) trained on per second.
     pub pixels_per_second: f64,
+    /// Peak memory of the timed steps, where it can be measured, and how it was.
+    pub peak_bytes: Option<u64>,
+    pub peak_source: &'static str,
+}
+
+/// The high-water mark of memory while steps run: a device's allocator pool where the backend
+/// reports one (sampled after each phase), else the process's peak resident set (Linux
+/// VmHWM, reset before the timed steps), which on a CPU backend is the tensors' memory.
+struct Peak {
+    pool: Option<u64>,
+}
+
+impl Peak {
+    fn start(device: &Device) -> Self {
+        // Writing 5 to clear_refs resets VmHWM to the current RSS (proc(5)).
+        let _ = std::fs::write("/proc/self/clear_refs", "5");
+        Self {
+            pool: device.memory_pool_usage().map(|u| u.bytes_reserved),
+        }
+    }
+
+    fn sample(&mut self, device: &Device) {
+        if let (Some(p), Some(u)) = (&mut self.pool, device.memory_pool_usage()) {
+            *p = (*p).max(u.bytes_reserved);
+        }
+    }
+
+    fn finish(self) -> (Option<u64>, &'static str) {
+        if self.pool.is_some() {
+            return (self.pool, "device memory pool");
+        }
+        let hwm = std::fs::read_to_string("/proc/self/status")
+            .ok()
+            .and_then(|s| {
+                s.lines()
+                    .find_map(|l| l.strip_prefix("VmHWM:"))
+                    .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+            });
+        (hwm.map(|kb| kb * 1024), "process peak RSS")
+    }
 }
 
 /// Splits elapsed time into phases.
 struct Lap(Instant, [f64; 4]);
 
 impl Lap {
-    fn mark(&mut self, phase: usize) {
+    fn mark(&mut self, phase: usize, peak: &mut Option<Peak>, device: &Device) {
         self.1[phase] = self.0.elapsed().as_secs_f64();
+        if let Some(p) = peak {
+            p.sample(device);
+        }
         self.0 = Instant::now();
     }
 }
@@ -56,7 +99,11 @@ pub fn train_throughput(
     };
     let loss_cfg = LossConfig::default();
     let mut phases = [0.0; 4];
+    let mut peak = None;
     for step in 0..=steps {
+        if step == 1 {
+            peak = Some(Peak::start(&device));
+        }
         let (left, right, targets) = (image(), image(), targets());
         let mut lap = Lap(Instant::now(), [0.0; 4]);
         let out = model.forward(left, right, Mode::Train);
@@ -65,7 +112,7 @@ pub fn train_throughput(
             .disparities
             .last()
             .map(|d| d.clone().sum().into_scalar::<f32>());
-        lap.mark(0);
+        lap.mark(0, &mut peak, &device);
         let parts = scg_loss(
             out.logits,
             &out.disparities,
@@ -75,12 +122,12 @@ pub fn train_throughput(
             &device,
         );
         let _ = parts.total.clone().into_scalar::<f32>();
-        lap.mark(1);
+        lap.mark(1, &mut peak, &device);
         let mut grads = GradientsParams::from_grads(parts.total.backward(), &model);
         clip_global_norm(&model, &mut grads, 1.0);
-        lap.mark(2);
+        lap.mark(2, &mut peak, &device);
         model = optim.step(1e-4, model, grads);
-        lap.mark(3);
+        lap.mark(3, &mut peak, &device);
         if step > 0 {
             phases
                 .iter_mut()
@@ -89,7 +136,10 @@ pub fn train_throughput(
         }
     }
     let seconds_per_step: f64 = phases.iter().sum();
+    let (peak_bytes, peak_source) = peak.map_or((None, "-"), Peak::finish);
     Throughput {
+        peak_bytes,
+        peak_source,
         seconds_per_step,
         phases,
         steps_per_second: 1.0 / seconds_per_step,

@@ -7,5 +7,6 @@ pub mod bench;
 pub mod checkpoint;
 pub mod clip;
 pub mod evaluate;
+pub mod loader;
 pub mod run;
 pub mod schedule;

@@ -6,6 +6,7 @@ use super::batch::Batch;
 use super::checkpoint::{self, State};
 use super::clip::clip_global_norm;
 use super::evaluate::{accumulate, evaluate};
+use super::loader::{LoaderConfig, Prefetch};
 use super::schedule::OneCycle;
 use crate::augment::{AugmentConfig, augment};
 use crate::config::{ModelConfig, PAD_MULTIPLE, Task};
@@ -13,7 +14,7 @@ use crate::loss::{LossConfig, scg_loss};
 use crate::model::blocks::BatchStatistics;
 use crate::model::network::{Mode, Output, S3mNet};
 use burn::module::Module;
-use burn::optim::{AdamWConfig, GradientsParams};
+use burn::optim::{AdamWConfig, GradientsAccumulator, GradientsParams};
 use burn::tensor::{Device, ElementConversion};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -71,7 +72,13 @@ pub struct TrainConfig {
     #[serde(default)]
     pub init: Option<PathBuf>,
     pub steps: usize,
+    /// Samples per forward pass (the batch norms that learn statistics see this many).
     pub batch: usize,
+    /// Forward passes whose gradients are summed (each loss weighted 1/accumulate) before one
+    /// optimiser step: a step sees batch × accumulate samples. Runs stored before this field
+    /// existed took one.
+    #[serde(default = "one")]
+    pub accumulate: usize,
     pub seed: u64,
     pub data: PathBuf,
     pub format: Format,
@@ -133,6 +140,12 @@ pub struct RunOptions {
     /// Stop after this many steps of this call (tests simulate a killed run with it).
     pub stop_after: Option<usize>,
     pub progress: bool,
+    /// Decoding and augmentation threads (they do not change what is trained on).
+    pub loader: LoaderConfig,
+}
+
+fn one() -> usize {
+    1
 }
 
 fn fixed_statistics() -> BatchStatistics {
@@ -160,8 +173,8 @@ impl TrainConfig {
                 a.crop[0], a.crop[1], fix[0], fix[1]
             ));
         }
-        if self.steps == 0 || self.batch == 0 {
-            return bad("--steps and --batch must be at least 1".into());
+        if self.steps == 0 || self.batch == 0 || self.accumulate == 0 {
+            return bad("--steps, --batch and --accumulate must be at least 1".into());
         }
         if set.is_empty() {
             return bad(format!("{}: the set is empty", set.root().display()));
@@ -204,11 +217,11 @@ impl TrainConfig {
     }
 }
 
-/// The sample indices of step `step`: epoch-wise shuffles drawn from the seed.
-fn batch_indices(train: &[usize], batch: usize, seed: u64, step: usize) -> Vec<usize> {
+/// The sample indices of micro-batch `u`: epoch-wise shuffles drawn from the seed.
+fn batch_indices(train: &[usize], batch: usize, seed: u64, u: usize) -> Vec<usize> {
     (0..batch)
         .map(|b| {
-            let k = step * batch + b;
+            let k = u * batch + b;
             let (epoch, pos) = (k / train.len(), k % train.len());
             let mut order = train.to_vec();
             order.shuffle(&mut ChaCha8Rng::seed_from_u64(
@@ -234,6 +247,38 @@ fn batch_metrics(
         d.then(|| stereo.metrics().epe),
         l.then(|| matrix.metrics().miou),
     )
+}
+
+/// The samples of micro-batch `u` (the `m`-th forward pass of step `s` is `u = s·accumulate +
+/// m`), decoded and augmented: a function of the seed and `u` only.
+fn micro_batch(
+    cfg: &TrainConfig,
+    set: &dyn StereoDataset,
+    train: &[usize],
+    u: usize,
+) -> Result<Vec<Sample>, data::DataError> {
+    batch_indices(train, cfg.batch, cfg.seed, u)
+        .into_iter()
+        .enumerate()
+        .map(|(b, i)| {
+            let s = set.sample(i)?;
+            Ok(match &cfg.augment {
+                Some(a) => {
+                    let mut rng = ChaCha8Rng::seed_from_u64(
+                        cfg.seed.wrapping_add((u * cfg.batch + b) as u64),
+                    );
+                    augment(&s, a, &mut rng)
+                }
+                None => s,
+            })
+        })
+        .collect()
+}
+
+/// The mean of the values present, if any.
+fn mean_of(values: &[Option<f64>]) -> Option<f64> {
+    let present: Vec<f64> = values.iter().flatten().copied().collect();
+    (!present.is_empty()).then(|| present.iter().sum::<f64>() / present.len() as f64)
 }
 
 fn scalar(t: burn::tensor::Tensor<1>) -> f64 {
@@ -300,97 +345,109 @@ pub fn train(
     let bar = progress_bar(opts.progress, start, cfg.steps);
     let mut done = Vec::new();
     let t0 = Instant::now();
-    for step in start..end {
-        let samples = batch_indices(&train_idx, cfg.batch, cfg.seed, step)
-            .into_iter()
-            .enumerate()
-            .map(|(b, i)| {
-                let s = set.sample(i)?;
-                Ok(match &cfg.augment {
-                    Some(a) => {
-                        let mut rng = ChaCha8Rng::seed_from_u64(
-                            cfg.seed.wrapping_add((step * cfg.batch + b) as u64),
-                        );
-                        augment(&s, a, &mut rng)
-                    }
-                    None => s,
-                })
-            })
-            .collect::<Result<Vec<_>, data::DataError>>()?;
-        let batch = Batch::new(&samples, &train_device);
-        let output = model.forward(batch.left, batch.right, Mode::Train);
-        let (epe, miou) = batch_metrics(&output, &samples, &cfg.model);
-        let parts = scg_loss(
-            output.logits,
-            &output.disparities,
-            batch.targets,
-            cfg.model.classes,
-            &cfg.loss,
-            &train_device,
-        );
-        let lr = schedule.lr(step);
-        let entry = StepLog {
-            step: step + 1,
-            loss: scalar(parts.total.clone()),
-            loss_segmentation: scalar(parts.segmentation),
-            loss_stereo: scalar(parts.stereo),
-            grad_norm: 0.0,
-            lr,
-            epe,
-            miou,
-        };
-        // A batch without any usable ground truth has an untracked zero loss: nothing to learn.
-        let entry = if parts.total.is_tracked() {
-            let mut grads = GradientsParams::from_grads(parts.total.backward(), &model);
-            let grad_norm = clip_global_norm(&model, &mut grads, cfg.optim.clip);
-            model = optim.step(lr, model, grads);
-            StepLog { grad_norm, ..entry }
-        } else {
-            entry
-        };
-        writeln!(log, "{}", serde_json::to_string(&entry).unwrap_or_default())
-            .map_err(io(&log_path))?;
-        if let Some(bar) = &bar {
-            let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
-            bar.set_message(format!(
-                "loss {:.4}  EPE {}  mIoU {}",
-                entry.loss,
-                show(entry.epe),
-                show(entry.miou)
-            ));
-            bar.inc(1);
-        }
-        done.push(entry);
-        let finished = step + 1;
-        if cfg.val_every > 0 && finished % cfg.val_every == 0 {
-            let frames: Vec<usize> = val_idx
-                .iter()
-                .copied()
-                .take(cfg.val_frames.max(1))
-                .collect();
-            let ev = evaluate(&model.valid(), set.as_ref(), &frames, device)?;
-            let mut line = json!({ "step": finished, "split": "val", "frames": ev.frames });
-            if let Some(m) = ev.stereo {
-                line["epe"] = m.epe.into();
-                line["pep1"] = m.pep1.into();
-                line["pep3"] = m.pep3.into();
-                line["d1"] = m.d1.into();
+    let micro = cfg.accumulate;
+    let make = |u: usize| micro_batch(&cfg, set.as_ref(), &train_idx, u);
+    std::thread::scope(|scope| -> Result<(), TrainError> {
+        let mut loader = Prefetch::spawn(scope, start * micro..end * micro, opts.loader, &make);
+        for step in start..end {
+            let lr = schedule.lr(step);
+            let mut grads = GradientsAccumulator::<S3mNet>::new();
+            let (mut losses, mut metrics, mut tracked) = ([0.0; 3], Vec::new(), false);
+            for _ in 0..micro {
+                let samples = loader
+                    .next_item()
+                    .ok_or_else(|| TrainError::Config("the data loader stopped".into()))??;
+                let batch = Batch::new(&samples, &train_device);
+                let output = model.forward(batch.left, batch.right, Mode::Train);
+                metrics.push(batch_metrics(&output, &samples, &cfg.model));
+                let parts = scg_loss(
+                    output.logits,
+                    &output.disparities,
+                    batch.targets,
+                    cfg.model.classes,
+                    &cfg.loss,
+                    &train_device,
+                );
+                for (sum, part) in
+                    losses
+                        .iter_mut()
+                        .zip([&parts.total, &parts.segmentation, &parts.stereo])
+                {
+                    *sum += scalar(part.clone()) / micro as f64;
+                }
+                // A batch without any usable ground truth has an untracked zero loss: nothing to
+                // learn from it.
+                if parts.total.is_tracked() {
+                    let loss = if micro == 1 {
+                        parts.total
+                    } else {
+                        parts.total.div_scalar(micro as f32)
+                    };
+                    grads.accumulate(&model, GradientsParams::from_grads(loss.backward(), &model));
+                    tracked = true;
+                }
             }
-            if let Some((m, _)) = ev.segmentation {
-                line["acc"] = m.acc.into();
-                line["miou"] = m.miou.into();
+            let (epe, miou): (Vec<_>, Vec<_>) = metrics.into_iter().unzip();
+            let mut entry = StepLog {
+                step: step + 1,
+                loss: losses[0],
+                loss_segmentation: losses[1],
+                loss_stereo: losses[2],
+                grad_norm: 0.0,
+                lr,
+                epe: mean_of(&epe),
+                miou: mean_of(&miou),
+            };
+            if tracked {
+                let mut grads = grads.grads();
+                entry.grad_norm = clip_global_norm(&model, &mut grads, cfg.optim.clip);
+                model = optim.step(lr, model, grads);
             }
-            writeln!(log, "{line}").map_err(io(&log_path))?;
+            writeln!(log, "{}", serde_json::to_string(&entry).unwrap_or_default())
+                .map_err(io(&log_path))?;
             if let Some(bar) = &bar {
-                bar.println(format!("validation at step {finished}: {line}"));
+                let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
+                bar.set_message(format!(
+                    "loss {:.4}  EPE {}  mIoU {}",
+                    entry.loss,
+                    show(entry.epe),
+                    show(entry.miou)
+                ));
+                bar.inc(1);
+            }
+            done.push(entry);
+            let finished = step + 1;
+            if cfg.val_every > 0 && finished % cfg.val_every == 0 {
+                let frames: Vec<usize> = val_idx
+                    .iter()
+                    .copied()
+                    .take(cfg.val_frames.max(1))
+                    .collect();
+                let ev = evaluate(&model.valid(), set.as_ref(), &frames, device)?;
+                let mut line = json!({ "step": finished, "split": "val", "frames": ev.frames });
+                if let Some(m) = ev.stereo {
+                    line["epe"] = m.epe.into();
+                    line["pep1"] = m.pep1.into();
+                    line["pep3"] = m.pep3.into();
+                    line["d1"] = m.d1.into();
+                }
+                if let Some((m, _)) = ev.segmentation {
+                    line["acc"] = m.acc.into();
+                    line["miou"] = m.miou.into();
+                }
+                writeln!(log, "{line}").map_err(io(&log_path))?;
+                if let Some(bar) = &bar {
+                    bar.println(format!("validation at step {finished}: {line}"));
+                }
+            }
+            if finished == cfg.steps
+                || (cfg.checkpoint_every > 0 && finished % cfg.checkpoint_every == 0)
+            {
+                checkpoint::save(out, &model, &optim, &State { step: finished })?;
             }
         }
-        if finished == cfg.steps
-            || (cfg.checkpoint_every > 0 && finished % cfg.checkpoint_every == 0)
-        {
-            checkpoint::save(out, &model, &optim, &State { step: finished })?;
-        }
-    }
+        Ok(())
+    })?;
     if let Some(bar) = bar {
         bar.finish_with_message(format!(
             "{} steps in {:.1} s",
