@@ -9,14 +9,15 @@
 # included) of one-thread runs of this recipe, two at a time on this 2-core machine (2026-12-15):
 # joint 3.19 s (548 steps: 1746 s), stereo-only 1.40 s and segmentation-only 1.50 s (their first
 # 250 steps); cpu-time.txt records what each run really used. Two variants run at a time, one
-# thread each. scripts/edge-ablation-report.sh evaluates them. Env: BUDGET_S, OUT.
+# thread each. scripts/edge-ablation-report.sh evaluates them. Env: BUDGET_S, OUT, DEVICE (flex).
 # A killed run continues from its last checkpoint when the script is started again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUDGET_S=${BUDGET_S:-1750}
 SIZE=640x192
 OUT=${OUT:-out/edge-ablation}
-cargo build -q --release -p s3m -p s3m-trainer
+. scripts/trainer-device.sh
+cargo build -q --release -p s3m -p s3m-trainer "${TRAINER_FEATURES[@]}"
 bin=target/release
 [ -d "$OUT/train/training" ] || $bin/s3m synth --out "$OUT/train" --frames 1000 --seed 1 --size $SIZE --variation all
 [ -d "$OUT/test/training" ] || $bin/s3m synth --out "$OUT/test" --frames 40 --seed 1000 --size $SIZE --variation all
@@ -33,13 +34,13 @@ train() { # variant
   local v=$1 run="$OUT/runs/$1"
   mkdir -p "$OUT/runs"
   if [ -f "$run/latest" ]; then
-    /usr/bin/time -f "$v: %U s user, %e s wall" -a -o "$OUT/cpu-time.txt" $bin/s3m-train train --resume "$run"
+    /usr/bin/time -f "$v: %U s user, %e s wall" -a -o "$OUT/cpu-time.txt" $bin/s3m-train train "${DEVICE_ARGS[@]}" --resume "$run"
   else
     local steps
     steps=$(steps_for "$v")
     echo "$v: $steps steps" >>"$OUT/steps.txt"
     /usr/bin/time -f "$v: %U s user, %e s wall" -a -o "$OUT/cpu-time.txt" \
-      $bin/s3m-train train --preset edge --data "$OUT/train/training" --format kitti2015 --steps "$steps" \
+      $bin/s3m-train train "${DEVICE_ARGS[@]}" --preset edge --data "$OUT/train/training" --format kitti2015 --steps "$steps" \
       --crop 128x320 --lr 2e-4 --task "${task[$v]}" --alpha "${alpha[$v]}" --out "$run" ${init[$v]} \
       --val-fraction 0.04 --val-every 250 --val-frames 10 --checkpoint-every 50
   fi >"$OUT/$v.train.log" 2>&1

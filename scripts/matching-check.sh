@@ -13,11 +13,12 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/matching-check} STEPS=${STEPS:-400} LR=${LR:-2e-4} PRESET=${PRESET:-edge} CELL=${CELL:-8}
 bin=target/release
-cargo build -q --release -p s3m -p s3m-trainer
+. scripts/trainer-device.sh
+cargo build -q --release -p s3m -p s3m-trainer "${TRAINER_FEATURES[@]}"
 python3 scripts/shift-set.py "$OUT/train" --frames 200 --seed 0 --cell "$CELL" >/dev/null
 python3 scripts/shift-set.py "$OUT/test" --frames 5 --seed 1 --cell "$CELL" >/dev/null
 rm -rf "$OUT/run"
-$bin/s3m-train train --preset "$PRESET" --task stereo-only --data "$OUT/train/training" --format kitti2015 \
+$bin/s3m-train train "${DEVICE_ARGS[@]}" --preset "$PRESET" --task stereo-only --data "$OUT/train/training" --format kitti2015 \
   --steps "$STEPS" --crop 64x128 --lr "$LR" --out "$OUT/run" --val-every 0 --checkpoint-every "$STEPS"
 $bin/s3m-train export --checkpoint "$OUT/run" --precision f32 --out "$OUT/model.safetensors" >/dev/null
 test_set="$OUT/test/training"
