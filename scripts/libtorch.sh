@@ -16,7 +16,7 @@ have() {
 if ! have; then
     echo "libtorch.sh: installing torch==$version from PyPI into $venv" >&2
     python3 -m venv "$venv"
-    "$venv/bin/pip" install --quiet --disable-pip-version-check "torch==$version" >&2
+    "$venv/bin/pip" install --quiet --disable-pip-version-check "torch==$version" numpy >&2
     have || { echo "libtorch.sh: torch $version does not import from $venv" >&2; exit 1; }
 fi
 lib=$("$venv/bin/python" -c 'import os, torch; print(os.path.join(os.path.dirname(torch.__file__), "lib"))')

@@ -10,6 +10,13 @@ if [ "${free_mb:-0}" -lt 4096 ]; then
     echo "warning: only ${free_mb} MB free on ${mount}; a cold test run writes about 2.2 GB under target/" >&2
 fi
 cargo fmt --all -- --check
+# The backends CI cannot run, type-checked in the background at the lowest priority: it takes
+# the cores the suite leaves idle (single-threaded tests, QEMU) and is waited for at the end.
+backends_log=target/check-backends.log
+mkdir -p target
+nice -n 19 bash scripts/check-backends.sh >"$backends_log" 2>&1 &
+backends=$!
+trap 'kill "$backends" 2>/dev/null || true' EXIT
 cargo fmt --manifest-path fuzz/Cargo.toml -- --check
 # Every crate's lints ([workspace.lints], and the core's no-panic denials), warnings as errors.
 cargo clippy "${MAIN_CRATES[@]}" --all-targets -- -D warnings
@@ -28,3 +35,9 @@ bash scripts/audit-no-std.sh
 bash firmware-sim/canary.sh
 # The image end to end (host build, and the aarch64 image under QEMU where they install).
 bash firmware-sim/run.sh
+if ! wait "$backends"; then
+    cat "$backends_log" >&2
+    echo "scripts/check-backends.sh failed (log above)" >&2
+    exit 1
+fi
+echo "backends type-check: ok ($(grep -c '^    Checking' "$backends_log") crates checked)"
