@@ -275,6 +275,66 @@ fn micro_batch(
         .collect()
 }
 
+/// What the passes of one optimiser step give.
+struct Passes {
+    /// The micro-batches' summed gradients, each loss weighted 1/n; `None` if none had usable
+    /// ground truth (its loss is an untracked zero: nothing to learn).
+    grads: Option<GradientsParams>,
+    /// Mean losses: total, segmentation, stereo.
+    losses: [f64; 3],
+    /// Mean EPE and mIoU of the batches that have that ground truth.
+    epe: Option<f64>,
+    miou: Option<f64>,
+}
+
+/// The forward and backward passes of one optimiser step over its micro-batches.
+fn passes(
+    model: &S3mNet,
+    micro_batches: impl ExactSizeIterator<Item = Result<Vec<Sample>, TrainError>>,
+    cfg: &TrainConfig,
+    device: &Device,
+) -> Result<Passes, TrainError> {
+    let n = micro_batches.len();
+    let mut grads = GradientsAccumulator::<S3mNet>::new();
+    let (mut losses, mut metrics, mut tracked) = ([0.0; 3], Vec::new(), false);
+    for samples in micro_batches {
+        let samples = samples?;
+        let batch = Batch::new(&samples, device);
+        let output = model.forward(batch.left, batch.right, Mode::Train);
+        metrics.push(batch_metrics(&output, &samples, &cfg.model));
+        let parts = scg_loss(
+            output.logits,
+            &output.disparities,
+            batch.targets,
+            cfg.model.classes,
+            &cfg.loss,
+            device,
+        );
+        for (sum, part) in losses
+            .iter_mut()
+            .zip([&parts.total, &parts.segmentation, &parts.stereo])
+        {
+            *sum += scalar(part.clone()) / n as f64;
+        }
+        if parts.total.is_tracked() {
+            let loss = if n == 1 {
+                parts.total
+            } else {
+                parts.total.div_scalar(n as f32)
+            };
+            grads.accumulate(model, GradientsParams::from_grads(loss.backward(), model));
+            tracked = true;
+        }
+    }
+    let (epe, miou): (Vec<_>, Vec<_>) = metrics.into_iter().unzip();
+    Ok(Passes {
+        grads: tracked.then(|| grads.grads()),
+        losses,
+        epe: mean_of(&epe),
+        miou: mean_of(&miou),
+    })
+}
+
 /// The mean of the values present, if any.
 fn mean_of(values: &[Option<f64>]) -> Option<f64> {
     let present: Vec<f64> = values.iter().flatten().copied().collect();
@@ -351,55 +411,24 @@ pub fn train(
         let mut loader = Prefetch::spawn(scope, start * micro..end * micro, opts.loader, &make);
         for step in start..end {
             let lr = schedule.lr(step);
-            let mut grads = GradientsAccumulator::<S3mNet>::new();
-            let (mut losses, mut metrics, mut tracked) = ([0.0; 3], Vec::new(), false);
-            for _ in 0..micro {
-                let samples = loader
+            let micro_batches = (0..micro).map(|_| {
+                loader
                     .next_item()
-                    .ok_or_else(|| TrainError::Config("the data loader stopped".into()))??;
-                let batch = Batch::new(&samples, &train_device);
-                let output = model.forward(batch.left, batch.right, Mode::Train);
-                metrics.push(batch_metrics(&output, &samples, &cfg.model));
-                let parts = scg_loss(
-                    output.logits,
-                    &output.disparities,
-                    batch.targets,
-                    cfg.model.classes,
-                    &cfg.loss,
-                    &train_device,
-                );
-                for (sum, part) in
-                    losses
-                        .iter_mut()
-                        .zip([&parts.total, &parts.segmentation, &parts.stereo])
-                {
-                    *sum += scalar(part.clone()) / micro as f64;
-                }
-                // A batch without any usable ground truth has an untracked zero loss: nothing to
-                // learn from it.
-                if parts.total.is_tracked() {
-                    let loss = if micro == 1 {
-                        parts.total
-                    } else {
-                        parts.total.div_scalar(micro as f32)
-                    };
-                    grads.accumulate(&model, GradientsParams::from_grads(loss.backward(), &model));
-                    tracked = true;
-                }
-            }
-            let (epe, miou): (Vec<_>, Vec<_>) = metrics.into_iter().unzip();
+                    .ok_or_else(|| TrainError::Config("the data loader stopped".into()))?
+                    .map_err(TrainError::from)
+            });
+            let p = passes(&model, micro_batches, &cfg, &train_device)?;
             let mut entry = StepLog {
                 step: step + 1,
-                loss: losses[0],
-                loss_segmentation: losses[1],
-                loss_stereo: losses[2],
+                loss: p.losses[0],
+                loss_segmentation: p.losses[1],
+                loss_stereo: p.losses[2],
                 grad_norm: 0.0,
                 lr,
-                epe: mean_of(&epe),
-                miou: mean_of(&miou),
+                epe: p.epe,
+                miou: p.miou,
             };
-            if tracked {
-                let mut grads = grads.grads();
+            if let Some(mut grads) = p.grads {
                 entry.grad_norm = clip_global_norm(&model, &mut grads, cfg.optim.clip);
                 model = optim.step(lr, model, grads);
             }
