@@ -269,6 +269,58 @@ fn accumulating_two_passes_of_one_equals_one_pass_of_two() {
     assert!(e.contains("--accumulate"), "{e}");
 }
 
+/// Data parallel over two devices with a batch of two makes the step one device makes with that
+/// batch: the same weights after it (the next step's loss) within 1e-5 relative. Two frames with
+/// different numbers of valid pixels (three in the set, one held out), so the shards' loss
+/// weights matter. Two burn-flex "devices" (the one CPU twice): each its own replica and
+/// thread, as on two GPUs.
+#[test]
+fn two_devices_step_as_one_device_with_the_whole_batch() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    synth_set(dir.path(), 3, (64, 32));
+    let data = dir.path().join("training");
+    let device = Device::flex();
+    let mut cfg = config(&data, 2, 1e-3);
+    cfg.batch_statistics = BatchStatistics::Fixed;
+    cfg.batch = 2;
+    let one = train(
+        Start::New(&cfg),
+        &dir.path().join("a"),
+        &RunOptions::default(),
+        &device,
+    )
+    .unwrap();
+    let parallel = RunOptions {
+        replicas: vec![Device::flex()],
+        ..Default::default()
+    };
+    let two = train(Start::New(&cfg), &dir.path().join("b"), &parallel, &device).unwrap();
+    let rel = |x: f64, y: f64| (x - y).abs() / x.abs().max(1e-12);
+    for (x, y) in one.iter().zip(&two) {
+        eprintln!(
+            "step {}: loss {} vs {}, |g| {} vs {}",
+            x.step, x.loss, y.loss, x.grad_norm, y.grad_norm
+        );
+        assert!(rel(x.loss, y.loss) < 1e-5, "loss {} vs {}", x.loss, y.loss);
+        assert!(
+            rel(x.grad_norm, y.grad_norm) < 1e-5,
+            "|g| {} vs {}",
+            x.grad_norm,
+            y.grad_norm
+        );
+    }
+    assert!(
+        one[0].loss != one[1].loss,
+        "the first step changed the weights"
+    );
+    cfg.batch = 1;
+    let e = train(Start::New(&cfg), &dir.path().join("c"), &parallel, &device)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("--batch 1 is smaller than the 2 devices"), "{e}");
+}
+
 /// The error a new run of `cfg` into `out` ends with.
 fn refusal(cfg: &TrainConfig, out: &Path) -> String {
     train(

@@ -145,6 +145,26 @@ pub fn stereo_loss(
         .map_or_else(|| Tensor::zeros([1], &gt.device()), |sum| sum / count)
 }
 
+/// The pixels each term of [`scg_loss`] averages over in a batch of `samples`: labelled ones
+/// (a class id below `classes`: one-hot rows of other ids are empty) and valid disparities below
+/// `cfg.max_disparity`. Data parallel weights each device's shard by its share of these
+/// (train::step), so that the shards' losses add up to the whole batch's.
+pub fn loss_pixels(samples: &[s3m_data::Sample], classes: usize, cfg: &LossConfig) -> [usize; 2] {
+    samples.iter().fold([0, 0], |[l, v], s| {
+        let labelled = s.gt.labels.as_ref().map_or(0, |x| {
+            x.ids.iter().filter(|&&i| usize::from(i) < classes).count()
+        });
+        let valid = s.gt.disparity.as_ref().map_or(0, |d| {
+            d.values
+                .iter()
+                .zip(&d.valid)
+                .filter(|&(&v, &ok)| ok && v < cfg.max_disparity)
+                .count()
+        });
+        [l + labelled, v + valid]
+    })
+}
+
 /// Disparity ground truth of a batch: positive disparity [B, 1, H, W] and where it exists.
 #[derive(Debug, Clone)]
 pub struct StereoTarget {

@@ -266,6 +266,11 @@ struct TrainArgs {
     /// A run may resume on another device than it started on.
     #[command(flatten)]
     device: DeviceArg,
+    /// Data parallel over several devices of one backend, e.g. cuda:0,cuda:1: each takes a
+    /// shard of every batch (so --batch must be at least their number); the first keeps the
+    /// optimiser and validates.
+    #[arg(long, value_delimiter = ',', conflicts_with = "device")]
+    devices: Vec<DeviceSpec>,
 }
 
 #[derive(Args)]
@@ -427,12 +432,31 @@ fn run_train_bench(a: &BenchArgs, preset: Preset) -> Result<(), Failure> {
     Ok(())
 }
 
-fn run_train(a: &TrainArgs) -> Result<(), Failure> {
-    let device = a.device.device()?;
-    if !a.device.device.trains() {
-        return Err(format!("--device {}: burn-ndarray 0.22 cannot train this network (no bilinear backward); use flex or a GPU backend", a.device.device).into());
+/// The training devices: --devices (data parallel) or --device; the first is the main one.
+fn training_devices(a: &TrainArgs) -> Result<Vec<burn::tensor::Device>, Failure> {
+    let specs = if a.devices.is_empty() {
+        vec![a.device.device]
+    } else {
+        a.devices.clone()
+    };
+    if let Some(d) = specs.iter().find(|d| !d.trains()) {
+        return Err(format!("device {d}: burn-ndarray 0.22 cannot train this network (no bilinear backward); use flex or a GPU backend").into());
     }
+    if let Some(d) = specs.iter().find(|d| d.feature() != specs[0].feature()) {
+        return Err(format!(
+            "--devices: {d} is not on the backend of {}; data parallel runs on one backend",
+            specs[0]
+        )
+        .into());
+    }
+    specs.iter().map(|d| Ok(d.device()?)).collect()
+}
+
+fn run_train(a: &TrainArgs) -> Result<(), Failure> {
+    let mut devices = training_devices(a)?;
+    let device = devices.remove(0);
     let opts = RunOptions {
+        replicas: devices,
         stop_after: None,
         progress: true,
         loader: LoaderConfig {

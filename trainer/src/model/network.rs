@@ -8,7 +8,7 @@ use crate::model::decoder::Decoder;
 use crate::model::encoder::JointEncoder;
 use crate::model::ffa::Ffa;
 use crate::model::stereo::StereoBranch;
-use burn::module::Module;
+use burn::module::{Module, ModuleVisitor, Param};
 use burn::tensor::ops::PadMode;
 use burn::tensor::{Device, Int, Tensor};
 
@@ -65,7 +65,7 @@ impl S3mNet {
     pub fn new(config: &ModelConfig, device: &Device) -> Result<Self, ConfigError> {
         config.validate()?;
         let semantic = config.task != Task::StereoOnly;
-        Ok(Self {
+        let net = Self {
             stereo: (config.task != Task::SegmentationOnly)
                 .then(|| StereoBranch::new(config, device)),
             encoder: (config.task == Task::SegmentationOnly)
@@ -73,7 +73,9 @@ impl S3mNet {
             ffa: semantic.then(|| Ffa::new(config, device)),
             decoder: semantic.then(|| Decoder::new(config, device)),
             config: config.clone(),
-        })
+        };
+        net.visit(&mut DrawParameters);
+        Ok(net)
     }
 
     pub fn config(&self) -> &ModelConfig {
@@ -141,6 +143,19 @@ impl S3mNet {
             disparities: disparities.into_iter().map(crop).collect(),
             logits,
         }
+    }
+}
+
+/// Burn draws a parameter's initial values lazily, at its first use. Drawing them all at
+/// construction, in module order, makes a new network's weights a function of the seed alone,
+/// not of what touches them first (a forward, a fork to another device, an export): without it,
+/// a data-parallel run (which forks before the first forward) started from other weights than a
+/// one-device run with the same seed.
+struct DrawParameters;
+
+impl ModuleVisitor for DrawParameters {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        let _ = param.val();
     }
 }
 

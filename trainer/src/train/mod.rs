@@ -10,3 +10,4 @@ pub mod evaluate;
 pub mod loader;
 pub mod run;
 pub mod schedule;
+pub mod step;

@@ -2,24 +2,23 @@
 //! from a checkpoint replays exactly what the uninterrupted run would have done. Burn's CPU
 //! random generator is global to the process, so one process trains one run at a time.
 
-use super::batch::Batch;
 use super::checkpoint::{self, State};
 use super::clip::clip_global_norm;
-use super::evaluate::{accumulate, evaluate};
+use super::evaluate::evaluate;
 use super::loader::{LoaderConfig, Prefetch};
 use super::schedule::OneCycle;
+use super::step::passes;
 use crate::augment::{AugmentConfig, augment};
 use crate::config::{ModelConfig, PAD_MULTIPLE, Task};
-use crate::loss::{LossConfig, scg_loss};
+use crate::loss::LossConfig;
 use crate::model::blocks::BatchStatistics;
-use crate::model::network::{Mode, Output, S3mNet};
+use crate::model::network::S3mNet;
 use burn::module::Module;
-use burn::optim::{AdamWConfig, GradientsAccumulator, GradientsParams};
-use burn::tensor::{Device, ElementConversion};
+use burn::optim::AdamWConfig;
+use burn::tensor::Device;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use s3m_core::metrics::{ConfusionMatrix, StereoAccumulator};
 use s3m_data::{self as data, Format, Sample, StereoDataset};
 use serde::{Deserialize, Serialize};
 use serde_json::json;
@@ -142,6 +141,9 @@ pub struct RunOptions {
     pub progress: bool,
     /// Decoding and augmentation threads (they do not change what is trained on).
     pub loader: LoaderConfig,
+    /// Devices besides `train`'s own that each take a shard of every batch (data parallel:
+    /// train::step); empty, the one device does all.
+    pub replicas: Vec<Device>,
 }
 
 fn one() -> usize {
@@ -232,23 +234,6 @@ fn batch_indices(train: &[usize], batch: usize, seed: u64, u: usize) -> Vec<usiz
         .collect()
 }
 
-/// EPE and mIoU of one training batch (its last disparity and arg-max labels).
-fn batch_metrics(
-    out: &Output,
-    samples: &[Sample],
-    cfg: &ModelConfig,
-) -> (Option<f64>, Option<f64>) {
-    let mut stereo = StereoAccumulator::new(cfg.max_disparity);
-    let Ok(mut matrix) = ConfusionMatrix::new(cfg.classes) else {
-        return (None, None);
-    };
-    let (d, l) = accumulate(out, samples, &mut stereo, &mut matrix);
-    (
-        d.then(|| stereo.metrics().epe),
-        l.then(|| matrix.metrics().miou),
-    )
-}
-
 /// The samples of micro-batch `u` (the `m`-th forward pass of step `s` is `u = s·accumulate +
 /// m`), decoded and augmented: a function of the seed and `u` only.
 fn micro_batch(
@@ -273,76 +258,6 @@ fn micro_batch(
             })
         })
         .collect()
-}
-
-/// What the passes of one optimiser step give.
-struct Passes {
-    /// The micro-batches' summed gradients, each loss weighted 1/n; `None` if none had usable
-    /// ground truth (its loss is an untracked zero: nothing to learn).
-    grads: Option<GradientsParams>,
-    /// Mean losses: total, segmentation, stereo.
-    losses: [f64; 3],
-    /// Mean EPE and mIoU of the batches that have that ground truth.
-    epe: Option<f64>,
-    miou: Option<f64>,
-}
-
-/// The forward and backward passes of one optimiser step over its micro-batches.
-fn passes(
-    model: &S3mNet,
-    micro_batches: impl ExactSizeIterator<Item = Result<Vec<Sample>, TrainError>>,
-    cfg: &TrainConfig,
-    device: &Device,
-) -> Result<Passes, TrainError> {
-    let n = micro_batches.len();
-    let mut grads = GradientsAccumulator::<S3mNet>::new();
-    let (mut losses, mut metrics, mut tracked) = ([0.0; 3], Vec::new(), false);
-    for samples in micro_batches {
-        let samples = samples?;
-        let batch = Batch::new(&samples, device);
-        let output = model.forward(batch.left, batch.right, Mode::Train);
-        metrics.push(batch_metrics(&output, &samples, &cfg.model));
-        let parts = scg_loss(
-            output.logits,
-            &output.disparities,
-            batch.targets,
-            cfg.model.classes,
-            &cfg.loss,
-            device,
-        );
-        for (sum, part) in losses
-            .iter_mut()
-            .zip([&parts.total, &parts.segmentation, &parts.stereo])
-        {
-            *sum += scalar(part.clone()) / n as f64;
-        }
-        if parts.total.is_tracked() {
-            let loss = if n == 1 {
-                parts.total
-            } else {
-                parts.total.div_scalar(n as f32)
-            };
-            grads.accumulate(model, GradientsParams::from_grads(loss.backward(), model));
-            tracked = true;
-        }
-    }
-    let (epe, miou): (Vec<_>, Vec<_>) = metrics.into_iter().unzip();
-    Ok(Passes {
-        grads: tracked.then(|| grads.grads()),
-        losses,
-        epe: mean_of(&epe),
-        miou: mean_of(&miou),
-    })
-}
-
-/// The mean of the values present, if any.
-fn mean_of(values: &[Option<f64>]) -> Option<f64> {
-    let present: Vec<f64> = values.iter().flatten().copied().collect();
-    (!present.is_empty()).then(|| present.iter().sum::<f64>() / present.len() as f64)
-}
-
-fn scalar(t: burn::tensor::Tensor<1>) -> f64 {
-    t.into_scalar::<f32>().elem::<f64>()
 }
 
 /// Trains (or continues) the run in `out`; returns the steps done by this call.
@@ -376,6 +291,16 @@ pub fn train(
     }
     device.seed(cfg.seed);
     let train_device = device.clone().autodiff();
+    let devices: Vec<Device> = std::iter::once(train_device.clone())
+        .chain(opts.replicas.iter().map(|d| d.clone().autodiff()))
+        .collect();
+    if devices.len() > cfg.batch {
+        return Err(TrainError::Config(format!(
+            "--batch {} is smaller than the {} devices: each device needs a sample of every batch",
+            cfg.batch,
+            devices.len()
+        )));
+    }
     let mut model = S3mNet::new(&cfg.model, &train_device)
         .map_err(|e| TrainError::Config(e.to_string()))?
         .with_batch_statistics(cfg.batch_statistics);
@@ -417,7 +342,7 @@ pub fn train(
                     .ok_or_else(|| TrainError::Config("the data loader stopped".into()))?
                     .map_err(TrainError::from)
             });
-            let p = passes(&model, micro_batches, &cfg, &train_device)?;
+            let p = passes(&model, &devices, micro_batches, &cfg)?;
             let mut entry = StepLog {
                 step: step + 1,
                 loss: p.losses[0],
