@@ -80,14 +80,15 @@ impl DeviceSpec {
         }
     }
 
-    /// The first device of every backend this build has (for a side-by-side benchmark).
+    /// One device of every backend this build has (for a side-by-side benchmark): the first
+    /// GPU of a GPU backend; LibTorch's CPU device (a LibTorch build runs on machines without a
+    /// GPU too, where `tch-cuda:0` would fail: name it to bench it).
     pub fn compiled_in() -> Vec<DeviceSpec> {
         [
             Self::Flex,
             Self::CubeclCpu,
             Self::TchCpu,
             Self::Cuda(0),
-            Self::TchCuda(0),
             Self::Rocm(0),
             Self::Wgpu,
             Self::Vulkan,

@@ -1,7 +1,10 @@
 //! The backends agree: from the same initial weights and the same batches, one step's loss and
 //! global gradient norm on every compiled backend equal burn-flex's within 1e-4 relative, and
-//! the losses of 20 steps within 1e-3. Compiled only where the trainer is built with another
-//! backend (`cargo test -p s3m-trainer --features tch --test backends`; docs/results.md).
+//! the losses of 20 steps within 1e-3, at the paper's learning rate (2e-4). At 1e-3 the tiny
+//! preset's first AdamW steps amplify float differences (1e-7 at step 2, 5e-2 by step 16,
+//! measured on tch-cpu): chaos, not a backend difference. Compiled only where the trainer is
+//! built with another backend (`cargo test -p s3m-trainer --features tch --test backends`;
+//! docs/results.md §8).
 #![cfg(any(
     feature = "tch",
     feature = "cuda",
@@ -26,7 +29,7 @@ fn config(data: &Path, steps: usize) -> TrainConfig {
         loss: LossConfig::default(),
         augment: None,
         optim: OptimConfig {
-            lr: 1e-3,
+            lr: 2e-4,
             ..OptimConfig::default()
         },
         batch_statistics: BatchStatistics::Matching,
