@@ -11,7 +11,9 @@ use s3m_trainer::loss::LossConfig;
 use s3m_trainer::model::blocks::BatchStatistics;
 use s3m_trainer::train::evaluate::evaluate;
 use s3m_trainer::train::loader::LoaderConfig;
-use s3m_trainer::train::run::{OptimConfig, RunOptions, Start, TrainConfig, load_model, train};
+use s3m_trainer::train::run::{
+    OptimConfig, RunOptions, Start, StepLog, TrainConfig, load_model, train,
+};
 use std::path::Path;
 use std::sync::Mutex;
 
@@ -217,6 +219,23 @@ fn resumed_run_continues_the_uninterrupted_loss_sequence() {
     assert!(whole.windows(2).any(|w| w[0].loss != w[1].loss));
 }
 
+/// Two runs' steps have the same loss and gradient norm within `bound` relative, and the first
+/// step changed the weights (so the second compares stepped weights).
+fn same_steps(a: &[StepLog], b: &[StepLog], bound: f64) {
+    let rel = |x: f64, y: f64| (x - y).abs() / x.abs().max(1e-12);
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(b) {
+        eprintln!(
+            "step {}: loss {} vs {}, |g| {} vs {}",
+            x.step, x.loss, y.loss, x.grad_norm, y.grad_norm
+        );
+        assert!(rel(x.loss, y.loss) < bound, "loss {} vs {}", x.loss, y.loss);
+        let (g, h) = (x.grad_norm, y.grad_norm);
+        assert!(rel(g, h) < bound, "|g| {g} vs {h}");
+    }
+    assert!(a[0].loss != a[1].loss, "the first step changed the weights");
+}
+
 /// Two forward passes of one sample with their gradients summed (each loss halved) make the
 /// step that one pass of a batch of both makes: the same loss, gradient norm and next loss.
 /// One frame, so both samples are that frame and the batch's pixel means are the passes'
@@ -248,21 +267,7 @@ fn accumulating_two_passes_of_one_equals_one_pass_of_two() {
         &device,
     )
     .unwrap();
-    let rel = |x: f64, y: f64| (x - y).abs() / x.abs().max(1e-12);
-    for (x, y) in a.iter().zip(&b) {
-        eprintln!(
-            "step {}: loss {} vs {}, |g| {} vs {}",
-            x.step, x.loss, y.loss, x.grad_norm, y.grad_norm
-        );
-        assert!(rel(x.loss, y.loss) < 1e-5, "loss {} vs {}", x.loss, y.loss);
-        assert!(
-            rel(x.grad_norm, y.grad_norm) < 1e-4,
-            "|g| {} vs {}",
-            x.grad_norm,
-            y.grad_norm
-        );
-    }
-    assert!(a[0].loss != a[1].loss, "the first step changed the weights");
+    same_steps(&a, &b, 1e-5);
     let mut zero = accumulated.clone();
     zero.accumulate = 0;
     let e = refusal(&zero, &dir.path().join("c"));
@@ -296,24 +301,7 @@ fn two_devices_step_as_one_device_with_the_whole_batch() {
         ..Default::default()
     };
     let two = train(Start::New(&cfg), &dir.path().join("b"), &parallel, &device).unwrap();
-    let rel = |x: f64, y: f64| (x - y).abs() / x.abs().max(1e-12);
-    for (x, y) in one.iter().zip(&two) {
-        eprintln!(
-            "step {}: loss {} vs {}, |g| {} vs {}",
-            x.step, x.loss, y.loss, x.grad_norm, y.grad_norm
-        );
-        assert!(rel(x.loss, y.loss) < 1e-5, "loss {} vs {}", x.loss, y.loss);
-        assert!(
-            rel(x.grad_norm, y.grad_norm) < 1e-5,
-            "|g| {} vs {}",
-            x.grad_norm,
-            y.grad_norm
-        );
-    }
-    assert!(
-        one[0].loss != one[1].loss,
-        "the first step changed the weights"
-    );
+    same_steps(&one, &two, 1e-5);
     cfg.batch = 1;
     let e = train(Start::New(&cfg), &dir.path().join("c"), &parallel, &device)
         .unwrap_err()

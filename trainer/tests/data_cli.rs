@@ -1,21 +1,14 @@
 //! `s3m-train data` on the real KITTI 2015 frame, and on a folder it cannot read.
 
+mod cli;
+use cli::s3m_train;
+
 // The dataset readers' fixtures, shared rather than copied; this test uses two of them.
 #[allow(dead_code)]
 #[path = "../../tools/data/tests/readers/fixtures.rs"]
 mod fixtures;
 
 use fixtures::{rgb, shared_data};
-use std::process::Command;
-
-fn s3m_train(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_s3m-train"))
-        .args(args)
-        .output()
-        .unwrap();
-    let text = |b: Vec<u8>| String::from_utf8(b).unwrap();
-    (out.status.success(), text(out.stdout), text(out.stderr))
-}
 
 #[test]
 fn data_command_summarises_the_kitti2015_frame() {

@@ -1,17 +1,10 @@
 //! `--device` on the command line: a backend this build lacks is refused with the feature to
 //! build, before any work; `bench` prints one row per device it is given.
 
-use s3m_trainer::device::DeviceSpec;
-use std::process::Command;
+mod cli;
+use cli::s3m_train;
 
-fn s3m_train(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_s3m-train"))
-        .args(args)
-        .output()
-        .unwrap();
-    let text = |b: Vec<u8>| String::from_utf8(b).unwrap();
-    (out.status.success(), text(out.stdout), text(out.stderr))
-}
+use s3m_trainer::device::DeviceSpec;
 
 #[test]
 fn a_device_not_compiled_in_is_refused_by_its_feature() {

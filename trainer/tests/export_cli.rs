@@ -1,6 +1,8 @@
 //! `s3m-train export` refuses what it cannot export before any work: a float file the core
 //! refuses, an output path that is a folder, a folder that is neither a run nor a checkpoint.
 
+mod cli;
+
 use std::path::Path;
 use std::process::Command;
 
@@ -9,15 +11,10 @@ const F16: &str = concat!(
     "/../models/edge-synthetic-f16.safetensors"
 );
 
+/// Whether `s3m-train ARGS` succeeded, and its standard error.
 fn s3m_train(args: &[&str]) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_s3m-train"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
+    let (ok, _, err) = cli::s3m_train(args);
+    (ok, err)
 }
 
 fn s(p: &Path) -> &str {

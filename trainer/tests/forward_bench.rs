@@ -1,6 +1,9 @@
 //! `s3m-train bench --forward`: the trainer's Burn forward next to the core, with the weights
 //! of one file.
 
+mod cli;
+use cli::s3m_train;
+
 use burn::store::ModuleSnapshot;
 use burn::tensor::{Device, TensorData};
 use s3m_core::classes::VKITTI2;
@@ -10,16 +13,6 @@ use s3m_trainer::export::{Precision, export, round_to_f16};
 use s3m_trainer::forward::load_weights;
 use s3m_trainer::model::network::S3mNet;
 use std::path::Path;
-use std::process::Command;
-
-fn s3m_train(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_s3m-train"))
-        .args(args)
-        .output()
-        .expect("run s3m-train");
-    let text = |b: Vec<u8>| String::from_utf8_lossy(&b).into_owned();
-    (out.status.success(), text(out.stdout), text(out.stderr))
-}
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
