@@ -168,7 +168,7 @@ struct BenchArgs {
     #[arg(long, default_value = "joint")]
     task: Task,
     /// Training: the devices to time side by side, one row each (repeat the flag); `all` is
-    /// the first device of every backend this build has.
+    /// one device of every backend this build has (GPU backends' first GPU, LibTorch's CPU).
     #[arg(long = "device", conflicts_with = "forward", default_value = "flex")]
     devices: Vec<BenchDevice>,
 }
