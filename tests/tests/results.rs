@@ -33,6 +33,8 @@ fn held_out_scenes(out: &Path) {
         baseline: None,
         camera_height: None,
         preview: false,
+        camera_effects: false,
+        rectification_error: 0.0,
     })
     .unwrap();
 }

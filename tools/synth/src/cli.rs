@@ -1,5 +1,6 @@
 //! `s3m synth`: renders a sequence of frames in parallel and writes it in a dataset layout.
 
+use super::camera::CameraEffects;
 use super::frame::render_variations;
 use super::light::Variation;
 use super::preview::write_preview;
@@ -59,9 +60,38 @@ pub struct SynthArgs {
     /// Also write pictures to look at: left image, colour-mapped disparity, labels (OUT/preview).
     #[arg(long)]
     pub preview: bool,
+    /// Put both views through a real rig's faults (synth::CameraEffects' default ranges):
+    /// exposure, white balance and tone curve, vignetting, defocus and motion blur, sensor
+    /// noise, JPEG; drawn per view where two cameras differ. Ground truth is unchanged.
+    #[arg(long)]
+    pub camera_effects: bool,
+    /// The rig's vertical rectification error: the right view moved by up to this many pixels
+    /// (0: none; at most 2).
+    #[arg(long, default_value_t = 0.0, value_parser = parse_rectification)]
+    pub rectification_error: f32,
+}
+
+fn parse_rectification(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if (0.0..=2.0).contains(&v) => Ok(v),
+        _ => Err(format!("{s:?} is not a vertical error between 0 and 2 px")),
+    }
 }
 
 impl SynthArgs {
+    /// The camera effects asked for, `None` for the renderer's perfect pictures.
+    pub fn camera(&self) -> Option<CameraEffects> {
+        let mut e = if self.camera_effects {
+            CameraEffects::default()
+        } else if self.rectification_error > 0.0 {
+            CameraEffects::none()
+        } else {
+            return None;
+        };
+        e.rectification_error = self.rectification_error;
+        Some(e)
+    }
+
     /// vKITTI2's rig, resized and overridden as asked.
     pub fn rig(&self) -> Result<Rig, CliError> {
         let mut rig = Rig::default();
@@ -137,6 +167,7 @@ impl std::fmt::Display for Rendered {
 pub fn run(args: &SynthArgs) -> Result<Rendered, CliError> {
     let rig = args.rig()?;
     let variations = parse_variations(&args.variation)?;
+    let camera = args.camera();
     let end = args
         .start
         .checked_add(args.frames)
@@ -156,10 +187,25 @@ pub fn run(args: &SynthArgs) -> Result<Rendered, CliError> {
         .par_iter()
         .try_for_each(|&index| -> Result<(), CliError> {
             let these = shaded(index);
-            for (frame, &variation) in render_variations(&rig, args.seed, index, &these)
-                .iter()
+            for (mut frame, &variation) in render_variations(&rig, args.seed, index, &these)
+                .into_iter()
                 .zip(&these)
             {
+                if let Some(camera) = &camera {
+                    let v = Variation::ALL
+                        .iter()
+                        .position(|&x| x == variation)
+                        .unwrap_or(0);
+                    camera
+                        .apply(
+                            [&mut frame.left, &mut frame.right],
+                            args.seed,
+                            index,
+                            v as u64,
+                        )
+                        .map_err(|e| format!("camera effects of frame {index}: {e}"))?;
+                }
+                let frame = &frame;
                 write_frame(
                     args.layout,
                     &args.out,

@@ -7,9 +7,11 @@
 //! vehicles, poles, signs, traffic lights, trees, vegetation, guard rails, small objects and
 //! sky, all 14 vKITTI2 classes. Visibility is a z-buffer per camera (`render`), shaded once per
 //! pixel (`shade`); textures live in world space (`texture`) and light is view-independent
-//! (`light`), so both views agree on every surface point.
+//! (`light`), so both views agree on every surface point. `--camera-effects` then puts the
+//! pictures through a real rig's faults (`camera`), drawn per view where two cameras differ.
 
 mod builder;
+mod camera;
 mod cli;
 mod frame;
 mod ground;
@@ -29,6 +31,7 @@ mod texture;
 mod vec3;
 mod write;
 
+pub use camera::CameraEffects;
 pub use cli::{SynthArgs, run};
 pub use frame::{Frame, render_frame};
 pub use light::Variation;

@@ -369,3 +369,68 @@ fn vkitti2_text_files_merge_chunks_in_order() {
     assert_eq!(colors.lines().nth(1), Some("Terrain 210 0 200"));
     assert_eq!(colors.lines().count(), 1 + VKITTI2.len());
 }
+
+/// `s3m synth`'s arguments as the command line parses them.
+#[derive(clap::Parser, Debug)]
+struct Cli {
+    #[command(flatten)]
+    args: crate::SynthArgs,
+}
+
+/// `s3m synth` as the command line runs it, into `out`.
+fn synth_cli(out: &Path, extra: &[&str]) {
+    let mut argv = vec!["synth", "--out", out.to_str().unwrap(), "--frames", "2"];
+    argv.extend_from_slice(&["--size", "96x48", "--seed", "4"]);
+    argv.extend_from_slice(extra);
+    let cli = <Cli as clap::Parser>::try_parse_from(argv).unwrap();
+    crate::run(&cli.args).unwrap();
+}
+
+#[test]
+fn a_rectification_error_beyond_two_pixels_is_refused() {
+    let e = <Cli as clap::Parser>::try_parse_from([
+        "synth",
+        "--out",
+        "x",
+        "--rectification-error",
+        "3",
+    ])
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("not a vertical error between 0 and 2 px"), "{e}");
+}
+
+#[test]
+fn camera_effects_change_the_pictures_and_not_the_ground_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let (plain, fx) = (dir.path().join("plain"), dir.path().join("fx"));
+    synth_cli(&plain, &[]);
+    synth_cli(&fx, &["--camera-effects", "--rectification-error", "0.5"]);
+    let bytes = |root: &Path, part: &str| {
+        std::fs::read(root.join("training").join(part).join("000001_10.png")).unwrap()
+    };
+    for gt in ["disp_occ_0", "disp_noc_0", "semantic"] {
+        assert_eq!(
+            bytes(&plain, gt),
+            bytes(&fx, gt),
+            "{gt} is the scene's, unchanged"
+        );
+    }
+    for view in ["image_2", "image_3"] {
+        assert_ne!(
+            bytes(&plain, view),
+            bytes(&fx, view),
+            "{view} went through the camera"
+        );
+    }
+    let again = dir.path().join("again");
+    synth_cli(
+        &again,
+        &["--camera-effects", "--rectification-error", "0.5"],
+    );
+    assert_eq!(
+        bytes(&fx, "image_3"),
+        bytes(&again, "image_3"),
+        "drawn from the seed alone"
+    );
+}
