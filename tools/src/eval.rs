@@ -29,7 +29,8 @@ pub struct EvalArgs {
     /// Dataset root (a KITTI 2015 `training/` folder or a vKITTI2 root).
     #[arg(long)]
     pub data: PathBuf,
-    /// Format of --data: kitti2015 or vkitti2.
+    /// Format of --data: kitti2015, vkitti2, or (disparity only) kitti2012, flyingthings3d,
+    /// middlebury.
     #[arg(long, default_value = "kitti2015")]
     pub format: Format,
     /// Ground truth at or above this disparity is not counted (the paper's 192 px).
@@ -90,7 +91,9 @@ pub fn evaluate(args: &EvalArgs) -> Result<(Scores, SetTiming), CliError> {
     let model = inspect::load_model(&args.model, &bytes, &mut table)?;
     let header = Header::read(&args.model, &bytes)?;
     let task = model.config().task;
-    let classes = match task.has_semantics() {
+    // A stereo-only set (no label space) scores the disparity alone.
+    let semantic = task.has_semantics() && !space.is_empty();
+    let classes = match semantic {
         true => {
             let classes = header
                 .classes()
@@ -103,7 +106,7 @@ pub fn evaluate(args: &EvalArgs) -> Result<(Scores, SetTiming), CliError> {
     let frames = args.limit.map_or(set.len(), |n| n.min(set.len()));
     let empty = Accumulators::new(
         task.has_stereo().then_some(args.max_disparity),
-        task.has_semantics().then_some(classes.len()),
+        semantic.then_some(classes.len()),
     )?;
     let (total, timing) = over_set(
         &model,

@@ -364,13 +364,19 @@ pub fn over_set<A: Send>(
 
 fn run_set(args: &InferArgs, model: &Model, header: &Header, root: &Path) -> Result<(), CliError> {
     let format = args.format.unwrap_or(Format::Kitti2015);
-    label_space("infer", format)?;
+    let space = label_space("infer", format)?;
     let set = data::open(format, root)?;
     let task = model.config().task;
     let classes = header
         .classes()
         .map_err(|e| format!("{}: {e}", args.model.display()))?;
     let mapping = match task.has_semantics() {
+        true if space.is_empty() => {
+            eprintln!(
+                "note: semantic/ not written: {format} has no class labels to score it against"
+            );
+            None
+        }
         true => match semantic_mapping(format, &classes) {
             Ok(m) => Some(m),
             Err(why) => {

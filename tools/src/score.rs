@@ -27,7 +27,8 @@ pub struct ScoreArgs {
     /// Ground-truth root (a KITTI 2015 `training/` folder or a vKITTI2 root).
     #[arg(long)]
     pub gt: PathBuf,
-    /// Ground-truth format: kitti2015 or vkitti2.
+    /// Ground-truth format: kitti2015, vkitti2, or (disparity only) kitti2012, flyingthings3d,
+    /// middlebury.
     #[arg(long, default_value = "kitti2015")]
     pub format: Format,
     /// Ground truth at or above this disparity is not counted (the paper's 192 px).
@@ -55,15 +56,16 @@ pub fn result_name(format: Format, set: &dyn StereoDataset, i: usize) -> String 
     }
 }
 
-/// The label space of a format's ground truth, or why `command` does not take the format
-/// (`s3m score`, `s3m infer --data` and `s3m eval` read KITTI 2015 and vKITTI2).
+/// The label space of a format's ground truth (empty for the stereo-only KITTI 2012,
+/// FlyingThings3D and Middlebury), or why `command` does not take the format: a list file
+/// names pairs without a layout for results.
 pub fn label_space(command: &str, format: Format) -> Result<&'static [Class], CliError> {
     match format {
-        Format::Kitti2015 | Format::Vkitti2 => Ok(format.classes().unwrap_or(&[])),
-        other => Err(format!(
-            "{command}: --format {other} is not supported (kitti2015 or vkitti2)"
+        Format::List => Err(format!(
+            "{command}: --format list is not supported (kitti2015, vkitti2, kitti2012, flyingthings3d or middlebury)"
         )
         .into()),
+        other => Ok(other.classes().unwrap_or(&[])),
     }
 }
 
@@ -184,7 +186,8 @@ pub fn score(args: &ScoreArgs) -> Result<Scores, CliError> {
     let set = data::open(args.format, &args.gt)?;
     let disp_dir = args.pred.join("disp_0");
     let sem_dir = args.pred.join("semantic");
-    let (score_disp, score_sem) = (disp_dir.is_dir(), sem_dir.is_dir());
+    // A stereo-only set has no labels to score semantic/ against.
+    let (score_disp, score_sem) = (disp_dir.is_dir(), sem_dir.is_dir() && !classes.is_empty());
     if !score_disp && !score_sem {
         return Err(format!(
             "{}: neither disp_0/ nor semantic/ found: nothing to score",

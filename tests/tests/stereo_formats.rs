@@ -1,0 +1,106 @@
+//! `s3m eval`, `s3m infer --data` and `s3m score` on the stereo-only formats the trainer reads
+//! (KITTI 2012, FlyingThings3D): the bundled int8 model on the shared real frames, disparity
+//! scored and segmentation not (these sets have no labels), and the same EPE whether the core's
+//! output is scored directly (`eval`) or through KITTI result files (`infer` then `score`).
+
+use s3m::eval::{EvalArgs, evaluate};
+use s3m::infer::{InferArgs, run};
+use s3m::score::{ScoreArgs, score};
+use s3m_data::Format;
+use s3m_tests::repo_root;
+
+fn eval(format: Format, data: &std::path::Path) -> s3m::score::Scores {
+    let (scores, _) = evaluate(&EvalArgs {
+        model: repo_root().join("models/edge-synthetic-int8.safetensors"),
+        data: data.to_path_buf(),
+        format,
+        max_disparity: 192.0,
+        json: false,
+        limit: None,
+        jobs: Some(2),
+    })
+    .unwrap();
+    scores
+}
+
+#[test]
+fn stereo_only_sets_are_scored_on_disparity_through_eval_and_score_alike() {
+    let Some(shared) = s3m_tests::shared_data("stereo_only_sets_are_scored") else {
+        return;
+    };
+    for (format, root, frames) in [
+        (Format::Kitti2012, shared.join("kitti2012/training"), 1),
+        (Format::FlyingThings3d, shared.join("flyingthings3d"), 2),
+    ] {
+        let direct = eval(format, &root);
+        assert_eq!(direct.frames, frames, "{format}");
+        assert!(
+            direct.segmentation.is_none(),
+            "{format}: no labels to score"
+        );
+        let stereo = direct.stereo.expect("disparity scored");
+        assert!(
+            stereo.pixels > 100_000,
+            "{format}: {} GT pixels",
+            stereo.pixels
+        );
+        let out = tempfile::tempdir().unwrap();
+        run(&InferArgs {
+            model: repo_root().join("models/edge-synthetic-int8.safetensors"),
+            left: None,
+            right: None,
+            data: Some(root.clone()),
+            format: Some(format),
+            out: out.path().to_path_buf(),
+            jobs: Some(2),
+            threads: 1,
+            disparity_max: None,
+        })
+        .unwrap();
+        assert!(
+            !out.path().join("semantic").exists(),
+            "{format}: nothing to score labels against"
+        );
+        let scored = score(&ScoreArgs {
+            pred: out.path().to_path_buf(),
+            gt: root,
+            format,
+            max_disparity: 192.0,
+            json: false,
+        })
+        .unwrap();
+        let through_files = scored.stereo.unwrap();
+        eprintln!(
+            "{format}: EPE {:.3} px, D1 {:.2} % (eval); {:.3} px, {:.2} % (infer + score)",
+            stereo.epe, stereo.d1, through_files.epe, through_files.d1
+        );
+        assert_eq!(through_files.pixels, stereo.pixels, "{format}");
+        // KITTI's files store disparity to 1/256 px.
+        assert!(
+            (through_files.epe - stereo.epe).abs() < 1.0 / 256.0,
+            "{format}"
+        );
+    }
+}
+
+#[test]
+fn a_list_file_is_refused_with_the_formats_taken() {
+    let e = s3m::score::label_space("score", Format::List)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("--format list is not supported") && e.contains("flyingthings3d"),
+        "{e}"
+    );
+    assert!(
+        s3m::score::label_space("eval", Format::Middlebury)
+            .unwrap()
+            .is_empty()
+    );
+    assert_eq!(
+        s3m::score::label_space("eval", Format::Kitti2015)
+            .unwrap()
+            .len(),
+        19
+    );
+}
