@@ -51,6 +51,7 @@ fn results_md_quotes_what_eval_prints_for_the_bundled_model() {
         json: false,
         limit: None,
         jobs: Some(2),
+        per_frame: false,
     })
     .unwrap();
     // The README's pair is frame 6 of these scenes (samples/README.md).

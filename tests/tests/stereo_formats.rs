@@ -18,6 +18,7 @@ fn eval(format: Format, data: &std::path::Path) -> s3m::score::Scores {
         json: false,
         limit: None,
         jobs: Some(2),
+        per_frame: true,
     })
     .unwrap();
     scores
@@ -44,6 +45,24 @@ fn stereo_only_sets_are_scored_on_disparity_through_eval_and_score_alike() {
             "{format}: {} GT pixels",
             stereo.pixels
         );
+        // Each frame's own metrics: they add up to the pooled pixels, and the pooled EPE lies
+        // between the frames' (a pixel-weighted mean of them).
+        assert_eq!(direct.per_frame.len(), frames, "{format}");
+        let pixels: u64 = direct.per_frame.iter().map(|(_, m)| m.pixels).sum();
+        assert_eq!(pixels, stereo.pixels, "{format}");
+        let epes: Vec<f64> = direct.per_frame.iter().map(|(_, m)| m.epe).collect();
+        let (lo, hi) = epes
+            .iter()
+            .fold((f64::MAX, 0.0f64), |(a, b), &e| (a.min(e), b.max(e)));
+        assert!(
+            lo - 1e-9 <= stereo.epe && stereo.epe <= hi + 1e-9,
+            "{format}: {epes:?}"
+        );
+        let (mean_epe, _) = direct.frame_mean().unwrap();
+        assert!((mean_epe - epes.iter().sum::<f64>() / frames as f64).abs() < 1e-12);
+        for (name, m) in &direct.per_frame {
+            eprintln!("{format} {name}: EPE {:.3} px, D1 {:.2} %", m.epe, m.d1);
+        }
         let out = tempfile::tempdir().unwrap();
         run(&InferArgs {
             model: repo_root().join("models/edge-synthetic-int8.safetensors"),

@@ -16,7 +16,7 @@ use crate::score::{Accumulators, Scores, label_space, print_scores};
 use clap::Args;
 use s3m_core::classes::Class;
 use s3m_core::exec::Serial;
-use s3m_core::metrics::MAX_DISPARITY;
+use s3m_core::metrics::{MAX_DISPARITY, StereoAccumulator, StereoMetrics};
 use s3m_data::weights::Header;
 use s3m_data::{self as data, Format};
 use std::path::{Path, PathBuf};
@@ -45,6 +45,10 @@ pub struct EvalArgs {
     /// Frames run at once, each on one thread with its own scratch (default 1).
     #[arg(long, value_parser = crate::args::at_least_one)]
     pub jobs: Option<usize>,
+    /// Also each frame's own EPE, D1 and PEP>3, and their mean over frames (every frame
+    /// weighs the same, however many ground-truth pixels it has).
+    #[arg(long)]
+    pub per_frame: bool,
 }
 
 /// The class table of a semantic model's label space: its own names and colours (the set's
@@ -108,26 +112,44 @@ pub fn evaluate(args: &EvalArgs) -> Result<(Scores, SetTiming), CliError> {
         task.has_stereo().then_some(args.max_disparity),
         semantic.then_some(classes.len()),
     )?;
-    let (total, timing) = over_set(
+    // The pooled accumulators, and each frame's own stereo metrics by frame index.
+    type Fold = (Accumulators, Vec<(usize, StereoMetrics)>);
+    let ((total, mut per_frame), timing) = over_set(
         &model,
         set.as_ref(),
         frames,
         (args.jobs, &Serial),
-        || empty.clone(),
-        |acc, i, sample, pred| {
+        || -> Fold { (empty.clone(), Vec::new()) },
+        |(acc, own): &mut Fold, i, sample, pred| {
             let frame = || format!("{}: frame {}", set.root().display(), set.id(i));
             if let (Some(d), Some(gt)) = (&pred.disparity, &sample.gt.disparity) {
                 acc.add_disparity(&frame(), d, gt)?;
+                if args.per_frame {
+                    let mut one = StereoAccumulator::new(args.max_disparity);
+                    one.add_frame(d, &gt.values, &gt.valid)
+                        .map_err(|e| format!("{}: {e}", frame()))?;
+                    own.push((i, one.metrics()));
+                }
             }
             if let (Some(ids), Some(gt)) = (&pred.labels, &sample.gt.labels) {
                 acc.add_labels(&frame(), ids, gt)?;
             }
             Ok(())
         },
-        Accumulators::merge,
+        |(a, mut x): Fold, (b, y): Fold| -> Result<Fold, CliError> {
+            x.extend(y);
+            Ok((a.merge(b)?, x))
+        },
     )?;
     // A modality the set has no ground truth for is not scored (as in training validation).
-    Ok((total.scores(frames, classes, set.root()), timing))
+    let mut scores = total.scores(frames, classes, set.root());
+    per_frame.sort_by_key(|&(i, _)| i);
+    scores.per_frame = per_frame
+        .into_iter()
+        .filter(|(_, m)| m.pixels > 0)
+        .map(|(i, m)| (set.id(i).to_string(), m))
+        .collect();
+    Ok((scores, timing))
 }
 
 pub fn run(args: &EvalArgs) -> Result<(), CliError> {

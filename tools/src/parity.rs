@@ -274,6 +274,7 @@ fn metrics(args: &ParityArgs, model: &std::path::Path) -> Result<Scores, CliErro
         json: false,
         limit: args.limit,
         jobs: args.jobs,
+        per_frame: false,
     };
     Ok(evaluate(&eval)?.0)
 }

@@ -46,6 +46,23 @@ pub struct Scores {
     pub segmentation: Option<(SegmentationMetrics, ConfusionMatrix)>,
     /// Names (and colours) of the matrix's label space.
     pub classes: Vec<Class>,
+    /// Each frame's own stereo metrics, in frame order, where asked for (`s3m eval
+    /// --per-frame`); empty otherwise.
+    pub per_frame: Vec<(String, StereoMetrics)>,
+}
+
+impl Scores {
+    /// The mean over frames of each frame's EPE and D1 (every frame weighs the same, however
+    /// many ground-truth pixels it has), where per-frame metrics were kept.
+    pub fn frame_mean(&self) -> Option<(f64, f64)> {
+        let n = self.per_frame.len();
+        (n > 0).then(|| {
+            let sum = |f: fn(&StereoMetrics) -> f64| {
+                self.per_frame.iter().map(|(_, m)| f(m)).sum::<f64>() / n as f64
+            };
+            (sum(|m| m.epe), sum(|m| m.d1))
+        })
+    }
 }
 
 /// Name of frame `i` in KITTI's result layout.
@@ -139,6 +156,7 @@ impl Accumulators {
             stereo: stereo.filter(|m| m.pixels > 0),
             segmentation: self.seg.filter(|m| m.total() > 0).map(|m| (m.metrics(), m)),
             classes,
+            per_frame: Vec::new(),
         }
     }
 }
@@ -307,6 +325,18 @@ pub fn to_json(s: &Scores) -> serde_json::Value {
             .collect();
         o.insert("iou".into(), iou.into());
     }
+    if let Some((epe, d1)) = s.frame_mean() {
+        let rows: Vec<serde_json::Value> = s
+            .per_frame
+            .iter()
+            .map(|(name, m)| serde_json::json!({"frame": name, "epe": m.epe, "d1": m.d1, "pep3": m.pep3, "stereo_pixels": m.pixels}))
+            .collect();
+        o.insert("per_frame".into(), rows.into());
+        o.insert(
+            "frame_mean".into(),
+            serde_json::json!({"epe": epe, "d1": d1}),
+        );
+    }
     o.into()
 }
 
@@ -325,6 +355,22 @@ impl Display for Tables<'_> {
             writeln!(f, "{m}")?;
             let classes = &s.classes;
             writeln!(f, "{}", ClassIou { matrix, classes })?;
+        }
+        if let Some((epe, d1)) = s.frame_mean() {
+            writeln!(f, "per frame (stereo)")?;
+            writeln!(
+                f,
+                "  {:<40} {:>9} {:>8} {:>8} {:>9}",
+                "frame", "EPE px", "D1 %", "PEP>3 %", "pixels"
+            )?;
+            for (name, m) in &s.per_frame {
+                writeln!(
+                    f,
+                    "  {name:<40} {:>9.3} {:>8.2} {:>8.2} {:>9}",
+                    m.epe, m.d1, m.pep3, m.pixels
+                )?;
+            }
+            writeln!(f, "  {:<40} {epe:>9.3} {d1:>8.2}", "mean of frames")?;
         }
         Ok(())
     }
