@@ -10,13 +10,6 @@ if [ "${free_mb:-0}" -lt 4096 ]; then
     echo "warning: only ${free_mb} MB free on ${mount}; a cold test run writes about 2.2 GB under target/" >&2
 fi
 cargo fmt --all -- --check
-# The backends CI cannot run, type-checked in the background at the lowest priority: it takes
-# the cores the suite leaves idle (single-threaded tests, QEMU) and is waited for at the end.
-backends_log=target/check-backends.log
-mkdir -p target
-nice -n 19 bash scripts/check-backends.sh >"$backends_log" 2>&1 &
-backends=$!
-trap 'kill "$backends" 2>/dev/null || true' EXIT
 cargo fmt --manifest-path fuzz/Cargo.toml -- --check
 # Every crate's lints ([workspace.lints], and the core's no-panic denials), warnings as errors.
 cargo clippy "${MAIN_CRATES[@]}" --all-targets -- -D warnings
@@ -29,6 +22,12 @@ cargo test "${MAIN_CRATES[@]}"
 # libFuzzer (fuzz/README.md): a workspace of its own, built in a target folder of its own.
 CARGO_TARGET_DIR=target/fuzz cargo clippy --manifest-path fuzz/Cargo.toml --no-default-features --locked --all-targets -- -D warnings
 CARGO_TARGET_DIR=target/fuzz cargo test --manifest-path fuzz/Cargo.toml --no-default-features --locked
+# The backends CI cannot run, type-checked beside the QEMU stages below (emulation leaves a
+# core idle; at the lowest priority the check got almost no CPU); waited for at the end.
+backends_log=target/check-backends.log
+bash scripts/check-backends.sh >"$backends_log" 2>&1 &
+backends=$!
+trap 'kill "$backends" 2>/dev/null || true' EXIT
 # The core's suite on aarch64 under qemu-user: the NEON kernels against their portable twins.
 bash scripts/test-aarch64.sh
 bash scripts/audit-no-std.sh
