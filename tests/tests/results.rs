@@ -8,7 +8,7 @@
 use s3m::eval::{EvalArgs, evaluate};
 use s3m::score::Tables;
 use s3m_data::Format;
-use s3m_synth::{Layout, SynthArgs};
+use s3m_synth::{Layout, Scenes, SynthArgs, ThingsConfig};
 use s3m_tests::repo_root;
 use std::path::Path;
 
@@ -23,6 +23,8 @@ fn held_out_scenes(out: &Path) {
         frames: 40,
         start: 0,
         layout: Layout::Kitti2015,
+        kind: Scenes::Streets,
+        max_disparity: ThingsConfig::default().max_disparity,
         size: Some((640, 192)),
         variation: "all".into(),
         scene: 1,

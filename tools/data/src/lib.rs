@@ -39,7 +39,7 @@ pub use image_file::{
 pub use kitti::{DisparityMap, Kitti2012, Kitti2015, open_kitti2015_noc};
 pub use list::ListFile;
 pub use middlebury::Middlebury;
-pub use pfm::{decode_pfm_disparity, read_pfm, read_pfm_disparity};
+pub use pfm::{decode_pfm_disparity, pfm_bytes, read_pfm, read_pfm_disparity};
 pub use sample::{Disparity, GroundTruth, Labels, Sample};
 pub use summary::Summary;
 pub use vkitti2::{

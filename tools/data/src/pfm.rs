@@ -111,3 +111,30 @@ fn next_token<'a>(bytes: &'a [u8], pos: &mut usize) -> Option<&'a str> {
         .ok()
         .filter(|t| !t.is_empty())
 }
+
+/// A one-channel PFM of `values` (rows top to bottom, `width × height`), little-endian, as
+/// FlyingThings3D's are written: the inverse of [`read_pfm`].
+pub fn pfm_bytes(width: u32, height: u32, values: &[f32]) -> Vec<u8> {
+    let mut bytes = format!("Pf\n{width} {height}\n-1.0\n").into_bytes();
+    let w = width as usize;
+    for row in values.chunks(w.max(1)).rev() {
+        bytes.extend(row.iter().flat_map(|v| v.to_le_bytes()));
+    }
+    bytes
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn written_maps_read_back_row_for_row() {
+        let values: Vec<f32> = (0..12).map(|i| i as f32 * 1.5 - 2.0).collect();
+        let bytes = pfm_bytes(4, 3, &values);
+        assert!(bytes.starts_with(b"Pf\n4 3\n-1.0\n"));
+        // Bottom row first on disk.
+        assert_eq!(&bytes[12..16], &values[8].to_le_bytes());
+        let read = decode_pfm(Path::new("t.pfm"), &bytes).unwrap();
+        assert_eq!(read, (4, 3, values));
+    }
+}

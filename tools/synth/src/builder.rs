@@ -91,6 +91,6 @@ impl Builder {
     }
 
     fn push(&mut self, shape: Shape, material: Material) {
-        self.prims.push(Prim { shape, material });
+        self.prims.push(Prim::new(shape, material));
     }
 }

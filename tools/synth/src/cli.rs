@@ -1,10 +1,11 @@
 //! `s3m synth`: renders a sequence of frames in parallel and writes it in a dataset layout.
 
 use super::camera::CameraEffects;
-use super::frame::render_variations;
+use super::frame::{SceneKind, render_variations};
 use super::light::Variation;
 use super::preview::write_preview;
 use super::rig::Rig;
+use super::things::ThingsConfig;
 use super::write::{Layout, write_frame, write_vkitti2_text};
 use crate::Error as CliError;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -29,6 +30,13 @@ pub struct SynthArgs {
     /// Dataset layout.
     #[arg(long, value_enum, default_value_t = Layout::Kitti2015)]
     pub layout: Layout,
+    /// What the scenes show: streets (vKITTI2-like, every class) or things (FlyingThings3D-like
+    /// random solids in their own random light, unlabeled, for learning to match).
+    #[arg(long, value_enum, default_value_t = Scenes::Streets)]
+    pub kind: Scenes,
+    /// Things scenes: disparity (px, at --size) of the nearest point of the nearest solid.
+    #[arg(long, default_value_t = ThingsConfig::default().max_disparity)]
+    pub max_disparity: f64,
     /// Image size WxH; intrinsics not given explicitly are scaled to keep the field of view.
     #[arg(long, value_parser = parse_size)]
     pub size: Option<(u32, u32)>,
@@ -71,6 +79,13 @@ pub struct SynthArgs {
     pub rectification_error: f32,
 }
 
+/// `--kind`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Scenes {
+    Streets,
+    Things,
+}
+
 fn parse_rectification(s: &str) -> Result<f32, String> {
     match s.parse::<f32>() {
         Ok(v) if (0.0..=2.0).contains(&v) => Ok(v),
@@ -90,6 +105,39 @@ impl SynthArgs {
         };
         e.rectification_error = self.rectification_error;
         Some(e)
+    }
+
+    /// The scenes asked for; errors name the flag that cannot be honoured.
+    pub fn scene_kind(&self, variations: &[Variation]) -> Result<SceneKind, CliError> {
+        if self.kind == Scenes::Streets {
+            if self.layout == Layout::Flyingthings3d {
+                return Err(
+                    "synth: the flyingthings3d layout holds no labels; it takes --kind things"
+                        .into(),
+                );
+            }
+            return Ok(SceneKind::Streets);
+        }
+        let d = self.max_disparity;
+        let limit = match self.layout {
+            // KITTI's 16-bit disparity (d·256) saturates at 256 px.
+            Layout::Kitti2015 => 255.0,
+            _ => 4096.0,
+        };
+        if !(d.is_finite() && d >= 2.0 && d <= limit) {
+            return Err(format!(
+                "synth: --max-disparity {d} is not between 2 and {limit} px (the {:?} layout's limit)",
+                self.layout
+            )
+            .into());
+        }
+        if variations != [Variation::Clone] {
+            return Err("synth: things scenes draw their own light per frame; --variation takes only clone with --kind things".into());
+        }
+        Ok(SceneKind::Things(ThingsConfig {
+            max_disparity: d,
+            ..ThingsConfig::default()
+        }))
     }
 
     /// vKITTI2's rig, resized and overridden as asked.
@@ -167,6 +215,7 @@ impl std::fmt::Display for Rendered {
 pub fn run(args: &SynthArgs) -> Result<Rendered, CliError> {
     let rig = args.rig()?;
     let variations = parse_variations(&args.variation)?;
+    let kind = args.scene_kind(&variations)?;
     let camera = args.camera();
     let end = args
         .start
@@ -175,7 +224,9 @@ pub fn run(args: &SynthArgs) -> Result<Rendered, CliError> {
     let indices: Vec<u32> = (args.start..end).collect();
     let shaded = |index: u32| match args.layout {
         Layout::Vkitti2 => variations.clone(),
-        Layout::Kitti2015 => vec![variations[index as usize % variations.len()]],
+        Layout::Kitti2015 | Layout::Flyingthings3d => {
+            vec![variations[index as usize % variations.len()]]
+        }
     };
     let bar = ProgressBar::new(indices.len() as u64);
     bar.set_style(
@@ -187,7 +238,8 @@ pub fn run(args: &SynthArgs) -> Result<Rendered, CliError> {
         .par_iter()
         .try_for_each(|&index| -> Result<(), CliError> {
             let these = shaded(index);
-            for (mut frame, &variation) in render_variations(&rig, args.seed, index, &these)
+            let scene = kind.scene(&rig, args.seed, index);
+            for (mut frame, &variation) in render_variations(&scene, &rig, &these)
                 .into_iter()
                 .zip(&these)
             {
@@ -221,6 +273,7 @@ pub fn run(args: &SynthArgs) -> Result<Rendered, CliError> {
                             format!("Scene{:02}_{variation}_{index:05}.png", args.scene)
                         }
                         Layout::Kitti2015 => format!("{index:06}_10.png"),
+                        Layout::Flyingthings3d => format!("{index:06}.png"),
                     };
                     write_preview(&args.out.join("preview").join(name), frame)?;
                 }

@@ -6,6 +6,7 @@ use super::render::{self, Hits};
 use super::rig::Rig;
 use super::scene::Scene;
 use super::shade;
+use super::things::ThingsConfig;
 use image::RgbImage;
 
 /// Both views of one scene under one variation, with ground truth. Per-pixel vectors are
@@ -41,17 +42,43 @@ impl Frame {
     }
 }
 
-/// Renders frame `index` of the scene sequence under `seed` (deterministic).
+/// What a sequence of scenes shows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SceneKind {
+    /// Streets in the manner of vKITTI2 ([`Scene::generate`]).
+    Streets,
+    /// Random solids in the manner of FlyingThings3D ([`Scene::things`]).
+    Things(ThingsConfig),
+}
+
+impl SceneKind {
+    /// Scene `index` of the sequence under `seed`.
+    pub fn scene(&self, rig: &Rig, seed: u64, index: u32) -> Scene {
+        match self {
+            SceneKind::Streets => Scene::generate(rig, seed, index),
+            SceneKind::Things(cfg) => Scene::things(rig, cfg, seed, index),
+        }
+    }
+}
+
+/// Renders frame `index` of the street sequence under `seed` (deterministic).
 pub fn render_frame(rig: &Rig, seed: u64, index: u32, variation: Variation) -> Frame {
-    let mut frames = render_variations(rig, seed, index, &[variation]);
+    let scene = SceneKind::Streets.scene(rig, seed, index);
+    let mut frames = render_variations(&scene, rig, &[variation]);
     frames.remove(0)
 }
 
-/// One frame under several variations: geometry and textures are evaluated once, the light per
-/// variation.
-pub fn render_variations(rig: &Rig, seed: u64, index: u32, variations: &[Variation]) -> Vec<Frame> {
-    let scene = Scene::generate(rig, seed, index);
-    let hits = [0, 1].map(|cam| render::trace(&scene, rig, cam));
+/// Renders frame `index` of the things sequence under `seed` in its own light (deterministic).
+pub fn render_things(rig: &Rig, cfg: &ThingsConfig, seed: u64, index: u32) -> Frame {
+    let scene = Scene::things(rig, cfg, seed, index);
+    let mut frames = render_variations(&scene, rig, &[Variation::Clone]);
+    frames.remove(0)
+}
+
+/// One scene under several variations (a things scene: in its own light each time): geometry
+/// and textures are evaluated once, the light per variation.
+pub fn render_variations(scene: &Scene, rig: &Rig, variations: &[Variation]) -> Vec<Frame> {
+    let hits = [0, 1].map(|cam| render::trace(scene, rig, cam));
     let depth = |h: &Hits| h.depth.iter().map(|&z| z as f32).collect();
     let disparity = |&z: &f64| {
         if z.is_finite() {
@@ -69,11 +96,14 @@ pub fn render_variations(rig: &Rig, seed: u64, index: u32, variations: &[Variati
         depth_right: depth(&hits[1]),
         disparity: hits[0].depth.iter().map(disparity).collect(),
         occluded: render::occlusion(rig, &hits[0], &hits[1]),
-        kinds: hits.each_ref().map(|h| render::kinds(&scene, rig, h)),
+        kinds: hits.each_ref().map(|h| render::kinds(scene, rig, h)),
     };
     let lights: Vec<Light> = variations
         .iter()
-        .map(|&v| Light::new(v, scene.sun_azimuth))
+        .map(|&v| match &scene.light {
+            Some(own) => own.clone(),
+            None => Light::new(v, scene.sun_azimuth),
+        })
         .collect();
     let wet = lights.iter().any(|l| l.wet > 0.0);
     let frame = |[left, right]: [RgbImage; 2]| Frame {
@@ -83,14 +113,14 @@ pub fn render_variations(rig: &Rig, seed: u64, index: u32, variations: &[Variati
     };
     if let [light] = &lights[..] {
         // A single light: stream the textures straight into it rather than keep them.
-        let shaded = |h| shade::shade(rig, h, shade::surfaces(&scene, rig, h, wet), light);
+        let shaded = |h| shade::shade(scene, rig, h, shade::surfaces(scene, rig, h, wet), light);
         return vec![frame(hits.each_ref().map(shaded))];
     }
     let surfaces: [Vec<_>; 2] = hits
         .each_ref()
-        .map(|h| shade::surfaces(&scene, rig, h, wet).collect());
+        .map(|h| shade::surfaces(scene, rig, h, wet).collect());
     let images = |light| {
-        [0, 1].map(|cam| shade::shade(rig, &hits[cam], surfaces[cam].iter().copied(), light))
+        [0, 1].map(|cam| shade::shade(scene, rig, &hits[cam], surfaces[cam].iter().copied(), light))
     };
     lights.iter().map(|light| frame(images(light))).collect()
 }

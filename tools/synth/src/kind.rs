@@ -20,10 +20,12 @@ pub enum Kind {
     Vegetation,
     GuardRail,
     Misc,
+    /// The objects and backdrops of "things" scenes: no class, ignored in training.
+    Unlabeled,
 }
 
 /// Kind, vKITTI2 id, Cityscapes label id; rows in the order of [`Kind`]'s variants.
-const LABELS: [(Kind, u8, u8); 15] = [
+const LABELS: [(Kind, u8, u8); 16] = [
     (Kind::Sky, vkitti2("Sky"), cityscapes("sky")),
     (Kind::Road, vkitti2("Road"), cityscapes("road")),
     // vKITTI2 has no sidewalk class: its sidewalks are Terrain.
@@ -58,6 +60,11 @@ const LABELS: [(Kind, u8, u8); 15] = [
         cityscapes("guard rail"),
     ),
     (Kind::Misc, vkitti2("Misc"), cityscapes("static")),
+    (
+        Kind::Unlabeled,
+        vkitti2("Undefined"),
+        cityscapes("unlabeled"),
+    ),
 ];
 
 // The table is indexed by `Kind as usize`; checked when compiling.
@@ -142,6 +149,7 @@ mod tests {
             (Kind::Car, 26),
             (Kind::Van, 26),
             (Kind::Truck, 27),
+            (Kind::Unlabeled, 0),
         ];
         for (kind, id) in cs {
             assert_eq!(kind.cityscapes_id(), id, "{kind:?}");

@@ -28,15 +28,17 @@ mod roadside;
 mod scene;
 mod shade;
 mod texture;
+mod things;
 mod vec3;
 mod write;
 
 pub use camera::CameraEffects;
-pub use cli::{SynthArgs, run};
-pub use frame::{Frame, render_frame};
+pub use cli::{Scenes, SynthArgs, run};
+pub use frame::{Frame, SceneKind, render_frame, render_things};
 pub use light::Variation;
 pub use pair::synthetic_pair;
 pub use rig::Rig;
+pub use things::ThingsConfig;
 pub use write::{Layout, write_frame, write_vkitti2_text};
 
 /// Error of the renderer's writers and of `s3m synth`: a message that names the file and the

@@ -1,9 +1,12 @@
-//! Light and weather in the style of vKITTI2's variations. Geometry never depends on them, and
-//! all shading is view-independent (Lambertian sun + hemispherical ambient, fog by z-depth), so
-//! the two cameras give one surface point the same colour.
+//! Light and weather in the style of vKITTI2's variations, and the random lights of the
+//! "things" scenes. Geometry never depends on them. Diffuse shading is view-independent
+//! (Lambertian sun + hemispherical ambient, fog by z-depth), so the two cameras give one
+//! surface point the same colour; only glossy materials' highlights differ between the views,
+//! as on a real rig.
 
+use super::random::Rng;
 use super::texture::{Rgb, Sample, fbm, mix, scaled};
-use super::vec3::Vec3;
+use super::vec3::{Vec3, v3};
 use std::fmt;
 use std::str::FromStr;
 
@@ -83,7 +86,11 @@ pub fn cloud_noise(d: Vec3, seed: u32) -> f32 {
     )
 }
 
+/// Sharpness of the sun's highlight on glossy materials (Blinn–Phong exponent).
+const SHININESS: i32 = 48;
+
 /// Everything the shading of one variation needs.
+#[derive(Debug, Clone)]
 pub struct Light {
     /// Unit vector towards the sun (camera axes: y down).
     sun: [f32; 3],
@@ -168,9 +175,41 @@ impl Light {
         }
     }
 
+    /// A random light of a "things" scene from `rng`: the sun anywhere in front of or above
+    /// the scene, tinted, and a tinted ambient, no fog.
+    pub fn random(rng: &mut Rng) -> Light {
+        let (azimuth, elevation) = (rng.range(-2.4, 2.4), rng.range(0.15, 1.4));
+        let tone = |rng: &mut Rng, lo: f64, hi: f64| {
+            let base = rng.range(lo, hi);
+            [0; 3].map(|_| (base * rng.range(0.85, 1.15)) as f32)
+        };
+        let sun_color = tone(rng, 0.5, 0.95);
+        let ambient = tone(rng, 0.3, 0.6);
+        Light {
+            // Towards the sun; camera axes (y down), so the sun stands behind the cameras
+            // for |azimuth| < π/2.
+            sun: [
+                elevation.cos() * azimuth.sin(),
+                -elevation.sin(),
+                -elevation.cos() * azimuth.cos(),
+            ]
+            .map(|c| c as f32),
+            sun_color,
+            ambient,
+            ..Light::new(Variation::Clone, 0.0)
+        }
+    }
+
+    /// Unit vector towards the sun, camera axes.
+    pub fn sun(&self) -> Vec3 {
+        let [x, y, z] = self.sun.map(f64::from);
+        v3(x, y, z)
+    }
+
     /// Light reaching a surface with outward normal `n`, times its albedo; a road point that
-    /// can hold water (`puddle`) darkens and pools in the rain.
-    pub fn surface(&self, albedo: Rgb, n: [f32; 3], puddle: Option<f32>) -> Rgb {
+    /// can hold water (`puddle`) darkens and pools in the rain. `sunlit` is false where
+    /// something casts a shadow on the point.
+    pub fn surface(&self, albedo: Rgb, n: [f32; 3], puddle: Option<f32>, sunlit: bool) -> Rgb {
         let albedo = match puddle {
             Some(p) if self.wet > 0.0 => mix(
                 scaled(albedo, 1.0 - 0.35 * self.wet),
@@ -179,13 +218,26 @@ impl Light {
             ),
             _ => albedo,
         };
-        let direct = (n[0] * self.sun[0] + n[1] * self.sun[1] + n[2] * self.sun[2]).max(0.0);
+        let direct = if sunlit {
+            (n[0] * self.sun[0] + n[1] * self.sun[1] + n[2] * self.sun[2]).max(0.0)
+        } else {
+            0.0
+        };
         // More sky light on faces that look up (−y).
         let sky = 0.75 - 0.25 * n[1];
         let wet = 1.0 - 0.15 * self.wet;
         std::array::from_fn(|c| {
             albedo[c] * (self.ambient[c] * sky + self.sun_color[c] * direct) * wet
         })
+    }
+
+    /// The sun's highlight on a sunlit surface of `gloss` with normal `n`, seen along the
+    /// unit direction `view` (from the camera): Blinn–Phong, so it moves with the viewpoint.
+    pub fn highlight(&self, n: [f32; 3], view: [f32; 3], gloss: f32) -> Rgb {
+        let h: [f32; 3] = std::array::from_fn(|c| self.sun[c] - view[c]);
+        let len = (h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt().max(1e-12);
+        let cos = ((n[0] * h[0] + n[1] * h[1] + n[2] * h[2]) / len).max(0.0);
+        scaled(self.sun_color, gloss * cos.powi(SHININESS))
     }
 
     /// The sky along a view direction: a gradient, and clouds where the direction's
@@ -241,15 +293,38 @@ mod tests {
             fog.finish(fog.fog, 0.0)
         );
         let noon = Light::new(Variation::Clone, 0.0);
-        let up = noon.surface([0.5; 3], [0.0, -1.0, 0.0], None);
-        let down = noon.surface([0.5; 3], [0.0, 1.0, 0.0], None);
+        let up = noon.surface([0.5; 3], [0.0, -1.0, 0.0], None, true);
+        let down = noon.surface([0.5; 3], [0.0, 1.0, 0.0], None, true);
         assert!(up[0] > 2.0 * down[0]);
         // Rain darkens roads, most where water stands; other surfaces keep their albedo.
         let rain = Light::new(Variation::Rain, 0.0);
-        let road = |p| rain.surface([0.5; 3], [0.0, -1.0, 0.0], Some(p))[0];
+        let road = |p| rain.surface([0.5; 3], [0.0, -1.0, 0.0], Some(p), true)[0];
         assert!(
-            road(1.0) < road(0.0) && road(0.0) < rain.surface([0.5; 3], [0.0, -1.0, 0.0], None)[0]
+            road(1.0) < road(0.0)
+                && road(0.0) < rain.surface([0.5; 3], [0.0, -1.0, 0.0], None, true)[0]
         );
-        assert_eq!(noon.surface([0.5; 3], [0.0, -1.0, 0.0], Some(1.0)), up);
+        assert_eq!(
+            noon.surface([0.5; 3], [0.0, -1.0, 0.0], Some(1.0), true),
+            up
+        );
+        // A shadow leaves the ambient only.
+        let shadowed = noon.surface([0.5; 3], [0.0, -1.0, 0.0], None, false);
+        assert!(shadowed[0] > 0.0 && shadowed[0] < 0.6 * up[0]);
+    }
+
+    #[test]
+    fn highlights_peak_at_the_mirror_direction_and_move_with_the_view() {
+        let light = Light::random(&mut Rng::new(3, 0));
+        let s = light.sun;
+        // The normal halfway between the sun and the camera reflects the sun into the camera.
+        let view = [0.0, 0.0, 1.0];
+        let h = [s[0], s[1], s[2] - 1.0];
+        let len = (h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt();
+        let n = h.map(|c| c / len);
+        let peak = light.highlight(n, view, 1.0);
+        assert!((peak[0] - light.sun_color[0]).abs() < 1e-5);
+        let aside = light.highlight(n, [0.5, 0.0, 0.866], 1.0);
+        assert!(aside[0] < 0.5 * peak[0]);
+        assert_eq!(light.highlight(n, view, 0.0), [0.0; 3]);
     }
 }

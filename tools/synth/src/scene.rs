@@ -7,8 +7,9 @@
 use super::builder::Builder;
 use super::ground::{Ground, Marking};
 use super::kind::Kind;
+use super::light::Light;
 use super::objects;
-use super::primitives::Shape;
+use super::primitives::{Posed, Shape};
 use super::random::Rng;
 use super::rig::Rig;
 use super::roadside;
@@ -22,16 +23,34 @@ pub const NEAREST: f64 = 3.0;
 /// A solid and what it is made of.
 #[derive(Debug, Clone, Copy)]
 pub struct Prim {
-    pub shape: Shape,
+    pub shape: Posed,
     pub material: Material,
 }
 
+impl Prim {
+    /// An unturned solid (every street primitive is axis-aligned).
+    pub fn new(shape: Shape, material: Material) -> Prim {
+        Prim {
+            shape: Posed {
+                shape,
+                rotation: None,
+            },
+            material,
+        }
+    }
+}
+
 pub struct Scene {
-    pub ground: Ground,
+    /// The road plane; a "things" scene floats in front of its backdrop without one.
+    pub ground: Option<Ground>,
     /// Sorted by their nearest z-depth, so that near solids fill the z-buffer first.
     pub prims: Vec<Prim>,
     pub sun_azimuth: f64,
     pub sky_seed: u32,
+    /// The scene's own light, which replaces the vKITTI2 variations' (the "things" scenes).
+    pub light: Option<Light>,
+    /// Whether solids cast shadows (a shadow ray per sunlit pixel).
+    pub shadows: bool,
 }
 
 /// A driving lane: centre and whether its traffic comes towards the camera.
@@ -73,10 +92,12 @@ impl Scene {
         let mut prims = b.into_prims();
         prims.sort_by(|p, q| p.shape.bounds().0.z.total_cmp(&q.shape.bounds().0.z));
         Scene {
-            ground,
+            ground: Some(ground),
             prims,
             sun_azimuth,
             sky_seed,
+            light: None,
+            shadows: false,
         }
     }
 }

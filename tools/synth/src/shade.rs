@@ -5,7 +5,7 @@
 //! streams it straight into the shading instead.
 
 use super::light::{Light, cloud_noise};
-use super::render::{GROUND, Hits, SKY, ray_of};
+use super::render::{self, GROUND, Hits, SKY, ray_of};
 use super::rig::Rig;
 use super::scene::Scene;
 use super::texture::{Rgb, Sample, albedo};
@@ -24,6 +24,7 @@ pub enum Surface {
         /// Road points: how much water they hold in the rain.
         puddle: Option<f32>,
         emissive: bool,
+        gloss: f32,
     },
 }
 
@@ -38,22 +39,23 @@ pub fn surfaces<'a>(
     (0..hits.id.len()).map(move |k| {
         let (d, t) = (ray_of(rig, k), hits.depth[k]);
         let p = o + d * t;
-        match hits.id[k] {
-            SKY => Surface::Sky {
-                cloud: cloud_noise(d, scene.sky_seed),
-            },
-            GROUND => {
+        match (hits.id[k], &scene.ground) {
+            (GROUND, Some(g)) => {
                 let n = v3(0.0, -1.0, 0.0);
                 let s = sample(rig, p, n, d, t);
-                let g = &scene.ground;
                 Surface::Solid {
                     albedo: g.albedo(p.x, &s),
                     normal: [0.0, -1.0, 0.0],
                     puddle: if wet { g.puddle(p.x, &s) } else { None },
                     emissive: false,
+                    gloss: 0.0,
                 }
             }
-            i => {
+            // `trace` gives no pixel to a missing ground.
+            (SKY | GROUND, _) => Surface::Sky {
+                cloud: cloud_noise(d, scene.sky_seed),
+            },
+            (i, _) => {
                 let prim = &scene.prims[i as usize - 1];
                 let n = prim.shape.normal(p);
                 Surface::Solid {
@@ -61,20 +63,31 @@ pub fn surfaces<'a>(
                     normal: [n.x as f32, n.y as f32, n.z as f32],
                     puddle: None,
                     emissive: prim.material.emissive,
+                    gloss: prim.material.gloss,
                 }
             }
         }
     })
 }
 
-/// The colour image of one camera under `light`, from its surfaces in pixel order.
+/// The colour image of one camera under `light`, from its surfaces in pixel order. Where the
+/// scene casts shadows, each sunlit point first asks whether a solid stands between it and
+/// the sun.
 pub fn shade(
+    scene: &Scene,
     rig: &Rig,
     hits: &Hits,
     surfaces: impl Iterator<Item = Surface>,
     light: &Light,
 ) -> RgbImage {
     let mut img = RgbImage::new(rig.width, rig.height);
+    let o = rig.origin(hits.cam);
+    let sun = light.sun();
+    let casters = if scene.shadows {
+        scene.prims.iter().map(|p| p.shape.bounds()).collect()
+    } else {
+        Vec::new()
+    };
     for (k, (px, surface)) in img.pixels_mut().zip(surfaces).enumerate() {
         let rgb = match surface {
             Surface::Sky { cloud } => light.sky(ray_of(rig, k), cloud),
@@ -87,8 +100,25 @@ pub fn shade(
                 albedo,
                 normal,
                 puddle,
+                gloss,
                 ..
-            } => light.surface(albedo, normal, puddle),
+            } => {
+                let d = ray_of(rig, k);
+                let n = v3(normal[0].into(), normal[1].into(), normal[2].into());
+                let facing = n.dot(sun) > 0.0;
+                let sunlit = facing
+                    && (casters.is_empty()
+                        || !render::shadowed(scene, &casters, o + d * hits.depth[k], n, sun));
+                let c = light.surface(albedo, normal, puddle, sunlit);
+                if sunlit && gloss > 0.0 {
+                    let view = d.normalized();
+                    let h =
+                        light.highlight(normal, [view.x, view.y, view.z].map(|v| v as f32), gloss);
+                    [c[0] + h[0], c[1] + h[1], c[2] + h[2]]
+                } else {
+                    c
+                }
+            }
         };
         *px = Pixel(light.finish(rgb, hits.depth[k]));
     }

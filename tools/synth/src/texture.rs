@@ -40,6 +40,18 @@ pub enum Pattern {
         radius: f32,
         ring: Rgb,
     },
+    /// Natural-image statistics: eight octaves of value noise from `scale` cells per metre,
+    /// amplitude halving as frequency doubles (the 1/f amplitude spectrum of photographs), in
+    /// brightness and, independently, in hue towards `tint`.
+    Natural { scale: f32, amount: f32, tint: Rgb },
+    /// A checkerboard of `size`-metre squares of the colour and `dark`.
+    Checks { size: f32, dark: Rgb },
+    /// Blobs of `other` where coarse noise from `scale` cells per metre exceeds 0, with soft
+    /// edges.
+    Blobs { scale: f32, other: Rgb },
+    /// Text-like marks: lines of `line` metres' pitch holding strokes of random widths in
+    /// `ink`, some cells blank, like print or graffiti.
+    Marks { line: f32, ink: Rgb },
 }
 
 /// What a primitive is made of.
@@ -52,6 +64,8 @@ pub struct Material {
     pub seed: u32,
     /// Lamps shine with their own colour, unaffected by the sun.
     pub emissive: bool,
+    /// Strength of the sun's specular highlight (0: matte).
+    pub gloss: f32,
 }
 
 impl Material {
@@ -62,6 +76,7 @@ impl Material {
             pattern,
             seed,
             emissive: false,
+            gloss: 0.0,
         }
     }
 }
@@ -139,6 +154,53 @@ pub fn albedo(m: &Material, s: &Sample) -> Rgb {
             let r = ((s.a - centre[0]).powi(2) + (s.b - centre[1]).powi(2)).sqrt();
             let f = s.footprint();
             mix(m.color, ring, band(r, 0.82 * radius, 2.0 * radius, f))
+        }
+        Pattern::Natural {
+            scale,
+            amount,
+            tint,
+        } => {
+            let hue = (0.5 + fbm(m.seed ^ 3, s, [0.5 * scale; 2], 8)).clamp(0.0, 1.0);
+            scaled(
+                mix(m.color, tint, hue),
+                1.0 + amount * fbm(m.seed, s, [scale; 2], 8),
+            )
+        }
+        Pattern::Checks { size, dark } => {
+            // The box filter of a product of two square waves is the product of their filters.
+            let (ca, cb) = (
+                lines(s.a, 2.0 * size, size, s.fa),
+                lines(s.b, 2.0 * size, size, s.fb),
+            );
+            mix(m.color, dark, ca + cb - 2.0 * ca * cb)
+        }
+        Pattern::Blobs { scale, other } => {
+            let n = fbm(m.seed, s, [scale; 2], 4);
+            mix(
+                grain([4.0 * scale; 2], 0.15),
+                other,
+                (0.5 + 6.0 * n).clamp(0.0, 1.0),
+            )
+        }
+        Pattern::Marks { line, ink } => {
+            // A row is one text line: strokes fill its middle 60 %; a cell is one glyph wide.
+            let row = floor(s.b / line);
+            let glyph = 0.6 * line;
+            let col = floor(s.a / glyph);
+            let r = lattice(m.seed, col as i32, row as i32);
+            let width = glyph * (0.15 + 0.5 * r);
+            let on = if r < 0.25 { 0.0 } else { 1.0 };
+            let across = band(s.b - row * line, 0.2 * line, 0.8 * line, s.fb);
+            let along = band(
+                s.a - col * glyph,
+                0.5 * (glyph - width),
+                0.5 * (glyph + width),
+                s.fa,
+            );
+            // Past the Nyquist limit the strokes fade to their mean cover.
+            let detail = fade(s.footprint() / glyph);
+            let cover = detail * on * across * along + (1.0 - detail) * 0.25;
+            mix(grain([2.0 / line; 2], 0.1), ink, cover)
         }
     }
 }

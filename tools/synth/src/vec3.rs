@@ -68,3 +68,52 @@ impl Neg for Vec3 {
         v3(-self.x, -self.y, -self.z)
     }
 }
+
+impl Vec3 {
+    pub fn cross(self, o: Vec3) -> Vec3 {
+        v3(
+            self.y * o.z - self.z * o.y,
+            self.z * o.x - self.x * o.z,
+            self.x * o.y - self.y * o.x,
+        )
+    }
+}
+
+/// A rotation: the images of the local x, y and z axes (orthonormal columns).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rotation([Vec3; 3]);
+
+impl Rotation {
+    /// The rotation of the unit quaternion (w, x, y, z) (normalised here).
+    pub fn from_quaternion(q: [f64; 4]) -> Rotation {
+        let n = q.iter().map(|c| c * c).sum::<f64>().sqrt();
+        let [w, x, y, z] = q.map(|c| c / n);
+        Rotation([
+            v3(
+                1.0 - 2.0 * (y * y + z * z),
+                2.0 * (x * y + w * z),
+                2.0 * (x * z - w * y),
+            ),
+            v3(
+                2.0 * (x * y - w * z),
+                1.0 - 2.0 * (x * x + z * z),
+                2.0 * (y * z + w * x),
+            ),
+            v3(
+                2.0 * (x * z + w * y),
+                2.0 * (y * z - w * x),
+                1.0 - 2.0 * (x * x + y * y),
+            ),
+        ])
+    }
+
+    /// Local to world.
+    pub fn apply(&self, v: Vec3) -> Vec3 {
+        self.0[0] * v.x + self.0[1] * v.y + self.0[2] * v.z
+    }
+
+    /// World to local (the transpose).
+    pub fn invert(&self, v: Vec3) -> Vec3 {
+        v3(self.0[0].dot(v), self.0[1].dot(v), self.0[2].dot(v))
+    }
+}

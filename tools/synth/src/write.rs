@@ -10,6 +10,7 @@ use image::codecs::jpeg::JpegEncoder;
 use image::{GrayImage, ImageBuffer, Luma, RgbImage};
 use s3m_core::classes::VKITTI2;
 use s3m_data::output::{png_bytes, replace};
+use s3m_data::pfm_bytes;
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -23,6 +24,12 @@ pub enum Layout {
     /// `training/{image_2,image_3,disp_occ_0,disp_noc_0,semantic}/NNNNNN_10.png`
     #[value(name = "kitti2015")]
     Kitti2015,
+    /// `frames_cleanpass/TRAIN/A/SSSS/{left,right}/FFFF.png` and
+    /// `disparity/TRAIN/A/SSSS/{left,right}/FFFF.pfm`: frame n is sequence n / 10, frame
+    /// 6 + n % 10, as FlyingThings3D numbers its ten frames a sequence (ours are independent
+    /// scenes). No labels.
+    #[value(name = "flyingthings3d")]
+    Flyingthings3d,
 }
 
 /// JPEG quality of vKITTI2's RGB frames.
@@ -126,6 +133,33 @@ pub fn write_frame(
             let labels =
                 GrayImage::from_vec(w, h, frame.cityscapes_label_ids(0)).expect("one id per pixel");
             save(&base.join("semantic").join(&name), png(&labels)?)?;
+        }
+        Layout::Flyingthings3d => {
+            let seq = format!("TRAIN/A/{:04}", index / 10);
+            let name = format!("{:04}", 6 + index % 10);
+            // The right view's disparity from its own depth, as the left's is (0: sky).
+            let right: Vec<f32> = frame
+                .depth_right
+                .iter()
+                .map(|&z| {
+                    let z = f64::from(z);
+                    if z.is_finite() {
+                        rig.disparity(z) as f32
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            for (side, rgb, disparity) in [
+                ("left", &frame.left, &frame.disparity),
+                ("right", &frame.right, &right),
+            ] {
+                let frames = out.join("frames_cleanpass").join(&seq).join(side);
+                save(&frames.join(format!("{name}.png")), png(rgb)?)?;
+                let pfm = pfm_bytes(w, h, disparity);
+                let dir = out.join("disparity").join(&seq).join(side);
+                save(&dir.join(format!("{name}.pfm")), pfm)?;
+            }
         }
     }
     Ok(())

@@ -15,6 +15,8 @@ use image::{ColorType, DynamicImage};
 use s3m_core::classes::{VKITTI2, VKITTI2_UNDEFINED};
 use std::path::Path;
 
+mod things;
+
 /// Half vKITTI2's resolution with the same field of view: quick, and a rig other than the default.
 fn small() -> Rig {
     Rig::default().resized(621, 188)
@@ -148,10 +150,7 @@ fn background_left_of_a_box_is_occluded_by_its_disparity_jump() {
     let rig = Rig::default();
     let mut scene = Scene::generate(&rig, 0, 0);
     let m = Material::new(Kind::Building, [0.5; 3], Pattern::Flat, 1);
-    let cuboid = |min, max| Prim {
-        shape: Shape::Cuboid { min, max },
-        material: m,
-    };
+    let cuboid = |min, max| Prim::new(Shape::Cuboid { min, max }, m);
     // A wall 20 m ahead and a box 10 m ahead whose left face is at x = −1 (camera rows only).
     scene.prims = vec![
         cuboid(v3(-1.0, -1.0, 10.0), v3(1.0, 1.0, 11.0)),
@@ -186,7 +185,7 @@ fn background_left_of_a_box_is_occluded_by_its_disparity_jump() {
 
 /// Mean absolute difference (0–255) between the left image and the right one sampled at
 /// u − d + `shift` (linear interpolation), over non-occluded pixels.
-fn warp_error(f: &Frame, shift: f32) -> f64 {
+pub fn warp_error(f: &Frame, shift: f32) -> f64 {
     let w = f.width as usize;
     let (mut sum, mut n) = (0.0, 0usize);
     for (k, (&d, &occ)) in f.disparity.iter().zip(&f.occluded).enumerate() {
@@ -377,13 +376,22 @@ struct Cli {
     args: crate::SynthArgs,
 }
 
-/// `s3m synth` as the command line runs it, into `out`.
-fn synth_cli(out: &Path, extra: &[&str]) {
-    let mut argv = vec!["synth", "--out", out.to_str().unwrap(), "--frames", "2"];
+/// `s3m synth` as the command line runs it, into `out`: 96x48 frames of seed 4, two unless
+/// `extra` says how many.
+pub fn synth_cli(out: &Path, extra: &[&str]) {
+    run_synth(out, extra).unwrap();
+}
+
+/// [`synth_cli`]'s run, its error kept.
+pub fn run_synth(out: &Path, extra: &[&str]) -> Result<(), crate::Error> {
+    let mut argv = vec!["synth", "--out", out.to_str().unwrap()];
+    if !extra.contains(&"--frames") {
+        argv.extend_from_slice(&["--frames", "2"]);
+    }
     argv.extend_from_slice(&["--size", "96x48", "--seed", "4"]);
     argv.extend_from_slice(extra);
     let cli = <Cli as clap::Parser>::try_parse_from(argv).unwrap();
-    crate::run(&cli.args).unwrap();
+    crate::run(&cli.args).map(|_| ())
 }
 
 #[test]
