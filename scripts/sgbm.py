@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
-"""OpenCV's semi-global block matching (SGBM) on a KITTI-layout set, written in KITTI's result
-layout (`disp_0/NNNNNN_10.png`, uint16 · 256) so `s3m score` scores it next to s3m's own
-predictions. Pixels without a match are filled as KITTI's devkit does (background
-interpolation along the row) unless --keep-holes. Installs opencv-python-headless itself when it is missing.
-Usage: python3 scripts/sgbm.py GT_ROOT/training OUT [--max-disparity 192]"""
+"""OpenCV's semi-global block matching (SGBM) on a KITTI 2015, KITTI 2012 or FlyingThings3D set,
+written in KITTI's result layout (`disp_0/<name>.png`, uint16 · 256) so `s3m score --format F`
+scores it next to s3m's own predictions: <name> is the frame id for KITTI, `{index:06}_10` in
+the reader's sorted order for FlyingThings3D. Pixels without a match are filled as KITTI's devkit
+does (background interpolation along the row) unless --keep-holes. Installs
+opencv-python-headless itself when it is missing.
+Usage: python3 scripts/sgbm.py GT_ROOT OUT [--format kitti2015] [--max-disparity 192]"""
 import argparse
 import importlib
 import pathlib
@@ -24,7 +26,8 @@ cv2 = need("cv2", "opencv-python-headless")
 np = need("numpy", "numpy")
 
 ap = argparse.ArgumentParser()
-ap.add_argument("data", type=pathlib.Path, help="a KITTI 2015 layout folder (image_2/, image_3/)")
+ap.add_argument("data", type=pathlib.Path, help="the set's root, as s3m score --gt takes it")
+ap.add_argument("--format", default="kitti2015", choices=["kitti2015", "kitti2012", "flyingthings3d"])
 ap.add_argument("out", type=pathlib.Path)
 ap.add_argument("--max-disparity", type=int, default=192)
 ap.add_argument("--keep-holes", action="store_true", help="leave pixels without a match at 0")
@@ -64,11 +67,26 @@ sgbm = cv2.StereoSGBM_create(
 )
 out = args.out / "disp_0"
 out.mkdir(parents=True, exist_ok=True)
-lefts = sorted((args.data / "image_2").glob("*_10.png"))
+
+
+def pairs():
+    """(left, right, result name) of every frame, in the s3m readers' order."""
+    if args.format == "flyingthings3d":
+        pass_dir = args.data / "frames_cleanpass"
+        if not pass_dir.is_dir():
+            pass_dir = args.data / "frames_finalpass"
+        # The reader's order: sequence folders sorted, then frames sorted.
+        lefts = sorted(pass_dir.glob("*/*/*/left/*.png"), key=lambda p: (p.parent.parent, p.name))
+        return [(p, p.parent.parent / "right" / p.name, f"{i:06d}_10.png") for i, p in enumerate(lefts)]
+    left_dir, right_dir = ("colored_0", "colored_1") if args.format == "kitti2012" else ("image_2", "image_3")
+    lefts = sorted((args.data / left_dir).glob("*_10.png"))
+    return [(p, args.data / right_dir / p.name, p.name) for p in lefts]
+
+
+lefts = pairs()
 if not lefts:
-    sys.exit(f"error: {args.data / 'image_2'}: no *_10.png left images")
-for left in lefts:
-    right = args.data / "image_3" / left.name
+    sys.exit(f"error: {args.data}: no {args.format} left images")
+for left, right, name in lefts:
     l, r = cv2.imread(str(left)), cv2.imread(str(right))
     if l is None or r is None:
         sys.exit(f"error: cannot read {left if l is None else right}")
@@ -76,5 +94,5 @@ for left in lefts:
     if not args.keep_holes:
         d = fill_background(d)
     png = np.where(d > 0, np.clip(np.round(d * 256.0), 1, 65535), 0).astype(np.uint16)
-    cv2.imwrite(str(out / left.name), png)
+    cv2.imwrite(str(out / name), png)
 print(f"sgbm: {len(lefts)} pairs -> {out}")

@@ -32,6 +32,7 @@ fn scaled_ground_truth_on_the_real_frame() {
         format: Format::Kitti2015,
         max_disparity: 192.0,
         json: true,
+        per_frame: false,
     };
     let s = score(&args).unwrap();
     let m = s.stereo.unwrap();

@@ -86,8 +86,15 @@ fn stereo_only_sets_are_scored_on_disparity_through_eval_and_score_alike() {
             format,
             max_disparity: 192.0,
             json: false,
+            per_frame: true,
         })
         .unwrap();
+        // Frame for frame the same rows, to KITTI's 1/256 px.
+        assert_eq!(scored.per_frame.len(), direct.per_frame.len(), "{format}");
+        for ((a, x), (b, y)) in scored.per_frame.iter().zip(&direct.per_frame) {
+            assert_eq!((a, x.pixels), (b, y.pixels), "{format}");
+            assert!((x.epe - y.epe).abs() < 1.0 / 256.0, "{format} {a}");
+        }
         let through_files = scored.stereo.unwrap();
         eprintln!(
             "{format}: EPE {:.3} px, D1 {:.2} % (eval); {:.3} px, {:.2} % (infer + score)",

@@ -16,7 +16,7 @@ use crate::score::{Accumulators, Scores, label_space, print_scores};
 use clap::Args;
 use s3m_core::classes::Class;
 use s3m_core::exec::Serial;
-use s3m_core::metrics::{MAX_DISPARITY, StereoAccumulator, StereoMetrics};
+use s3m_core::metrics::MAX_DISPARITY;
 use s3m_data::weights::Header;
 use s3m_data::{self as data, Format};
 use std::path::{Path, PathBuf};
@@ -111,45 +111,28 @@ pub fn evaluate(args: &EvalArgs) -> Result<(Scores, SetTiming), CliError> {
     let empty = Accumulators::new(
         task.has_stereo().then_some(args.max_disparity),
         semantic.then_some(classes.len()),
+        args.per_frame,
     )?;
-    // The pooled accumulators, and each frame's own stereo metrics by frame index.
-    type Fold = (Accumulators, Vec<(usize, StereoMetrics)>);
-    let ((total, mut per_frame), timing) = over_set(
+    let (total, timing) = over_set(
         &model,
         set.as_ref(),
         frames,
         (args.jobs, &Serial),
-        || -> Fold { (empty.clone(), Vec::new()) },
-        |(acc, own): &mut Fold, i, sample, pred| {
+        || empty.clone(),
+        |acc: &mut Accumulators, i, sample, pred| {
             let frame = || format!("{}: frame {}", set.root().display(), set.id(i));
             if let (Some(d), Some(gt)) = (&pred.disparity, &sample.gt.disparity) {
-                acc.add_disparity(&frame(), d, gt)?;
-                if args.per_frame {
-                    let mut one = StereoAccumulator::new(args.max_disparity);
-                    one.add_frame(d, &gt.values, &gt.valid)
-                        .map_err(|e| format!("{}: {e}", frame()))?;
-                    own.push((i, one.metrics()));
-                }
+                acc.add_disparity(&frame(), i, d, gt)?;
             }
             if let (Some(ids), Some(gt)) = (&pred.labels, &sample.gt.labels) {
                 acc.add_labels(&frame(), ids, gt)?;
             }
             Ok(())
         },
-        |(a, mut x): Fold, (b, y): Fold| -> Result<Fold, CliError> {
-            x.extend(y);
-            Ok((a.merge(b)?, x))
-        },
+        Accumulators::merge,
     )?;
     // A modality the set has no ground truth for is not scored (as in training validation).
-    let mut scores = total.scores(frames, classes, set.root());
-    per_frame.sort_by_key(|&(i, _)| i);
-    scores.per_frame = per_frame
-        .into_iter()
-        .filter(|(_, m)| m.pixels > 0)
-        .map(|(i, m)| (set.id(i).to_string(), m))
-        .collect();
-    Ok((scores, timing))
+    Ok((total.scores(frames, classes, set.as_ref()), timing))
 }
 
 pub fn run(args: &EvalArgs) -> Result<(), CliError> {

@@ -37,6 +37,10 @@ pub struct ScoreArgs {
     /// Print one JSON object instead of the tables.
     #[arg(long)]
     pub json: bool,
+    /// Also each frame's own EPE, D1 and PEP>3, and their mean over frames (every frame
+    /// weighs the same, however many ground-truth pixels it has).
+    #[arg(long)]
+    pub per_frame: bool,
 }
 
 /// The pooled scores of a set; `None` where the modality was not scored.
@@ -46,8 +50,8 @@ pub struct Scores {
     pub segmentation: Option<(SegmentationMetrics, ConfusionMatrix)>,
     /// Names (and colours) of the matrix's label space.
     pub classes: Vec<Class>,
-    /// Each frame's own stereo metrics, in frame order, where asked for (`s3m eval
-    /// --per-frame`); empty otherwise.
+    /// Each frame's own stereo metrics, in frame order, where asked for (`--per-frame`);
+    /// empty otherwise.
     pub per_frame: Vec<(String, StereoMetrics)>,
 }
 
@@ -91,28 +95,45 @@ pub fn label_space(command: &str, format: Format) -> Result<&'static [Class], Cl
 pub struct Accumulators {
     pub stereo: Option<StereoAccumulator>,
     pub seg: Option<ConfusionMatrix>,
+    /// Each frame's own stereo metrics by frame index, where kept, and their disparity limit.
+    frames: Option<(f32, Vec<(usize, StereoMetrics)>)>,
 }
 
 impl Accumulators {
-    /// Empty accumulators: stereo below `max_disparity` where given, a confusion matrix of
-    /// `classes` classes where given.
-    pub fn new(max_disparity: Option<f32>, classes: Option<usize>) -> Result<Self, CliError> {
+    /// Empty accumulators: stereo below `max_disparity` where given (and each frame's own too
+    /// where `per_frame`), a confusion matrix of `classes` classes where given.
+    pub fn new(
+        max_disparity: Option<f32>,
+        classes: Option<usize>,
+        per_frame: bool,
+    ) -> Result<Self, CliError> {
         Ok(Accumulators {
             stereo: max_disparity.map(StereoAccumulator::new),
             seg: classes.map(ConfusionMatrix::new).transpose()?,
+            frames: max_disparity
+                .filter(|_| per_frame)
+                .map(|max| (max, Vec::new())),
         })
     }
 
-    /// Adds a frame's disparity `pred` against `gt`, where stereo is scored; `what` (the file
-    /// or frame) names an error.
+    /// Adds frame `i`'s disparity `pred` against `gt`, where stereo is scored; `what` (the
+    /// file or frame) names an error.
     pub fn add_disparity(
         &mut self,
         what: &dyn Display,
+        i: usize,
         pred: &[f32],
         gt: &Disparity,
     ) -> Result<(), CliError> {
+        let frames = self.frames.as_mut();
         add_to(self.stereo.as_mut(), what, |a| {
-            Ok(a.add_frame(pred, &gt.values, &gt.valid)?)
+            a.add_frame(pred, &gt.values, &gt.valid)?;
+            if let Some((max, frames)) = frames {
+                let mut own = StereoAccumulator::new(*max);
+                own.add_frame(pred, &gt.values, &gt.valid)?;
+                frames.push((i, own.metrics()));
+            }
+            Ok(())
         })
     }
 
@@ -135,15 +156,26 @@ impl Accumulators {
         if let (Some(x), Some(y)) = (self.seg.as_mut(), other.seg.as_ref()) {
             x.merge(y)?;
         }
+        if let (Some((_, x)), Some((_, y))) = (self.frames.as_mut(), other.frames) {
+            x.extend(y);
+        }
         Ok(self)
     }
 
-    /// The scores of `frames` frames of the set at `root`, the matrix's classes named by
+    /// The scores of the first `frames` frames of `set`, the matrix's classes named by
     /// `classes`. A modality that counted no ground-truth pixel (no usable disparity below the
     /// limit, every label `ignore`) is left out with a warning: its metrics were never
-    /// computed, and a 0.0 would read as a perfect or a failed matcher.
-    pub fn scores(self, frames: usize, classes: Vec<Class>, root: &Path) -> Scores {
-        let root = root.display();
+    /// computed, and a 0.0 would read as a perfect or a failed matcher; so is a frame without
+    /// one from the per-frame rows.
+    pub fn scores(self, frames: usize, classes: Vec<Class>, set: &dyn StereoDataset) -> Scores {
+        let root = set.root().display();
+        let mut per_frame = self.frames.map(|(_, f)| f).unwrap_or_default();
+        per_frame.sort_by_key(|&(i, _)| i);
+        let per_frame = per_frame
+            .into_iter()
+            .filter(|(_, m)| m.pixels > 0)
+            .map(|(i, m)| (set.id(i).to_string(), m))
+            .collect();
         let stereo = self.stereo.map(|a| a.metrics());
         if stereo.as_ref().is_some_and(|m| m.pixels == 0) {
             eprintln!("warning: {root}: no ground-truth disparity counted: stereo not scored");
@@ -156,7 +188,7 @@ impl Accumulators {
             stereo: stereo.filter(|m| m.pixels > 0),
             segmentation: self.seg.filter(|m| m.total() > 0).map(|m| (m.metrics(), m)),
             classes,
-            per_frame: Vec::new(),
+            per_frame,
         }
     }
 }
@@ -216,6 +248,7 @@ pub fn score(args: &ScoreArgs) -> Result<Scores, CliError> {
     let empty = Accumulators::new(
         score_disp.then_some(args.max_disparity),
         score_sem.then_some(classes.len()),
+        args.per_frame,
     )?;
     let total = fold_frames(
         set.len(),
@@ -224,7 +257,7 @@ pub fn score(args: &ScoreArgs) -> Result<Scores, CliError> {
         |(), part, i| score_frame(args, set.as_ref(), i, &disp_dir, &sem_dir, part),
         Accumulators::merge,
     )?;
-    let scores = total.scores(set.len(), classes.to_vec(), set.root());
+    let scores = total.scores(set.len(), classes.to_vec(), set.as_ref());
     if scores.stereo.is_none() && scores.segmentation.is_none() {
         return Err(format!(
             "{}: no ground truth for the predictions in {}: nothing scored",
@@ -254,7 +287,7 @@ fn score_frame(
             (pred.width, pred.height),
             (gt_disp.width, gt_disp.height),
         )?;
-        part.add_disparity(&path.display(), &pred.values, gt_disp)?;
+        part.add_disparity(&path.display(), i, &pred.values, gt_disp)?;
     }
     if let (Some(_), Some(gt_labels)) = (&part.seg, &gt.labels) {
         let path = sem_dir.join(format!("{name}.png"));
