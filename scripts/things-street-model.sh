@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# The candidate for the next bundled model (issue 18): `edge`, joint, trained only on s3m's
+# scenes, the way stereo networks that transfer to real cameras are trained. Stage 1: "things"
+# scenes (`s3m synth --kind things`: random solids, rich textures, disparities to 240 px) at the
+# KITTI rig's native 1242x375, for matching; their pixels are unlabeled, so the segmentation
+# head learns nothing there. Stage 2: street scenes at 1242x375 from the stage-1 weights, every
+# class. Both through a real rig's faults (`--camera-effects`), cropped at CROP, with the
+# trainer's scale augmentation: the whole disparity range of a KITTI-class rig at its native
+# resolution. Then f32, f16 and int8 (calibrated on street frames) into OUT, and
+# `s3m eval --per-frame` on the shared real frames next to OpenCV SGBM (scripts/sgbm.py).
+#
+# Resumable: rerun it after an interruption and it continues where it stopped (data already
+# rendered is kept, a run continues from its last checkpoint).
+# Env: DEVICE (any s3m-train --device; default tch-cpu, the fastest trainer on a CPU:
+# scripts/trainer-device.sh), OUT (out/things-street), THINGS_STEPS (6000), STREET_STEPS (4000),
+# CROP (192x448: on tch-cpu 1.41 s a step against 0.94 at 128x320, for 2.1 times the pixels and
+# the context that disparities to 240 px need), THREADS (2), CARGO_TARGET_DIR (target).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+OUT=${OUT:-out/things-street}
+THINGS_STEPS=${THINGS_STEPS:-6000}
+STREET_STEPS=${STREET_STEPS:-4000}
+CROP=${CROP:-192x448}
+THREADS=${THREADS:-2}
+DEVICE=${DEVICE:-tch-cpu}
+SIZE=1242x375
+bin=${CARGO_TARGET_DIR:-target}/release
+. scripts/trainer-device.sh
+cargo build -q --release -p s3m -p s3m-trainer "${TRAINER_FEATURES[@]}"
+synth() { # folder, then s3m synth's arguments; a set is complete once it has .complete
+  local dir=$1
+  shift
+  [ -f "$dir/.complete" ] || { $bin/s3m synth --out "$dir" "$@" && touch "$dir/.complete"; }
+}
+stage() { # run folder, steps, data, extra arguments
+  local run=$1 steps=$2 data=$3
+  shift 3
+  if [ -f "$run/latest" ]; then
+    RAYON_NUM_THREADS=$THREADS $bin/s3m-train train "${DEVICE_ARGS[@]}" --resume "$run"
+  else
+    RAYON_NUM_THREADS=$THREADS $bin/s3m-train train "${DEVICE_ARGS[@]}" --preset edge --task joint \
+      --data "$data/training" --format kitti2015 --steps "$steps" --crop "$CROP" --lr 2e-4 \
+      --out "$run" --val-fraction 0.02 --val-every 1000 --val-frames 10 --checkpoint-every 100 "$@"
+  fi
+}
+# Each stage's data is rendered when the stage starts.
+synth "$OUT/things" --kind things --frames 2000 --seed 1 --size $SIZE --camera-effects
+stage "$OUT/things-run" "$THINGS_STEPS" "$OUT/things"
+synth "$OUT/streets" --frames 1000 --seed 1 --size $SIZE --variation all --camera-effects
+stage "$OUT/street-run" "$STREET_STEPS" "$OUT/streets" --alpha 0.1 --init "$OUT/things-run"
+run="$OUT/street-run"
+$bin/s3m-train export --checkpoint "$run" --precision f32 --out "$OUT/edge-f32.safetensors"
+$bin/s3m-train export --checkpoint "$run" --precision f16 --out "$OUT/edge-f16.safetensors"
+$bin/s3m-train export --checkpoint "$run" --precision int8 --calib "$OUT/streets/training" \
+  --calib-frames 32 --out "$OUT/edge-int8.safetensors"
+# Held out: other seeds, at native and at half resolution, without camera effects.
+synth "$OUT/test-1242" --frames 40 --seed 1000 --size $SIZE --variation all
+synth "$OUT/test-640" --frames 40 --seed 1000 --size 640x192 --variation all
+for t in test-1242 test-640; do
+  $bin/s3m eval --model "$OUT/edge-int8.safetensors" --data "$OUT/$t/training" --jobs 2 | tee "$OUT/$t.int8.txt"
+done
+bash scripts/real-frames.sh "$OUT/edge-int8.safetensors" "$OUT/real"
