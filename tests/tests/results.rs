@@ -14,7 +14,7 @@ use std::path::Path;
 
 /// OpenCV SGBM on these 40 frames (`scripts/sgbm.py` + `s3m score`, docs/results.md): EPE px,
 /// PEP>3 %.
-const SGBM: (f64, f64) = (2.903, 26.18);
+const SGBM: (f64, f64) = (2.542, 23.22);
 
 fn held_out_scenes(out: &Path) {
     s3m_synth::run(&SynthArgs {

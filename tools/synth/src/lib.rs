@@ -1,14 +1,17 @@
-//! `s3m synth`: procedural street scenes of real 3-D geometry, rendered from a calibrated,
-//! rectified stereo rig with exact depth, disparity, occlusion and class ground truth, and
-//! written in the vKITTI2 or KITTI 2015 layout.
+//! `s3m synth`: procedural scenes of real 3-D geometry, rendered from a calibrated, rectified
+//! stereo rig with exact depth, disparity, occlusion and class ground truth, and written in the
+//! vKITTI2, KITTI 2015 or FlyingThings3D layout.
 //!
-//! A frame is an independent random scene drawn from (seed, frame index) (`scene`,
-//! `roadside`, `objects`): a road with lane markings, sidewalks or terrain, buildings,
-//! vehicles, poles, signs, traffic lights, trees, vegetation, guard rails, small objects and
-//! sky, all 14 vKITTI2 classes. Visibility is a z-buffer per camera (`render`), shaded once per
-//! pixel (`shade`); textures live in world space (`texture`) and light is view-independent
-//! (`light`), so both views agree on every surface point. `--camera-effects` then puts the
-//! pictures through a real rig's faults (`camera`), drawn per view where two cameras differ.
+//! A frame is an independent random scene drawn from (seed, frame index). Street scenes
+//! (`scene`, `roadside`, `objects`): a road with lane markings on a grade and a bend of its own
+//! (`ground`), sidewalks or terrain, buildings, vehicles, poles, signs, traffic lights, trees,
+//! vegetation, guard rails, small objects and sky, all 14 vKITTI2 classes. Things scenes
+//! (`things`): random solids at random poses before a textured backdrop, for learning to match.
+//! Visibility is a z-buffer per camera (`render`), shaded once per pixel (`shade`) with cast
+//! shadows (`shadow`); textures live in world space (`texture`) and diffuse light is
+//! view-independent (`light`), so both views agree on every matte surface point; glossy ones
+//! carry a highlight that moves with the view. `--camera-effects` then puts the pictures
+//! through a real rig's faults (`camera`), drawn per view where two cameras differ.
 
 mod builder;
 mod camera;
@@ -27,6 +30,7 @@ mod rig;
 mod roadside;
 mod scene;
 mod shade;
+mod shadow;
 mod texture;
 mod things;
 mod vec3;

@@ -28,13 +28,15 @@ pub fn trace(scene: &Scene, rig: &Rig, cam: usize) -> Hits {
     let (w, h) = (rig.width as usize, rig.height as usize);
     let mut depth = vec![f64::INFINITY; w * h];
     let mut id = vec![SKY; w * h];
-    for v in (0..h).filter(|_| scene.ground.is_some()) {
-        let below = v as f64 - rig.cy;
-        if below > 0.0 {
-            let z = rig.camera_height * rig.fy / below;
-            if z <= GROUND_FAR {
-                depth[v * w..(v + 1) * w].fill(z);
-                id[v * w..(v + 1) * w].fill(GROUND);
+    if let Some(ground) = &scene.ground {
+        // The plane contains the image rows' horizontal lines: one depth per row.
+        for v in 0..h {
+            match ground.shape.depth((v as f64 - rig.cy) / rig.fy) {
+                Some(z) if z <= GROUND_FAR => {
+                    depth[v * w..(v + 1) * w].fill(z);
+                    id[v * w..(v + 1) * w].fill(GROUND);
+                }
+                _ => {}
             }
         }
     }
@@ -104,32 +106,6 @@ fn screen_box(rig: &Rig, o: Vec3, lo: Vec3, hi: Vec3) -> Option<(usize, usize, u
     (u0 <= u1 && v0 <= v1).then_some((u0 as usize, u1 as usize, v0 as usize, v1 as usize))
 }
 
-/// Whether a solid stands between surface point `p` (outward normal `n`) and the sun (unit
-/// `sun`): the shadow ray leaves a tenth of a millimetre off the surface, and `casters` are
-/// the solids' boxes (`scene.prims` order), which most rays miss.
-pub fn shadowed(scene: &Scene, casters: &[(Vec3, Vec3)], p: Vec3, n: Vec3, sun: Vec3) -> bool {
-    let o = p + n * 1e-4;
-    let inv = v3(1.0 / sun.x, 1.0 / sun.y, 1.0 / sun.z);
-    scene.prims.iter().zip(casters).any(|(prim, &(lo, hi))| {
-        box_ahead(o, inv, lo, hi) && prim.shape.hit_beyond(o, sun, 0.0).is_some()
-    })
-}
-
-/// Whether the ray from `o` with reciprocal direction `inv` passes through the box ahead.
-fn box_ahead(o: Vec3, inv: Vec3, lo: Vec3, hi: Vec3) -> bool {
-    let (mut near, mut far) = (0.0f64, f64::INFINITY);
-    for (o, r, lo, hi) in [
-        (o.x, inv.x, lo.x, hi.x),
-        (o.y, inv.y, lo.y, hi.y),
-        (o.z, inv.z, lo.z, hi.z),
-    ] {
-        let (t0, t1) = ((lo - o) * r, (hi - o) * r);
-        near = near.max(t0.min(t1));
-        far = far.min(t0.max(t1));
-    }
-    near <= far
-}
-
 /// Ray direction of pixel `k`.
 pub fn ray_of(rig: &Rig, k: usize) -> Vec3 {
     let w = rig.width as usize;
@@ -141,7 +117,7 @@ pub fn kinds(scene: &Scene, rig: &Rig, hits: &Hits) -> Vec<Kind> {
     let o = rig.origin(hits.cam);
     (0..hits.id.len())
         .map(|k| match (hits.id[k], &scene.ground) {
-            (GROUND, Some(g)) => g.kind(o.x + hits.depth[k] * ray_of(rig, k).x),
+            (GROUND, Some(g)) => g.kind(g.shape.across(o + ray_of(rig, k) * hits.depth[k])),
             // `trace` gives no pixel to a missing ground.
             (SKY | GROUND, _) => Kind::Sky,
             (i, _) => scene.prims[i as usize - 1].material.kind,

@@ -5,7 +5,7 @@
 //! builder turns them into camera coordinates (y down, road at y = camera height).
 
 use super::builder::Builder;
-use super::ground::{Ground, Marking};
+use super::ground::{Ground, Marking, RoadShape};
 use super::kind::Kind;
 use super::light::Light;
 use super::objects;
@@ -63,12 +63,14 @@ struct Lane {
 impl Scene {
     /// The scene of frame `index` under `seed`.
     pub fn generate(rig: &Rig, seed: u64, index: u32) -> Scene {
-        let mut b = Builder::new(Rng::new(seed, index), rig.camera_height);
+        let mut rng = Rng::new(seed, index);
+        let shape = road_shape(&mut rng, rig.camera_height);
+        let mut b = Builder::new(rng, shape);
         let sun_azimuth = b.rng.range(-PI, PI);
         let sky_seed = b.rng.seed32();
         let urban = [b.rng.chance(0.55), b.rng.chance(0.55)];
         let parking = [urban[0] && b.rng.chance(0.5), urban[1] && b.rng.chance(0.5)];
-        let (lanes, ground) = road(&mut b, rig.baseline, parking);
+        let (lanes, ground) = road(&mut b, rig.baseline, parking, shape);
         for lane in &lanes {
             traffic(&mut b, lane);
         }
@@ -97,13 +99,41 @@ impl Scene {
             sun_azimuth,
             sky_seed,
             light: None,
-            shadows: false,
+            shadows: true,
         }
     }
 }
 
+/// The road under the rig: cameras within ±10 % of `height` above it (a rig's load and
+/// suspension), level or on a grade of up to ±6 %, straight or on a curve of 250 m to 2 km
+/// radius either way.
+fn road_shape(rng: &mut Rng, height: f64) -> RoadShape {
+    let height = height * rng.range(0.9, 1.1);
+    let grade = if rng.chance(0.4) {
+        0.0
+    } else {
+        rng.range(-0.06, 0.06)
+    };
+    let bend = if rng.chance(0.4) {
+        0.0
+    } else {
+        let radius = rng.range(250.0, 2000.0);
+        (if rng.chance(0.5) { 0.5 } else { -0.5 }) / radius
+    };
+    RoadShape {
+        height,
+        grade,
+        bend,
+    }
+}
+
 /// Lanes, markings and surfaces of the road, with the rig's centre in one of its own lanes.
-fn road(b: &mut Builder, baseline: f64, parking: [bool; 2]) -> (Vec<Lane>, Ground) {
+fn road(
+    b: &mut Builder,
+    baseline: f64,
+    parking: [bool; 2],
+    shape: RoadShape,
+) -> (Vec<Lane>, Ground) {
     let n = b.rng.int(2, 4) as usize;
     let width = b.rng.range(3.0, 3.75);
     let towards = n / 2;
@@ -174,6 +204,7 @@ fn road(b: &mut Builder, baseline: f64, parking: [bool; 2]) -> (Vec<Lane>, Groun
     let terrain = b.material(Kind::Terrain, terrain_color, Pattern::Foliage { shade });
     let pad = |side: bool| if side { 2.3 } else { 0.0 };
     let ground = Ground {
+        shape,
         road: (left - pad(parking[0]), right + pad(parking[1])),
         markings,
         asphalt,

@@ -5,9 +5,10 @@
 //! streams it straight into the shading instead.
 
 use super::light::{Light, cloud_noise};
-use super::render::{self, GROUND, Hits, SKY, ray_of};
+use super::render::{GROUND, Hits, SKY, ray_of};
 use super::rig::Rig;
 use super::scene::Scene;
+use super::shadow::Casters;
 use super::texture::{Rgb, Sample, albedo};
 use super::vec3::{Vec3, v3};
 use image::{Rgb as Pixel, RgbImage};
@@ -41,12 +42,16 @@ pub fn surfaces<'a>(
         let p = o + d * t;
         match (hits.id[k], &scene.ground) {
             (GROUND, Some(g)) => {
-                let n = v3(0.0, -1.0, 0.0);
-                let s = sample(rig, p, n, d, t);
+                let n = g.shape.normal();
+                let x = g.shape.across(p);
+                let s = Sample {
+                    a: x as f32,
+                    ..sample(rig, scene, p, n, d, t)
+                };
                 Surface::Solid {
-                    albedo: g.albedo(p.x, &s),
-                    normal: [0.0, -1.0, 0.0],
-                    puddle: if wet { g.puddle(p.x, &s) } else { None },
+                    albedo: g.albedo(x, &s),
+                    normal: [n.x as f32, n.y as f32, n.z as f32],
+                    puddle: if wet { g.puddle(x, &s) } else { None },
                     emissive: false,
                     gloss: 0.0,
                 }
@@ -59,7 +64,7 @@ pub fn surfaces<'a>(
                 let prim = &scene.prims[i as usize - 1];
                 let n = prim.shape.normal(p);
                 Surface::Solid {
-                    albedo: albedo(&prim.material, &sample(rig, p, n, d, t)),
+                    albedo: albedo(&prim.material, &sample(rig, scene, p, n, d, t)),
                     normal: [n.x as f32, n.y as f32, n.z as f32],
                     puddle: None,
                     emissive: prim.material.emissive,
@@ -83,11 +88,7 @@ pub fn shade(
     let mut img = RgbImage::new(rig.width, rig.height);
     let o = rig.origin(hits.cam);
     let sun = light.sun();
-    let casters = if scene.shadows {
-        scene.prims.iter().map(|p| p.shape.bounds()).collect()
-    } else {
-        Vec::new()
-    };
+    let casters = scene.shadows.then(|| Casters::new(&scene.prims, sun));
     for (k, (px, surface)) in img.pixels_mut().zip(surfaces).enumerate() {
         let rgb = match surface {
             Surface::Sky { cloud } => light.sky(ray_of(rig, k), cloud),
@@ -107,8 +108,9 @@ pub fn shade(
                 let n = v3(normal[0].into(), normal[1].into(), normal[2].into());
                 let facing = n.dot(sun) > 0.0;
                 let sunlit = facing
-                    && (casters.is_empty()
-                        || !render::shadowed(scene, &casters, o + d * hits.depth[k], n, sun));
+                    && !casters
+                        .as_ref()
+                        .is_some_and(|c| c.shadowed(o + d * hits.depth[k], n));
                 let c = light.surface(albedo, normal, puddle, sunlit);
                 if sunlit && gloss > 0.0 {
                     let view = d.normalized();
@@ -128,14 +130,17 @@ pub fn shade(
 /// Texture coordinates of surface point `p` (normal `n`, seen along `d` at depth `t`) and the
 /// pixel's footprint along them: the extent of the parallelogram that a one-pixel step in u and
 /// in v sweeps on the tangent plane. Coordinates are picked by the normal's main axis, so they
-/// are a property of the point, not of the view; b runs upwards on walls.
-fn sample(rig: &Rig, p: Vec3, n: Vec3, d: Vec3, t: f64) -> Sample {
+/// are a property of the point, not of the view; b runs upwards on walls, from the ground.
+fn sample(rig: &Rig, scene: &Scene, p: Vec3, n: Vec3, d: Vec3, t: f64) -> Sample {
     let nd = n.dot(d).min(-1e-6);
     let du = v3(t / rig.fx, 0.0, 0.0) - d * (t * n.x / rig.fx / nd);
     let dv = v3(0.0, t / rig.fy, 0.0) - d * (t * n.y / rig.fy / nd);
     let extent = |f: fn(Vec3) -> f64| (f(du).abs() + f(dv).abs()) as f32;
     let (ex, ey, ez) = (extent(|v| v.x), extent(|v| v.y), extent(|v| v.z));
-    let up = (rig.camera_height - p.y) as f32;
+    let up = match &scene.ground {
+        Some(g) => g.shape.up(p),
+        None => rig.camera_height - p.y,
+    } as f32;
     let (ax, ay, az) = (n.x.abs(), n.y.abs(), n.z.abs());
     if ay >= ax && ay >= az {
         Sample {

@@ -24,7 +24,8 @@ pub enum Pattern {
         joint: f32,
         mortar: Rgb,
     },
-    /// A grid of windows (repetitive) over a plastered wall; `size` within `period`.
+    /// A grid of windows (repetitive) over a plastered wall; `size` within `period`; a door
+    /// from the ground in about a third of the columns.
     Windows {
         period: [f32; 2],
         size: [f32; 2],
@@ -135,7 +136,13 @@ pub fn albedo(m: &Material, s: &Sample) -> Rgb {
             let col = floor(s.a / period[0] + 0.5) as i32;
             let row = floor(b / period[1] + 0.5) as i32;
             let lit = 0.6 + 0.8 * lattice(m.seed, col, row) * fade(s.footprint() / period[0]);
-            mix(wall, scaled(glass, lit), cover)
+            let facade = mix(wall, scaled(glass, lit), cover);
+            if lattice(m.seed ^ 5, col, 0) >= 0.35 {
+                return facade;
+            }
+            let across = band(s.a - col as f32 * period[0], -0.5, 0.5, s.fa);
+            let door = across * band(s.b, 0.0, 2.2, s.fb);
+            mix(facade, scaled(glass, 0.45), door)
         }
         Pattern::Foliage { shade } => {
             let n = fbm(m.seed, s, [1.5; 2], 3);

@@ -107,6 +107,11 @@ impl Rotation {
         ])
     }
 
+    /// The rotation taking the local axes to `axes` (orthonormal, right-handed).
+    pub fn from_axes(axes: [Vec3; 3]) -> Rotation {
+        Rotation(axes)
+    }
+
     /// Local to world.
     pub fn apply(&self, v: Vec3) -> Vec3 {
         self.0[0] * v.x + self.0[1] * v.y + self.0[2] * v.z

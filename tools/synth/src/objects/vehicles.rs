@@ -23,7 +23,7 @@ const PAINTS: [Rgb; 9] = [
 pub fn vehicle(b: &mut Builder, kind: Kind, x: f64, z: f64, oncoming: bool) -> f64 {
     let paint = b.rng.pick(&PAINTS);
     let paint = b.tone(paint, 0.1);
-    let body = b.material(
+    let mut body = b.material(
         kind,
         paint,
         Pattern::Grain {
@@ -31,8 +31,10 @@ pub fn vehicle(b: &mut Builder, kind: Kind, x: f64, z: f64, oncoming: bool) -> f
             amount: 0.06,
         },
     );
+    // Lacquer and glass reflect the sun: highlights that differ between the views.
+    body.gloss = b.rng.range(0.3, 0.8) as f32;
     // Nearly texture-less: a faint smudge at most.
-    let glass = b.material(
+    let mut glass = b.material(
         kind,
         GLASS,
         Pattern::Grain {
@@ -40,6 +42,7 @@ pub fn vehicle(b: &mut Builder, kind: Kind, x: f64, z: f64, oncoming: bool) -> f
             amount: 0.5,
         },
     );
+    glass.gloss = 0.9;
     let (length, width, top, wheel) = match kind {
         Kind::Car => (
             b.rng.range(3.8, 4.8),

@@ -100,6 +100,19 @@ fn frames_are_deterministic_and_vary_with_seed_and_index() {
 #[test]
 fn road_depth_and_disparity_are_exact() {
     let rig = Rig::default();
+    let shapes: Vec<_> = (0..8)
+        .map(|i| Scene::generate(&rig, 0, i).ground.expect("a street").shape)
+        .collect();
+    assert!(shapes.iter().any(|s| s.grade != 0.0) && shapes.iter().any(|s| s.bend != 0.0));
+    assert!(shapes.iter().any(|s| s.grade == 0.0 && s.bend == 0.0));
+    assert!(
+        shapes
+            .iter()
+            .all(|s| (s.height / rig.camera_height - 1.0).abs() <= 0.1)
+    );
+    // Frame 0 lies on a grade: its road follows the tilted plane.
+    let shape = shapes[0];
+    assert_ne!(shape.grade, 0.0);
     let f = render_frame(&rig, 0, 0, Variation::Clone);
     let w = rig.width as usize;
     let mut road = 0;
@@ -112,7 +125,7 @@ fn road_depth_and_disparity_are_exact() {
         for (k, kind) in f.cityscapes_label_ids(cam).into_iter().enumerate() {
             if kind == Kind::Road.cityscapes_id() {
                 let v = (k / w) as f64;
-                let want = rig.camera_height * rig.fy / (v - rig.cy);
+                let want = shape.depth((v - rig.cy) / rig.fy).unwrap();
                 assert!(
                     (depth[k] as f64 - want).abs() < 1e-3,
                     "cam {cam} pixel {k}: {} vs {want}",
@@ -123,7 +136,7 @@ fn road_depth_and_disparity_are_exact() {
         }
     }
     assert!(
-        road > 100_000,
+        road > 50_000,
         "the road fills the lower image ({road} pixels)"
     );
     let fb = (rig.fx * rig.baseline) as f32;

@@ -7,9 +7,9 @@ use crate::kind::Kind;
 use crate::light::Light;
 use crate::primitives::Shape;
 use crate::random::Rng;
-use crate::render;
 use crate::rig::Rig;
-use crate::scene::{Prim, Scene};
+use crate::scene::Prim;
+use crate::shadow::Casters;
 use crate::texture::{Material, Pattern};
 use crate::things::ThingsConfig;
 use crate::vec3::v3;
@@ -95,16 +95,13 @@ fn a_solid_between_a_point_and_the_sun_shadows_it() {
             m,
         )
     };
-    let mut scene = Scene::things(&Rig::default(), &ThingsConfig::default(), 0, 0);
     for (prims, shadowed) in [
         (vec![blocker(p + sun * 2.0)], true),
         (vec![blocker(p - sun * 2.0)], false),
         (vec![blocker(p + sun * 2.0 + v3(0.5, 0.0, 0.0))], false),
         (vec![], false),
     ] {
-        let boxes: Vec<_> = prims.iter().map(|q| q.shape.bounds()).collect();
-        scene.prims = prims;
-        assert_eq!(render::shadowed(&scene, &boxes, p, n, sun), shadowed);
+        assert_eq!(Casters::new(&prims, sun).shadowed(p, n), shadowed);
     }
 }
 
