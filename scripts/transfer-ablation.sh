@@ -1,0 +1,69 @@
+#!/usr/bin/env bash
+# What each ingredient of scripts/things-street-model.sh buys on real cameras (issue 18): the
+# same `edge` joint network trained four ways on the same budget of steps, short runs:
+#   street            street scenes only (STEPS steps)
+#   street-fx         the same scenes through the camera effects
+#   things-street     things (STEPS/2), then street scenes (STEPS/2) from those weights
+#   things-street-fx  both through the camera effects (the recipe's ingredients)
+# Each run is exported as f32 and scored by scripts/real-frames.sh on the four shared real frames
+# (per frame and their mean, next to SGBM), and by `s3m eval` on held-out street scenes at
+# 1242x375 and 640x192. Scenes at 1242x375, 500 frames a set; one variant at a time on both
+# cores. Resumable: rerun it and finished parts are skipped, a run continues from its last
+# checkpoint. Env: STEPS (1200), CROP (128x320), DEVICE (tch-cpu), OUT (out/transfer-ablation),
+# THREADS (2), CARGO_TARGET_DIR (target). OUT/report.md collects the tables.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+OUT=${OUT:-out/transfer-ablation}
+STEPS=${STEPS:-1200}
+CROP=${CROP:-128x320}
+THREADS=${THREADS:-2}
+DEVICE=${DEVICE:-tch-cpu}
+SIZE=1242x375
+bin=${CARGO_TARGET_DIR:-target}/release
+. scripts/trainer-device.sh
+cargo build -q --release -p s3m -p s3m-trainer "${TRAINER_FEATURES[@]}"
+synth() { # folder, then s3m synth's arguments; a set is complete once it has .complete
+  local dir=$1
+  shift
+  [ -f "$dir/.complete" ] || { $bin/s3m synth --out "$dir" "$@" && touch "$dir/.complete"; }
+}
+for fx in "" -fx; do
+  effects=${fx:+--camera-effects}
+  synth "$OUT/data/things$fx" --kind things --frames 500 --seed 1 --size $SIZE $effects
+  synth "$OUT/data/street$fx" --frames 500 --seed 1 --size $SIZE --variation all $effects
+done
+synth "$OUT/data/test-1242" --frames 40 --seed 1000 --size $SIZE --variation all
+synth "$OUT/data/test-640" --frames 40 --seed 1000 --size 640x192 --variation all
+train() { # run folder, steps, data folder, extra arguments
+  local run=$1 steps=$2 data=$3
+  shift 3
+  if [ -f "$run/latest" ]; then
+    RAYON_NUM_THREADS=$THREADS $bin/s3m-train train "${DEVICE_ARGS[@]}" --resume "$run"
+  else
+    RAYON_NUM_THREADS=$THREADS $bin/s3m-train train "${DEVICE_ARGS[@]}" --preset edge --task joint \
+      --data "$data/training" --format kitti2015 --steps "$steps" --crop "$CROP" --lr 2e-4 \
+      --out "$run" --val-every 0 --checkpoint-every 100 "$@"
+  fi
+}
+report="$OUT/report.md"
+echo "# Transfer ablation: $STEPS steps each, $CROP crops, $DEVICE" >"$report"
+for v in street street-fx things-street things-street-fx; do
+  fx=${v#*street}
+  runs="$OUT/runs/$v"
+  mkdir -p "$runs"
+  if [[ $v == things-* ]]; then
+    train "$runs/things" $((STEPS / 2)) "$OUT/data/things$fx"
+    train "$runs/street" $((STEPS - STEPS / 2)) "$OUT/data/street$fx" --init "$runs/things"
+  else
+    train "$runs/street" "$STEPS" "$OUT/data/street$fx"
+  fi
+  model="$runs/edge-f32.safetensors"
+  [ -f "$model" ] || $bin/s3m-train export --checkpoint "$runs/street" --precision f32 --out "$model"
+  [ -f "$runs/real/real-frames.md" ] || bash scripts/real-frames.sh "$model" "$runs/real" >/dev/null
+  { echo; echo "## $v"; echo; cat "$runs/real/real-frames.md"; } >>"$report"
+  for t in test-1242 test-640; do
+    [ -f "$runs/$t.txt" ] || $bin/s3m eval --model "$model" --data "$OUT/data/$t/training" --jobs 2 >"$runs/$t.txt"
+    echo "$t: $(grep -E '^  (EPE|PEP>3|mIoU) ' "$runs/$t.txt" | tr -s ' ' | tr '\n' ';')" >>"$report"
+  done
+done
+cat "$report"
