@@ -27,27 +27,12 @@ SIZE=1242x375
 bin=${CARGO_TARGET_DIR:-target}/release
 . scripts/trainer-device.sh
 cargo build -q --release -p s3m -p s3m-trainer "${TRAINER_FEATURES[@]}"
-synth() { # folder, then s3m synth's arguments; a set is complete once it has .complete
-  local dir=$1
-  shift
-  [ -f "$dir/.complete" ] || { $bin/s3m synth --out "$dir" "$@" && touch "$dir/.complete"; }
-}
-stage() { # run folder, steps, data, extra arguments
-  local run=$1 steps=$2 data=$3
-  shift 3
-  if [ -f "$run/latest" ]; then
-    RAYON_NUM_THREADS=$THREADS $bin/s3m-train train "${DEVICE_ARGS[@]}" --resume "$run"
-  else
-    RAYON_NUM_THREADS=$THREADS $bin/s3m-train train "${DEVICE_ARGS[@]}" --preset edge --task joint \
-      --data "$data/training" --format kitti2015 --steps "$steps" --crop "$CROP" --lr 2e-4 \
-      --out "$run" --val-fraction 0.02 --val-every 1000 --val-frames 10 --checkpoint-every 100 "$@"
-  fi
-}
+. scripts/recipe-lib.sh
 # Each stage's data is rendered when the stage starts.
 synth "$OUT/things" --kind things --frames 2000 --seed 1 --size $SIZE --camera-effects
-stage "$OUT/things-run" "$THINGS_STEPS" "$OUT/things"
+train "$OUT/things-run" "$THINGS_STEPS" "$OUT/things" --val-fraction 0.02 --val-every 1000 --val-frames 10
 synth "$OUT/streets" --frames 1000 --seed 1 --size $SIZE --variation all --camera-effects
-stage "$OUT/street-run" "$STREET_STEPS" "$OUT/streets" --alpha 0.1 --init "$OUT/things-run"
+train "$OUT/street-run" "$STREET_STEPS" "$OUT/streets" --alpha 0.1 --init "$OUT/things-run" --val-fraction 0.02 --val-every 1000 --val-frames 10
 run="$OUT/street-run"
 $bin/s3m-train export --checkpoint "$run" --precision f32 --out "$OUT/edge-f32.safetensors"
 $bin/s3m-train export --checkpoint "$run" --precision f16 --out "$OUT/edge-f16.safetensors"

@@ -22,11 +22,7 @@ SIZE=1242x375
 bin=${CARGO_TARGET_DIR:-target}/release
 . scripts/trainer-device.sh
 cargo build -q --release -p s3m -p s3m-trainer "${TRAINER_FEATURES[@]}"
-synth() { # folder, then s3m synth's arguments; a set is complete once it has .complete
-  local dir=$1
-  shift
-  [ -f "$dir/.complete" ] || { $bin/s3m synth --out "$dir" "$@" && touch "$dir/.complete"; }
-}
+. scripts/recipe-lib.sh
 for fx in "" -fx; do
   effects=${fx:+--camera-effects}
   synth "$OUT/data/things$fx" --kind things --frames 500 --seed 1 --size $SIZE $effects
@@ -34,17 +30,6 @@ for fx in "" -fx; do
 done
 synth "$OUT/data/test-1242" --frames 40 --seed 1000 --size $SIZE --variation all
 synth "$OUT/data/test-640" --frames 40 --seed 1000 --size 640x192 --variation all
-train() { # run folder, steps, data folder, extra arguments
-  local run=$1 steps=$2 data=$3
-  shift 3
-  if [ -f "$run/latest" ]; then
-    RAYON_NUM_THREADS=$THREADS $bin/s3m-train train "${DEVICE_ARGS[@]}" --resume "$run"
-  else
-    RAYON_NUM_THREADS=$THREADS $bin/s3m-train train "${DEVICE_ARGS[@]}" --preset edge --task joint \
-      --data "$data/training" --format kitti2015 --steps "$steps" --crop "$CROP" --lr 2e-4 \
-      --out "$run" --val-every 0 --checkpoint-every 100 "$@"
-  fi
-}
 report="$OUT/report.md"
 echo "# Transfer ablation: $STEPS steps each, $CROP crops, $DEVICE" >"$report"
 for v in street street-fx things-street things-street-fx; do
@@ -52,10 +37,10 @@ for v in street street-fx things-street things-street-fx; do
   runs="$OUT/runs/$v"
   mkdir -p "$runs"
   if [[ $v == things-* ]]; then
-    train "$runs/things" $((STEPS / 2)) "$OUT/data/things$fx"
-    train "$runs/street" $((STEPS - STEPS / 2)) "$OUT/data/street$fx" --init "$runs/things"
+    train "$runs/things" $((STEPS / 2)) "$OUT/data/things$fx" --val-every 0
+    train "$runs/street" $((STEPS - STEPS / 2)) "$OUT/data/street$fx" --init "$runs/things" --val-every 0
   else
-    train "$runs/street" "$STEPS" "$OUT/data/street$fx"
+    train "$runs/street" "$STEPS" "$OUT/data/street$fx" --val-every 0
   fi
   model="$runs/edge-f32.safetensors"
   [ -f "$model" ] || $bin/s3m-train export --checkpoint "$runs/street" --precision f32 --out "$model"

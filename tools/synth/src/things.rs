@@ -135,19 +135,18 @@ fn rotation(rng: &mut Rng) -> Rotation {
 
 /// A random solid centred on `c` whose every point lies within `r` of it.
 fn solid(rng: &mut Rng, c: Vec3, r: f64) -> Shape {
-    let within = |e: Vec3| e * (r / e.len().max(r));
-    match rng.int(0, 7) {
-        0 => {
-            let e = within(v3(
-                r * rng.range(0.2, 0.7),
-                r * rng.range(0.2, 0.7),
-                r * rng.range(0.2, 0.7),
-            ));
-            Shape::Cuboid {
-                min: c - e,
-                max: c + e,
-            }
+    // A box of half-sides drawn from `sides` (shares of r), shrunk to fit within r.
+    let cuboid = |rng: &mut Rng, sides: [(f64, f64); 3]| {
+        let [x, y, z] = sides.map(|(lo, hi)| r * rng.range(lo, hi));
+        let e = v3(x, y, z);
+        let e = e * (r / e.len().max(r));
+        Shape::Cuboid {
+            min: c - e,
+            max: c + e,
         }
+    };
+    match rng.int(0, 7) {
+        0 => cuboid(rng, [(0.2, 0.7); 3]),
         1 => {
             let (radius, half) = (r * rng.range(0.2, 0.6), r * rng.range(0.2, 0.7));
             let k = r / (radius * radius + half * half).sqrt();
@@ -203,17 +202,7 @@ fn solid(rng: &mut Rng, c: Vec3, r: f64) -> Shape {
             half: r * 0.99,
         },
         // and thin plates.
-        _ => {
-            let e = within(v3(
-                r * rng.range(0.3, 0.7),
-                r * rng.range(0.3, 0.7),
-                r * rng.range(0.01, 0.05),
-            ));
-            Shape::Cuboid {
-                min: c - e,
-                max: c + e,
-            }
-        }
+        _ => cuboid(rng, [(0.3, 0.7), (0.3, 0.7), (0.01, 0.05)]),
     }
 }
 
