@@ -7,20 +7,10 @@ does (background interpolation along the row) unless --keep-holes. Installs
 opencv-python-headless itself when it is missing.
 Usage: python3 scripts/sgbm.py GT_ROOT OUT [--format kitti2015] [--max-disparity 192]"""
 import argparse
-import importlib
 import pathlib
-import subprocess
 import sys
 
-
-def need(module, package):
-    try:
-        return importlib.import_module(module)
-    except ImportError:
-        print(f"installing {package} …", file=sys.stderr)
-        subprocess.check_call([sys.executable, "-m", "pip", "install", "-q", package])
-        return importlib.import_module(module)
-
+from pyneed import need
 
 cv2 = need("cv2", "opencv-python-headless")
 np = need("numpy", "numpy")

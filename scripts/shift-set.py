@@ -7,8 +7,10 @@ Usage: python3 scripts/shift-set.py OUT [--frames 200] [--size 192x96] [--max-di
 import argparse
 import pathlib
 
-import numpy as np
-from PIL import Image
+from pyneed import need
+
+np = need("numpy", "numpy")
+Image = need("PIL.Image", "Pillow")
 
 ap = argparse.ArgumentParser()
 ap.add_argument("out", type=pathlib.Path)

@@ -183,8 +183,8 @@ impl Light {
             let base = rng.range(lo, hi);
             [0; 3].map(|_| (base * rng.range(0.85, 1.15)) as f32)
         };
-        let sun_color = tone(rng, 0.5, 0.95);
-        let ambient = tone(rng, 0.3, 0.6);
+        let sun_color = tone(rng, 0.6, 1.1);
+        let ambient = tone(rng, 0.65, 1.05);
         Light {
             // Towards the sun; camera axes (y down), so the sun stands behind the cameras
             // for |azimuth| < π/2.
