@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # The candidate for the next bundled model (issue 18): `edge`, joint, trained only on s3m's
-# scenes, the way stereo networks that transfer to real cameras are trained. Stage 1: "things"
-# scenes (`s3m synth --kind things`: random solids, rich textures, disparities to 240 px) at the
-# KITTI rig's native 1242x375, for matching; their pixels are unlabeled, so the segmentation
-# head learns nothing there. Stage 2: street scenes at 1242x375 from the stage-1 weights, every
-# class. Both through a real rig's faults (`--camera-effects`), cropped at CROP, with the
+# scenes, the way stereo networks that transfer to real cameras are trained, easy to hard.
+# Stage 0: scripts/shift-set.py's pure-matching pairs (600 steps, as scripts/matching-pretrain.sh:
+# the network learns to match at all). Stage 1: "things" scenes (`s3m synth --kind things`:
+# random solids, rich textures, disparities to 240 px) at the KITTI rig's native 1242x375, for
+# matching; their pixels are unlabeled, so the segmentation head learns nothing there. From
+# scratch, 1800 steps on them learned no matching (a flat disparity). Stage 2: street scenes at
+# 1242x375 from the stage-1 weights, every class. Both through a real rig's faults (`--camera-effects`), cropped at CROP, with the
 # trainer's scale augmentation: the whole disparity range of a KITTI-class rig at its native
 # resolution. Then f32, f16 and int8 (calibrated on street frames) into OUT, and
 # `s3m eval --per-frame` on the shared real frames next to OpenCV SGBM (scripts/sgbm.py).
@@ -29,8 +31,12 @@ bin=${CARGO_TARGET_DIR:-target}/release
 cargo build -q --release -p s3m -p s3m-trainer "${TRAINER_FEATURES[@]}"
 . scripts/recipe-lib.sh
 # Each stage's data is rendered when the stage starts.
+[ -f "$OUT/shift/.complete" ] || { python3 scripts/shift-set.py "$OUT/shift" --frames 1000 --size 256x96 \
+  --max-disparity 47 --seed 2 && touch "$OUT/shift/.complete"; }
+CROP=64x192 train "$OUT/shift-run" 600 "$OUT/shift" --val-every 0
 synth "$OUT/things" --kind things --frames 2000 --seed 1 --size $SIZE --camera-effects
-train "$OUT/things-run" "$THINGS_STEPS" "$OUT/things" --val-fraction 0.02 --val-every 1000 --val-frames 10
+train "$OUT/things-run" "$THINGS_STEPS" "$OUT/things" --init "$OUT/shift-run" \
+  --val-fraction 0.02 --val-every 1000 --val-frames 10
 synth "$OUT/streets" --frames 1000 --seed 1 --size $SIZE --variation all --camera-effects
 train "$OUT/street-run" "$STREET_STEPS" "$OUT/streets" --alpha 0.1 --init "$OUT/things-run" --val-fraction 0.02 --val-every 1000 --val-frames 10
 run="$OUT/street-run"

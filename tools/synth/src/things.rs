@@ -51,7 +51,7 @@ impl Scene {
         let n = rng.int(cfg.solids.0, cfg.solids.1.max(cfg.solids.0));
         for _ in 0..n {
             // Nearest-point disparities skewed towards the far, as FlyingThings3D's are.
-            let d = 1.5 + (cfg.max_disparity - 1.5).max(0.0) * rng.unit().powf(1.4);
+            let d = 1.5 + (cfg.max_disparity - 1.5).max(0.0) * rng.unit().powi(2);
             let near = fb / d;
             let share = rng.range(0.04, 0.4);
             let radius = 0.5 * share * rig.width as f64 * near / rig.fx;
