@@ -8,7 +8,7 @@ use crate::light::Light;
 use crate::primitives::Shape;
 use crate::random::Rng;
 use crate::rig::Rig;
-use crate::scene::Prim;
+use crate::scene::{Prim, Scene};
 use crate::shadow::Casters;
 use crate::texture::{Material, Pattern};
 use crate::things::ThingsConfig;
@@ -103,6 +103,51 @@ fn a_solid_between_a_point_and_the_sun_shadows_it() {
     ] {
         assert_eq!(Casters::new(&prims, sun).shadowed(p, n), shadowed);
     }
+}
+
+#[test]
+fn binned_shadow_rays_find_exactly_the_solids_every_solid_would() {
+    let rig = Rig::default().resized(160, 64);
+    let (mut shadowed, mut lit) = (0, 0);
+    for (index, scene) in [
+        Scene::things(&rig, &ThingsConfig::default(), 2, 0),
+        Scene::generate(&rig, 2, 1),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let mut rng = Rng::new(9, index as u32);
+        let sun = Light::random(&mut rng).sun();
+        let casters = Casters::new(&scene.prims, sun);
+        for _ in 0..4000 {
+            let p = v3(
+                rng.range(-20.0, 20.0),
+                rng.range(-8.0, 2.0),
+                rng.range(1.0, 80.0),
+            );
+            let n = v3(
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+            );
+            let n = n.normalized();
+            let o = p + n * 1e-4;
+            let every = scene
+                .prims
+                .iter()
+                .any(|q| q.shape.hit_beyond(o, sun, 0.0).is_some());
+            assert_eq!(casters.shadowed(p, n), every, "scene {index} at {p:?}");
+            (shadowed, lit) = if every {
+                (shadowed + 1, lit)
+            } else {
+                (shadowed, lit + 1)
+            };
+        }
+    }
+    assert!(
+        shadowed > 200 && lit > 200,
+        "{shadowed} shadowed, {lit} lit"
+    );
 }
 
 #[test]
