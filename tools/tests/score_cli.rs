@@ -112,9 +112,11 @@ fn scores_of_edited_ground_truth() {
     ] {
         assert!(j[key].is_number(), "missing {key}");
     }
-    assert_eq!(
-        j["recall"], j["acc"],
-        "weighted recall over one matrix equals Acc"
+    // Equal in exact arithmetic; summed in other orders, they may part in the last bit.
+    let (recall, acc) = (j["recall"].as_f64().unwrap(), j["acc"].as_f64().unwrap());
+    assert!(
+        (recall - acc).abs() <= 1e-12 * acc,
+        "weighted recall over one matrix equals Acc: {recall} vs {acc}"
     );
 
     // The same files as tables for people.
