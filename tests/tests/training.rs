@@ -7,6 +7,7 @@ use s3m_synth::{Layout, Rig, Variation, render_frame, write_frame};
 use s3m_tests::parity::{compare, stereo_pair};
 use s3m_trainer::config::Preset;
 use s3m_trainer::export::Precision;
+use s3m_trainer::import::{Checkpoint, resnet};
 use s3m_trainer::loss::LossConfig;
 use s3m_trainer::model::blocks::BatchStatistics;
 use s3m_trainer::train::evaluate::evaluate;
@@ -44,6 +45,7 @@ fn config(data: &Path, steps: usize, lr: f64) -> TrainConfig {
         },
         batch_statistics: BatchStatistics::Matching,
         init: None,
+        ed_init: None,
         steps,
         batch: 1,
         accumulate: 1,
@@ -426,4 +428,54 @@ fn a_run_can_start_from_another_runs_weights() {
         "{e}"
     );
     assert!(!d.join("config.json").exists());
+}
+
+/// A new run starts E^D from a torchvision ResNet-18 state dict (the trainer's fixture): its
+/// checkpoint holds the file's weights (lr 0 leaves them as loaded), the RGB stem summed to
+/// one channel. A network whose E^D is not the file's ResNet is refused, naming both.
+#[test]
+fn a_run_starts_e_d_from_a_torchvision_resnet() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    synth_set(dir.path(), 1, (64, 32));
+    let data = dir.path().join("training");
+    let file = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../trainer/tests/fixtures/torchvision/resnet18.pth");
+    let ckpt = Checkpoint::open(&file).unwrap();
+    let device = Device::flex();
+
+    let mut cfg = config(&data, 1, 0.0);
+    cfg.ed_init = Some(file.clone());
+    let err = train(
+        Start::New(&cfg),
+        &dir.path().join("r0"),
+        &RunOptions::default(),
+        &device,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("resnet18.pth: holds ResNet-18, the network's E^D is a Basic ResNet"),
+        "{err}"
+    );
+
+    cfg.model.ffa.disparity_encoder = resnet::geometry(&ckpt).unwrap();
+    let run = dir.path().join("run");
+    train(Start::New(&cfg), &run, &RunOptions::default(), &device).unwrap();
+    let (model, stored) = load_model(&run, &device).unwrap();
+    assert_eq!(stored.ed_init.as_deref(), Some(file.as_path()));
+    let encoder = model.ffa.unwrap().disparity_encoder.unwrap();
+    let values = |t: burn::tensor::Tensor<4>| t.into_data().try_to_vec_as::<f32>().unwrap();
+    let conv = &encoder.stages[3][1].convs[1];
+    assert_eq!(
+        values(conv.weight.val()),
+        ckpt.read_f32("layer4.1.conv2.weight").unwrap()
+    );
+    let rgb = ckpt.read_f32("conv1.weight").unwrap();
+    let stem = values(encoder.stem.weight.val());
+    assert_eq!(stem[0], rgb[0] + rgb[49] + rgb[98]);
+    assert_eq!(
+        stem[63 * 49 + 48],
+        rgb[63 * 147 + 48] + rgb[63 * 147 + 97] + rgb[63 * 147 + 146]
+    );
 }

@@ -1,5 +1,5 @@
 //! The training side of s3m: the S3M-Net network in Burn, augmentation, the SCG loss, training
-//! and checkpoints, export (f32/f16), int8 calibration and export, and the independent integer
+//! and checkpoints, export (f32/f16), public weights in (PyTorch checkpoints), int8 calibration and export, and the independent integer
 //! reference. Datasets are read by `s3m-data`.
 
 pub mod augment;
@@ -8,6 +8,7 @@ pub mod device;
 pub mod export;
 pub mod forward;
 pub mod golden;
+pub mod import;
 pub mod inspect;
 pub mod loss;
 pub mod model;

@@ -253,6 +253,11 @@ struct TrainArgs {
     /// a fresh optimiser and schedule, e.g. a model pre-trained on scripts/shift-set.py pairs.
     #[arg(long)]
     init: Option<PathBuf>,
+    /// Start the disparity encoder E^D from a torchvision ResNet state dict (resnet18 …
+    /// resnet152, e.g. ImageNet weights): E^D takes the file's geometry in place of the
+    /// preset's, its RGB stem summed to one channel; loaded after --init.
+    #[arg(long, conflicts_with = "resume")]
+    ed_init: Option<PathBuf>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     #[arg(long, default_value_t = 100)]
@@ -477,6 +482,17 @@ fn run_train(a: &TrainArgs) -> Result<(), Failure> {
     let classes = format.classes().map_or(19, <[_]>::len);
     let mut model = preset.config(classes);
     model.task = a.task;
+    if let Some(path) = &a.ed_init {
+        let ckpt = s3m_trainer::import::Checkpoint::open(path)?;
+        let e = s3m_trainer::import::resnet::geometry(&ckpt)?;
+        s3m::outln!(
+            "E^D: {} from {} (the preset's is {})",
+            s3m_trainer::import::resnet::name(&e),
+            path.display(),
+            s3m_trainer::import::resnet::name(&model.ffa.disparity_encoder)
+        );
+        model.ffa.disparity_encoder = e;
+    }
     let cfg = TrainConfig {
         model,
         loss: LossConfig {
@@ -490,6 +506,7 @@ fn run_train(a: &TrainArgs) -> Result<(), Failure> {
         },
         batch_statistics: a.batch_statistics,
         init: a.init.clone(),
+        ed_init: a.ed_init.clone(),
         steps: a.steps,
         batch: a.batch,
         accumulate: a.accumulate,

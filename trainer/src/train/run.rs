@@ -10,6 +10,7 @@ use super::schedule::OneCycle;
 use super::step::passes;
 use crate::augment::{AugmentConfig, augment};
 use crate::config::{ModelConfig, PAD_MULTIPLE, Task};
+use crate::import;
 use crate::loss::LossConfig;
 use crate::model::blocks::BatchStatistics;
 use crate::model::network::S3mNet;
@@ -70,6 +71,11 @@ pub struct TrainConfig {
     /// line is stored as its latest checkpoint, so the run stays reproducible.
     #[serde(default)]
     pub init: Option<PathBuf>,
+    /// E^D from this torchvision ResNet state dict (decision 3; [`crate::import::resnet`]),
+    /// loaded after `init`; `model`'s E^D must have the file's geometry (`s3m-train train
+    /// --ed-init` gives it that). Read at the start of a new run only.
+    #[serde(default)]
+    pub ed_init: Option<PathBuf>,
     pub steps: usize,
     /// Samples per forward pass (the batch norms that learn statistics see this many).
     pub batch: usize,
@@ -277,6 +283,10 @@ pub fn train(
     }
     let set = data::open(cfg.format, &cfg.data)?;
     cfg.check(set.as_ref())?;
+    let ed_init = match (&cfg.ed_init, resume) {
+        (Some(path), false) => Some(resnet_for(path, &cfg.model)?),
+        _ => None,
+    };
     if !resume {
         if checkpoint::latest(out)?.is_some() {
             return Err(TrainError::Config(format!(
@@ -312,8 +322,13 @@ pub fn train(
     if let Some(dir) = checkpoint::latest(out)?.filter(|_| resume) {
         let (m, o, state) = checkpoint::load(&dir, model, optim)?;
         (model, optim, start) = (m, o, state.step);
-    } else if let Some(init) = &cfg.init {
-        model = load_weights(model, init)?;
+    } else {
+        if let Some(init) = &cfg.init {
+            model = load_weights(model, init)?;
+        }
+        if let Some(ckpt) = &ed_init {
+            model = load_disparity_encoder(model, ckpt, cfg.model.task)?;
+        }
     }
     let log_path = out.join("log.jsonl");
     truncate_log(&log_path, start)?;
@@ -498,6 +513,47 @@ fn load_weights(model: S3mNet, dir: &Path) -> Result<S3mNet, TrainError> {
     model
         .try_load_file(&model_path)
         .map_err(|e| TrainError::Config(format!("{}: {e}", model_path.display())))
+}
+
+/// The torchvision ResNet state dict at `path`, if its geometry is `cfg`'s E^D.
+fn resnet_for(path: &Path, cfg: &ModelConfig) -> Result<import::Checkpoint, TrainError> {
+    if cfg.task != Task::Joint {
+        return Err(TrainError::Config(format!(
+            "{}: the {} network has no disparity encoder",
+            path.display(),
+            cfg.task
+        )));
+    }
+    let ckpt = import::Checkpoint::open(path).map_err(TrainError::Config)?;
+    let file = import::resnet::geometry(&ckpt).map_err(TrainError::Config)?;
+    let ours = cfg.ffa.disparity_encoder;
+    if file != ours {
+        return Err(TrainError::Config(format!(
+            "{}: holds {}, the network's E^D is {}",
+            path.display(),
+            import::resnet::name(&file),
+            import::resnet::name(&ours)
+        )));
+    }
+    Ok(ckpt)
+}
+
+/// E^D of `model` from a torchvision ResNet state dict checked by [`resnet_for`].
+fn load_disparity_encoder(
+    mut model: S3mNet,
+    ckpt: &import::Checkpoint,
+    task: Task,
+) -> Result<S3mNet, TrainError> {
+    let no_encoder = || {
+        TrainError::Config(format!(
+            "{}: the {task} network has no disparity encoder",
+            ckpt.path.display()
+        ))
+    };
+    let ffa = model.ffa.as_mut().ok_or_else(no_encoder)?;
+    let encoder = ffa.disparity_encoder.take().ok_or_else(no_encoder)?;
+    ffa.disparity_encoder = Some(import::resnet::load(encoder, ckpt).map_err(TrainError::Config)?);
+    Ok(model)
 }
 
 /// Loads the weights of a run's latest checkpoint (or a checkpoint folder) for evaluation.
