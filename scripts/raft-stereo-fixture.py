@@ -1,7 +1,8 @@
 """Writes RAFT-Stereo fixtures with the official code (never with s3m): random-weight
 checkpoints of RAFT-Stereo's two geometries as its training script saves them (through
 DataParallel, so every name carries `module.`), and the official forward's disparity on two
-crops of the bundled sample, for the importer's tests (issue 19).
+crops of the bundled sample, for the importer's tests (trainer/tests/raft_stereo_import.rs,
+tests/tests/raft_stereo.rs).
 
 The official code is not in this repository. Take princeton-vl/RAFT-Stereo at commit
 6068c1a26f84f8132de10f60b2bc0ce61568e085 as a plain folder, then, with torch from PyPI:
@@ -18,7 +19,8 @@ Both with the default reg correlation (4 levels, radius 4) and no mixed precisio
 statistics and affine parameters are drawn at random (PyTorch starts them at 1, 0, 0, 1),
 weights are rounded to f16 and saved so; the forward runs in f32 on exactly those values.
 
-Writes, per geometry G: `G.pth` (the state dict) and `G-pairs.pth` with, per crop HxW of
+The tests use `realtime*.pth` (trainer/tests/fixtures/raft-stereo/); the separate-encoder
+files wait for s3m's separate encoders. Writes, per geometry G: `G.pth` (the state dict) and `G-pairs.pth` with, per crop HxW of
 samples/street (`64x128`, `96x320`): `HxW.left`, `HxW.right` ([1, 3, H, W], 0–255 floats)
 and `HxW.disparity` ([1, 1, H, W], positive: minus the official flow's x).
 """

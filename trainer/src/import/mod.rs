@@ -4,7 +4,9 @@
 //! fit is refused with each missing, reshaped and unexpected tensor named ([`Mismatch`]).
 //!
 //! - [`resnet`]: E^D from a torchvision ImageNet ResNet (decision 3).
+//! - [`raft_stereo`]: the stereo branch from a RAFT-Stereo checkpoint.
 
+pub mod raft_stereo;
 pub mod resnet;
 
 use burn::module::Module;
@@ -48,6 +50,11 @@ impl Checkpoint {
 
     pub fn shape(&self, name: &str) -> Option<&[usize]> {
         self.tensors.get(name).map(TorchTensor::shape)
+    }
+
+    /// The tensors by name, for edits before an import (a module renamed, say).
+    pub fn tensors_mut(&mut self) -> &mut BTreeMap<String, TorchTensor> {
+        &mut self.tensors
     }
 
     pub fn names(&self) -> impl Iterator<Item = &str> {
@@ -105,9 +112,43 @@ pub struct Source {
     pub name: String,
     /// The shape the file must give it.
     pub shape: Vec<usize>,
-    /// Sum the file's dimension 1 (input channels) down to the module's one channel: a
-    /// 3-channel stem applied to a grey image replicated to RGB computes exactly this.
-    pub sum_input_channels: bool,
+    pub transform: Transform,
+}
+
+/// How a file's tensor becomes the module's.
+pub enum Transform {
+    /// As it is.
+    Copy,
+    /// Summed over dimension 1 (input channels) down to one channel: a 3-channel stem
+    /// applied to a grey image replicated to RGB computes exactly this.
+    SumInputs,
+    /// Dimension 0 (output channels) rebuilt: entry i is the file's row `pick[i]`, or zeros.
+    Rows(Vec<Option<usize>>),
+    /// Dimension 1 (input channels) rebuilt the same way.
+    Inputs(Vec<Option<usize>>),
+}
+
+impl Transform {
+    /// The module's values and shape from the file's.
+    fn apply(&self, values: Vec<f32>, shape: &[usize]) -> (Vec<f32>, Vec<usize>) {
+        let mut out = shape.to_vec();
+        let values = match self {
+            Transform::Copy => values,
+            Transform::SumInputs => {
+                out[1] = 1;
+                sum_dim1(&values, shape)
+            }
+            Transform::Rows(pick) => {
+                out[0] = pick.len();
+                select(&values, shape, 0, pick)
+            }
+            Transform::Inputs(pick) => {
+                out[1] = pick.len();
+                select(&values, shape, 1, pick)
+            }
+        };
+        (values, out)
+    }
 }
 
 /// Why a checkpoint does not fit a module: every problem, by the checkpoint's names.
@@ -197,12 +238,7 @@ pub fn load<M: Module>(
     }
     let mut tensors = Vec::with_capacity(plan.len());
     for (path, src) in plan {
-        let mut values = ckpt.read_f32(&src.name)?;
-        let mut shape = src.shape.clone();
-        if src.sum_input_channels {
-            values = sum_dim1(&values, &shape);
-            shape[1] = 1;
-        }
+        let (values, shape) = src.transform.apply(ckpt.read_f32(&src.name)?, &src.shape);
         let bytes = TensorData::new(values, shape.clone()).into_bytes();
         tensors.push(PackTensor::new(path, PackDType::F32, shape, None, bytes));
     }
@@ -222,9 +258,38 @@ fn sum_dim1(values: &[f32], shape: &[usize]) -> Vec<f32> {
         .collect()
 }
 
+/// A row-major tensor of `shape` rebuilt along `dim`: index i takes the file's `pick[i]`, or
+/// zeros.
+fn select(values: &[f32], shape: &[usize], dim: usize, pick: &[Option<usize>]) -> Vec<f32> {
+    let inner: usize = shape[dim + 1..].iter().product();
+    values
+        .chunks(shape[dim] * inner)
+        .flat_map(|outer| {
+            pick.iter().flat_map(move |p| match p {
+                Some(i) => outer[i * inner..(i + 1) * inner].to_vec(),
+                None => vec![0.0; inner],
+            })
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
-    use super::sum_dim1;
+    use super::{select, sum_dim1};
+
+    #[test]
+    fn select_rebuilds_one_dimension_from_picks_and_zeros() {
+        // [2, 3, 1]: rows (1,2,3), (4,5,6).
+        let v = [1., 2., 3., 4., 5., 6.];
+        assert_eq!(
+            select(&v, &[2, 3, 1], 0, &[Some(1), None]),
+            vec![4., 5., 6., 0., 0., 0.]
+        );
+        assert_eq!(
+            select(&v, &[2, 3, 1], 1, &[Some(2), None, Some(0)]),
+            vec![3., 0., 1., 6., 0., 4.]
+        );
+    }
 
     #[test]
     fn sum_dim1_adds_the_input_channels_of_each_output_channel() {

@@ -11,7 +11,7 @@
 //! - The batch norms' running statistics are taken with γ and β: E^D's norms use fixed
 //!   statistics (decision 11), as torchvision's in eval mode.
 
-use super::{Checkpoint, Source};
+use super::{Checkpoint, Source, Transform};
 use crate::config::{BlockKind, DisparityEncoderConfig};
 use crate::model::ffa::DisparityEncoder;
 
@@ -122,7 +122,11 @@ pub fn load(encoder: DisparityEncoder, ckpt: &Checkpoint) -> Result<DisparityEnc
             Source {
                 name: torchvision_name(path),
                 shape: file_shape,
-                sum_input_channels: stem,
+                transform: if stem {
+                    Transform::SumInputs
+                } else {
+                    Transform::Copy
+                },
             }
         },
         ignored,
