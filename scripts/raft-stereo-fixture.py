@@ -33,6 +33,8 @@ import numpy as np
 import torch
 from PIL import Image
 
+from torch_fixture import randomise_batch_norms
+
 GEOMETRIES = {
     "realtime": dict(shared_backbone=True, n_downsample=3, n_gru_layers=2, slow_fast_gru=True, iters=7),
     "sceneflow": dict(shared_backbone=False, n_downsample=2, n_gru_layers=3, slow_fast_gru=False, iters=32),
@@ -74,13 +76,7 @@ def main():
     for seed, (name, g) in enumerate(GEOMETRIES.items()):
         torch.manual_seed(19 + seed)
         net = RAFTStereo(args_for(g, a.hidden))
-        with torch.no_grad():
-            for m in net.modules():
-                if isinstance(m, torch.nn.BatchNorm2d):
-                    m.weight.uniform_(0.5, 1.5)
-                    m.bias.uniform_(-0.2, 0.2)
-                    m.running_mean.uniform_(-0.2, 0.2)
-                    m.running_var.uniform_(0.5, 2.0)
+        randomise_batch_norms(net)
         wrapped = torch.nn.DataParallel(net.half())
         torch.save(wrapped.state_dict(), out / f"{name}.pth")
         net = net.float().eval()

@@ -10,7 +10,8 @@ grey image replicated to three channels, the input E^D's folded stem is compared
   initialisation, classifier head included, which the import must ignore), seed 19, saved as
   f16 to halve the file (23 MB); the reference forward runs in f32 on exactly those f16
   values. torchvision starts every batch norm at gamma 1, beta 0, mean 0, variance 1, which
-  would hide a swapped or unapplied statistic, so they are drawn at random first.
+  would hide a swapped or unapplied statistic, so they are drawn at random first
+  (`scripts/torch_fixture.py`).
 - `resnet18-stages.pth`: `grey` [1, 1, 64, 96] in [0, 1) and, for the 3-channel copy of it,
   `stem` (relu(bn1(conv1))), `layer1` (after the max-pool) … `layer4`, in f32.
 """
@@ -21,17 +22,13 @@ import sys
 import torch
 import torchvision
 
+from torch_fixture import randomise_batch_norms
+
 out = pathlib.Path(sys.argv[1])
 out.mkdir(parents=True, exist_ok=True)
 torch.manual_seed(19)
 net = torchvision.models.resnet18(weights=None)
-with torch.no_grad():
-    for m in net.modules():
-        if isinstance(m, torch.nn.BatchNorm2d):
-            m.weight.uniform_(0.5, 1.5)
-            m.bias.uniform_(-0.2, 0.2)
-            m.running_mean.uniform_(-0.2, 0.2)
-            m.running_var.uniform_(0.5, 2.0)
+randomise_batch_norms(net)
 net = net.half()
 torch.save(net.state_dict(), out / "resnet18.pth")
 net = net.float().eval()

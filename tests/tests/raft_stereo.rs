@@ -38,9 +38,7 @@ fn the_core_computes_the_official_disparity() {
     let pairs = fixture("realtime-pairs.pth");
     let device = Device::flex();
     let cfg = raft_stereo::realtime(&Preset::Edge.config(19), 32);
-    let mut net = S3mNet::new(&cfg, &device).unwrap();
-    let branch = net.stereo.take().unwrap();
-    net.stereo = Some(raft_stereo::load(branch, &ckpt, &cfg.update).unwrap());
+    let net = raft_stereo::load(S3mNet::new(&cfg, &device).unwrap(), &ckpt).unwrap();
     let classes = class_table(s3m_data::Format::Kitti2015, net.config()).unwrap();
     let file = export(&net, classes, Precision::F32);
     let mut table = TensorTable::new();

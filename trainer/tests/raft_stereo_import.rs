@@ -31,9 +31,7 @@ fn the_trainer_computes_the_official_disparity() {
     let pairs = fixture("realtime-pairs.pth");
     let device = Device::flex();
     let cfg = raft_stereo::realtime(&Preset::Edge.config(19), 32);
-    let mut net = S3mNet::new(&cfg, &device).unwrap();
-    let branch = net.stereo.take().unwrap();
-    net.stereo = Some(raft_stereo::load(branch, &ckpt, &cfg.update).unwrap());
+    let net = raft_stereo::load(S3mNet::new(&cfg, &device).unwrap(), &ckpt).unwrap();
     for (crop, size) in [("64x128", [64, 128]), ("96x320", [96, 320])] {
         let left = image(&pairs, &format!("{crop}.left"), size, &device);
         let right = image(&pairs, &format!("{crop}.right"), size, &device);
@@ -66,8 +64,8 @@ fn a_checkpoint_with_a_tensor_removed_renamed_and_reshaped_names_all_three() {
     let small = t["cnet.norm1.bias"].clone();
     t.insert("update_block.mask.0.bias".into(), small);
     let cfg = raft_stereo::realtime(&Preset::Edge.config(19), 32);
-    let mut net = S3mNet::new(&cfg, &Device::flex()).unwrap();
-    let err = raft_stereo::load(net.stereo.take().unwrap(), &ckpt, &cfg.update).unwrap_err();
+    let net = S3mNet::new(&cfg, &Device::flex()).unwrap();
+    let err = raft_stereo::load(net, &ckpt).unwrap_err();
     eprintln!("{err}");
     for line in [
         "(4 problems)",

@@ -17,6 +17,7 @@
 
 use super::{Checkpoint, Source, Transform};
 use crate::config::{CorrConfig, CorrImpl, EncoderConfig, ModelConfig, Norm, UpdateConfig};
+use crate::model::network::S3mNet;
 use crate::model::stereo::StereoBranch;
 
 /// RAFT-Stereo's names of GRU levels and context heads, finest first.
@@ -169,12 +170,17 @@ fn file_levels(ckpt: &Checkpoint) -> usize {
         .count()
 }
 
-/// Loads a RAFT-Stereo checkpoint into `branch`, built with `update`'s GRU geometry.
-pub fn load(
-    branch: StereoBranch,
-    ckpt: &Checkpoint,
-    update: &UpdateConfig,
-) -> Result<StereoBranch, String> {
+/// Loads a RAFT-Stereo checkpoint into `net`'s stereo branch (the semantic side is left as
+/// it is).
+pub fn load(mut net: S3mNet, ckpt: &Checkpoint) -> Result<S3mNet, String> {
+    let update = net.config().update;
+    let Some(branch) = net.stereo.take() else {
+        return Err(format!(
+            "{}: the {} network has no stereo branch",
+            ckpt.path.display(),
+            net.config().task
+        ));
+    };
     let built = file_levels(ckpt);
     let ignored = |name: &str| {
         let unused_level = LEVELS[built.min(3)..].iter().any(|l| {
@@ -187,13 +193,15 @@ pub fn load(
             || name.starts_with("cnet.layer5.")
             || unused_level
     };
-    super::load(
+    let branch: StereoBranch = super::load(
         branch,
         ckpt,
         "the stereo branch",
-        |path, shape| source(path, shape, update),
+        |path, shape| source(path, shape, &update),
         ignored,
-    )
+    )?;
+    net.stereo = Some(branch);
+    Ok(net)
 }
 
 #[cfg(test)]
