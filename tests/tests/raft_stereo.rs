@@ -37,7 +37,8 @@ fn the_core_computes_the_official_disparity() {
     let ckpt = fixture("realtime.pth");
     let pairs = fixture("realtime-pairs.pth");
     let device = Device::flex();
-    let cfg = raft_stereo::realtime(&Preset::Edge.config(19), 32);
+    let mut cfg = Preset::RaftRealtime.config(19);
+    cfg.update.hidden = 32; // the fixture's hidden dims
     let net = raft_stereo::load(S3mNet::new(&cfg, &device).unwrap(), &ckpt).unwrap();
     let classes = class_table(s3m_data::Format::Kitti2015, net.config()).unwrap();
     let file = export(&net, classes, Precision::F32);

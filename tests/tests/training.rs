@@ -45,6 +45,7 @@ fn config(data: &Path, steps: usize, lr: f64) -> TrainConfig {
         },
         batch_statistics: BatchStatistics::Matching,
         init: None,
+        raft_stereo: None,
         ed_init: None,
         steps,
         batch: 1,
@@ -477,5 +478,37 @@ fn a_run_starts_e_d_from_a_torchvision_resnet() {
     assert_eq!(
         stem[63 * 49 + 48],
         rgb[63 * 147 + 48] + rgb[63 * 147 + 97] + rgb[63 * 147 + 146]
+    );
+}
+
+/// A new run starts its stereo branch from a RAFT-Stereo checkpoint written by the official
+/// code (the trainer's fixture, hidden dims 32): its checkpoint holds the file's weights.
+#[test]
+fn a_run_starts_the_stereo_branch_from_raft_stereo() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    synth_set(dir.path(), 1, (64, 32));
+    let data = dir.path().join("training");
+    let file = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../trainer/tests/fixtures/raft-stereo/realtime.pth");
+    let ckpt = Checkpoint::open(&file).unwrap();
+    let device = Device::flex();
+    let mut cfg = config(&data, 1, 0.0);
+    cfg.model = Preset::RaftRealtime.config(19);
+    cfg.model.update.hidden = 32;
+    cfg.raft_stereo = Some(file);
+    let run = dir.path().join("run");
+    train(Start::New(&cfg), &run, &RunOptions::default(), &device).unwrap();
+    let (model, _) = load_model(&run, &device).unwrap();
+    let encoder = model.stereo.unwrap().encoder;
+    let values = |t: burn::tensor::Tensor<4>| t.into_data().try_to_vec_as::<f32>().unwrap();
+    assert_eq!(
+        values(encoder.stem.conv.weight.val()),
+        ckpt.read_f32("cnet.conv1.weight").unwrap()
+    );
+    let zqr = &encoder.context[1].zqr;
+    assert_eq!(
+        values(zqr.weight.val()),
+        ckpt.read_f32("context_zqr_convs.1.weight").unwrap()
     );
 }

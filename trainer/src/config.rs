@@ -54,23 +54,34 @@ impl DerefMut for ModelConfig {
     }
 }
 
-/// The three presets.
+/// The presets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "kebab-case")]
 pub enum Preset {
     Paper,
     Edge,
     Tiny,
+    /// RAFT-Stereo's real-time model exactly (`--shared_backbone --n_downsample 3
+    /// --n_gru_layers 2 --slow_fast_gru`, 7 iterations, standard widths) with edge's semantic
+    /// side: the geometry of the official `raftstereo-realtime.pth`
+    /// (`s3m_trainer::import::raft_stereo`).
+    RaftRealtime,
 }
 
 impl Preset {
-    pub const ALL: [Preset; 3] = [Preset::Paper, Preset::Edge, Preset::Tiny];
+    pub const ALL: [Preset; 4] = [
+        Preset::Paper,
+        Preset::Edge,
+        Preset::Tiny,
+        Preset::RaftRealtime,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
             Preset::Paper => "paper",
             Preset::Edge => "edge",
             Preset::Tiny => "tiny",
+            Preset::RaftRealtime => "raft-realtime",
         }
     }
 
@@ -78,6 +89,32 @@ impl Preset {
     pub fn config(self, classes: usize) -> ModelConfig {
         let preset = self.name().to_string();
         match self {
+            Preset::RaftRealtime => {
+                let mut c = Preset::Edge.config(classes);
+                c.preset = preset;
+                c.encoder = EncoderConfig {
+                    widths: [64, 96, 128, 128],
+                    n_downsample: 3,
+                    norm: Norm::Batch,
+                    matching_norm: Norm::Instance,
+                    matching_channels: 256,
+                };
+                c.corr = CorrConfig {
+                    levels: 4,
+                    radius: 4,
+                    implementation: CorrImpl::Reg,
+                };
+                c.update = UpdateConfig {
+                    gru_levels: 2,
+                    hidden: 128,
+                    motion: [64, 64, 64, 64],
+                    head_hidden: 256,
+                    slow_fast: true,
+                    train_iters: 7,
+                    test_iters: 7,
+                };
+                c
+            }
             // Decision 1: the authors' concrete choices where the paper is silent.
             Preset::Paper => ModelConfig {
                 preset,
@@ -217,7 +254,10 @@ impl FromStr for Preset {
         Preset::ALL
             .into_iter()
             .find(|p| p.name() == s)
-            .ok_or_else(|| format!("unknown preset `{s}` (paper, edge or tiny)"))
+            .ok_or_else(|| {
+                let names: Vec<_> = Preset::ALL.iter().map(|p| p.name()).collect();
+                format!("unknown preset `{s}` ({})", names.join(", "))
+            })
     }
 }
 

@@ -258,6 +258,11 @@ struct TrainArgs {
     /// preset's, its RGB stem summed to one channel; loaded after --init.
     #[arg(long, conflicts_with = "resume")]
     ed_init: Option<PathBuf>,
+    /// Start the stereo branch from a RAFT-Stereo checkpoint (.pth) of the shared-backbone
+    /// geometry, e.g. the official raftstereo-realtime.pth with --preset raft-realtime;
+    /// loaded after --init. docs/public-weights.md.
+    #[arg(long, conflicts_with = "resume")]
+    raft_stereo: Option<PathBuf>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     #[arg(long, default_value_t = 100)]
@@ -506,6 +511,7 @@ fn run_train(a: &TrainArgs) -> Result<(), Failure> {
         },
         batch_statistics: a.batch_statistics,
         init: a.init.clone(),
+        raft_stereo: a.raft_stereo.clone(),
         ed_init: a.ed_init.clone(),
         steps: a.steps,
         batch: a.batch,

@@ -34,6 +34,7 @@ fn config(data: &Path, steps: usize) -> TrainConfig {
         },
         batch_statistics: BatchStatistics::Matching,
         init: None,
+        raft_stereo: None,
         ed_init: None,
         steps,
         batch: 2,

@@ -30,7 +30,8 @@ fn the_trainer_computes_the_official_disparity() {
     let ckpt = fixture("realtime.pth");
     let pairs = fixture("realtime-pairs.pth");
     let device = Device::flex();
-    let cfg = raft_stereo::realtime(&Preset::Edge.config(19), 32);
+    let mut cfg = Preset::RaftRealtime.config(19);
+    cfg.update.hidden = 32; // the fixture's hidden dims
     let net = raft_stereo::load(S3mNet::new(&cfg, &device).unwrap(), &ckpt).unwrap();
     for (crop, size) in [("64x128", [64, 128]), ("96x320", [96, 320])] {
         let left = image(&pairs, &format!("{crop}.left"), size, &device);
@@ -63,7 +64,8 @@ fn a_checkpoint_with_a_tensor_removed_renamed_and_reshaped_names_all_three() {
     t.insert("cnet.conv1.weights".into(), stem);
     let small = t["cnet.norm1.bias"].clone();
     t.insert("update_block.mask.0.bias".into(), small);
-    let cfg = raft_stereo::realtime(&Preset::Edge.config(19), 32);
+    let mut cfg = Preset::RaftRealtime.config(19);
+    cfg.update.hidden = 32; // the fixture's hidden dims
     let net = S3mNet::new(&cfg, &Device::flex()).unwrap();
     let err = raft_stereo::load(net, &ckpt).unwrap_err();
     eprintln!("{err}");

@@ -465,6 +465,7 @@ mod tests {
             optim: OptimConfig::default(),
             batch_statistics: crate::model::blocks::BatchStatistics::Matching,
             init: None,
+            raft_stereo: None,
             ed_init: None,
             steps: 1,
             batch: 1,

@@ -16,7 +16,7 @@
 //!   where the network has no use for them, and the modules of GRU levels beyond the file's.
 
 use super::{Checkpoint, Source, Transform};
-use crate::config::{CorrConfig, CorrImpl, EncoderConfig, ModelConfig, Norm, UpdateConfig};
+use crate::config::UpdateConfig;
 use crate::model::network::S3mNet;
 use crate::model::stereo::StereoBranch;
 
@@ -129,35 +129,6 @@ fn source(path: &str, shape: &[usize], update: &UpdateConfig) -> Source {
         shape: file,
         transform,
     }
-}
-
-/// RAFT-Stereo's real-time geometry (`--shared_backbone --n_downsample 3 --n_gru_layers 2
-/// --slow_fast_gru`, 7 iterations, batch-norm context, instance-norm matching head; the
-/// official model has `hidden` 128) with `semantic`'s semantic side.
-pub fn realtime(semantic: &ModelConfig, hidden: usize) -> ModelConfig {
-    let mut cfg = semantic.clone();
-    cfg.encoder = EncoderConfig {
-        widths: [64, 96, 128, 128],
-        n_downsample: 3,
-        norm: Norm::Batch,
-        matching_norm: Norm::Instance,
-        matching_channels: 256,
-    };
-    cfg.corr = CorrConfig {
-        levels: 4,
-        radius: 4,
-        implementation: CorrImpl::Reg,
-    };
-    cfg.update = UpdateConfig {
-        gru_levels: 2,
-        hidden,
-        motion: [64, 64, 64, 64],
-        head_hidden: 256,
-        slow_fast: true,
-        train_iters: 7,
-        test_iters: 7,
-    };
-    cfg
 }
 
 /// GRU levels the file holds (one `context_zqr_convs` per level).

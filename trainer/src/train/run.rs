@@ -71,6 +71,11 @@ pub struct TrainConfig {
     /// line is stored as its latest checkpoint, so the run stays reproducible.
     #[serde(default)]
     pub init: Option<PathBuf>,
+    /// The stereo branch from this RAFT-Stereo checkpoint (the shared-backbone geometry of
+    /// the `raft-realtime` preset; [`crate::import::raft_stereo`]), loaded after `init`. Read
+    /// at the start of a new run only.
+    #[serde(default)]
+    pub raft_stereo: Option<PathBuf>,
     /// E^D from this torchvision ResNet state dict (decision 3; [`crate::import::resnet`]),
     /// loaded after `init`; `model`'s E^D must have the file's geometry (`s3m-train train
     /// --ed-init` gives it that). Read at the start of a new run only.
@@ -287,6 +292,10 @@ pub fn train(
         (Some(path), false) => Some(resnet_for(path, &cfg.model)?),
         _ => None,
     };
+    let raft_stereo = match (&cfg.raft_stereo, resume) {
+        (Some(path), false) => Some(import::Checkpoint::open(path).map_err(TrainError::Config)?),
+        _ => None,
+    };
     if !resume {
         if checkpoint::latest(out)?.is_some() {
             return Err(TrainError::Config(format!(
@@ -325,6 +334,9 @@ pub fn train(
     } else {
         if let Some(init) = &cfg.init {
             model = load_weights(model, init)?;
+        }
+        if let Some(ckpt) = &raft_stereo {
+            model = import::raft_stereo::load(model, ckpt).map_err(TrainError::Config)?;
         }
         if let Some(ckpt) = &ed_init {
             model = load_disparity_encoder(model, ckpt, cfg.model.task)?;
