@@ -1,8 +1,8 @@
 """Writes RAFT-Stereo fixtures with the official code (never with s3m): random-weight
 checkpoints of RAFT-Stereo's two geometries as its training script saves them (through
 DataParallel, so every name carries `module.`), and the official forward's disparity on two
-crops of the bundled sample, for the importer's tests (trainer/tests/raft_stereo_import.rs,
-tests/tests/raft_stereo.rs).
+crops of the bundled sample, for the importer's tests (trainer/tests/import/raft_stereo.rs,
+tests/tests/parity.rs).
 
 The official code is not in this repository. Take princeton-vl/RAFT-Stereo at commit
 6068c1a26f84f8132de10f60b2bc0ce61568e085 as a plain folder, then, with torch from PyPI:

@@ -1,4 +1,4 @@
-"""Writes the torchvision fixtures of trainer/tests/resnet_import.rs, with torchvision itself
+"""Writes the torchvision fixtures of trainer/tests/import/resnet.rs, with torchvision itself
 (never with s3m): a ResNet-18 state dict as torchvision draws it, and its stage outputs on a
 grey image replicated to three channels, the input E^D's folded stem is compared on.
 

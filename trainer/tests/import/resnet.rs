@@ -7,8 +7,7 @@ use s3m_trainer::import::{Checkpoint, resnet};
 use s3m_trainer::model::ffa::DisparityEncoder;
 use std::path::PathBuf;
 
-mod cli;
-use cli::s3m_train;
+use super::cli::s3m_train;
 
 fn fixture(name: &str) -> Checkpoint {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
