@@ -12,8 +12,10 @@
 //!   statistics (decision 11), as torchvision's in eval mode.
 
 use super::{Checkpoint, Source, Transform};
-use crate::config::{BlockKind, DisparityEncoderConfig};
+use crate::config::{BlockKind, DisparityEncoderConfig, ModelConfig, Task};
 use crate::model::ffa::DisparityEncoder;
+use crate::model::network::S3mNet;
+use std::path::Path;
 
 /// torchvision's name for an E^D tensor path (paths as [`DisparityEncoder`]'s fields name them).
 fn torchvision_name(path: &str) -> String {
@@ -131,6 +133,44 @@ pub fn load(encoder: DisparityEncoder, ckpt: &Checkpoint) -> Result<DisparityEnc
         },
         ignored,
     )
+}
+
+/// The torchvision ResNet state dict at `path`, if `cfg` has E^D (the joint task) with the
+/// file's geometry: checked before a run writes anything.
+pub fn open_for(path: &Path, cfg: &ModelConfig) -> Result<Checkpoint, String> {
+    if cfg.task != Task::Joint {
+        return Err(format!(
+            "{}: the {} network has no disparity encoder",
+            path.display(),
+            cfg.task
+        ));
+    }
+    let ckpt = Checkpoint::open(path)?;
+    let (file, ours) = (geometry(&ckpt)?, cfg.ffa.disparity_encoder);
+    if file != ours {
+        return Err(format!(
+            "{}: holds {}, the network's E^D is {}",
+            path.display(),
+            name(&file),
+            name(&ours)
+        ));
+    }
+    Ok(ckpt)
+}
+
+/// Loads a state dict checked by [`open_for`] into `net`'s E^D.
+pub fn load_into(mut net: S3mNet, ckpt: &Checkpoint) -> Result<S3mNet, String> {
+    let task = net.config().task;
+    let no_encoder = || {
+        format!(
+            "{}: the {task} network has no disparity encoder",
+            ckpt.path.display()
+        )
+    };
+    let ffa = net.ffa.as_mut().ok_or_else(no_encoder)?;
+    let encoder = ffa.disparity_encoder.take().ok_or_else(no_encoder)?;
+    ffa.disparity_encoder = Some(load(encoder, ckpt)?);
+    Ok(net)
 }
 
 #[cfg(test)]

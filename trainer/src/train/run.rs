@@ -289,7 +289,9 @@ pub fn train(
     let set = data::open(cfg.format, &cfg.data)?;
     cfg.check(set.as_ref())?;
     let ed_init = match (&cfg.ed_init, resume) {
-        (Some(path), false) => Some(resnet_for(path, &cfg.model)?),
+        (Some(path), false) => {
+            Some(import::resnet::open_for(path, &cfg.model).map_err(TrainError::Config)?)
+        }
         _ => None,
     };
     let raft_stereo = match (&cfg.raft_stereo, resume) {
@@ -339,7 +341,7 @@ pub fn train(
             model = import::raft_stereo::load(model, ckpt).map_err(TrainError::Config)?;
         }
         if let Some(ckpt) = &ed_init {
-            model = load_disparity_encoder(model, ckpt, cfg.model.task)?;
+            model = import::resnet::load_into(model, ckpt).map_err(TrainError::Config)?;
         }
     }
     let log_path = out.join("log.jsonl");
@@ -525,47 +527,6 @@ fn load_weights(model: S3mNet, dir: &Path) -> Result<S3mNet, TrainError> {
     model
         .try_load_file(&model_path)
         .map_err(|e| TrainError::Config(format!("{}: {e}", model_path.display())))
-}
-
-/// The torchvision ResNet state dict at `path`, if its geometry is `cfg`'s E^D.
-fn resnet_for(path: &Path, cfg: &ModelConfig) -> Result<import::Checkpoint, TrainError> {
-    if cfg.task != Task::Joint {
-        return Err(TrainError::Config(format!(
-            "{}: the {} network has no disparity encoder",
-            path.display(),
-            cfg.task
-        )));
-    }
-    let ckpt = import::Checkpoint::open(path).map_err(TrainError::Config)?;
-    let file = import::resnet::geometry(&ckpt).map_err(TrainError::Config)?;
-    let ours = cfg.ffa.disparity_encoder;
-    if file != ours {
-        return Err(TrainError::Config(format!(
-            "{}: holds {}, the network's E^D is {}",
-            path.display(),
-            import::resnet::name(&file),
-            import::resnet::name(&ours)
-        )));
-    }
-    Ok(ckpt)
-}
-
-/// E^D of `model` from a torchvision ResNet state dict checked by [`resnet_for`].
-fn load_disparity_encoder(
-    mut model: S3mNet,
-    ckpt: &import::Checkpoint,
-    task: Task,
-) -> Result<S3mNet, TrainError> {
-    let no_encoder = || {
-        TrainError::Config(format!(
-            "{}: the {task} network has no disparity encoder",
-            ckpt.path.display()
-        ))
-    };
-    let ffa = model.ffa.as_mut().ok_or_else(no_encoder)?;
-    let encoder = ffa.disparity_encoder.take().ok_or_else(no_encoder)?;
-    ffa.disparity_encoder = Some(import::resnet::load(encoder, ckpt).map_err(TrainError::Config)?);
-    Ok(model)
 }
 
 /// Loads the weights of a run's latest checkpoint (or a checkpoint folder) for evaluation.
