@@ -19,8 +19,8 @@ Both with the default reg correlation (4 levels, radius 4) and no mixed precisio
 statistics and affine parameters are drawn at random (PyTorch starts them at 1, 0, 0, 1),
 weights are rounded to f16 and saved so; the forward runs in f32 on exactly those values.
 
-The tests use `realtime*.pth` (trainer/tests/fixtures/raft-stereo/); the separate-encoder
-files wait for s3m's separate encoders. Writes, per geometry G: `G.pth` (the state dict) and `G-pairs.pth` with, per crop HxW of
+The tests use both geometries' files (trainer/tests/fixtures/raft-stereo/). Writes, per
+geometry G: `G.pth` (the state dict) and `G-pairs.pth` with, per crop HxW of
 samples/street (`64x128`, `96x320`): `HxW.left`, `HxW.right` ([1, 3, H, W], 0–255 floats)
 and `HxW.disparity` ([1, 1, H, W], positive: minus the official flow's x).
 """

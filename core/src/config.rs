@@ -147,10 +147,29 @@ pub struct EncoderConfig {
     pub n_downsample: usize,
     /// Norm of the shared encoder and context heads.
     pub norm: Norm,
-    /// Norm of the matching-feature head's residual block (decision 7).
+    /// Norm of the matching-feature head's residual block (decision 7), or of the whole
+    /// separate feature encoder (`shared_backbone` false).
     pub matching_norm: Norm,
     /// Output channels of the matching-feature head (the correlation's D).
     pub matching_channels: usize,
+    /// One backbone for matching and context (default: the paper's S3M-Net and RAFT-Stereo's
+    /// real-time model), or, when false, RAFT-Stereo's separate feature encoder (`fnet`: stem
+    /// and layers 1–3 of `widths` in `matching_norm`, a 1×1 conv to `matching_channels`) on
+    /// both images, with this encoder on the left image only (context and semantic maps).
+    /// Written only when false, so files of the shared geometry stay as they were.
+    #[serde(default = "shared_backbone")]
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "is_shared"))]
+    pub shared_backbone: bool,
+}
+
+const fn shared_backbone() -> bool {
+    true
+}
+
+#[cfg(feature = "serde")]
+#[allow(clippy::trivially_copy_pass_by_ref)] // serde's skip_serializing_if passes a reference
+const fn is_shared(shared: &bool) -> bool {
+    *shared
 }
 
 /// The correlation pyramid and its lookup (architecture §2).

@@ -10,7 +10,7 @@ use s3m_core::classes::VKITTI2;
 use s3m_core::net::Outputs;
 use s3m_core::{Model, TensorTable};
 use s3m_tests::parity::{Divergence, compare, image, stereo_pair};
-use s3m_trainer::config::{Preset, Task};
+use s3m_trainer::config::{Norm, Preset, Task};
 use s3m_trainer::export::{Precision, class_table, export, round_to_f16};
 use s3m_trainer::import::{Checkpoint, raft_stereo};
 use s3m_trainer::model::network::S3mNet;
@@ -49,6 +49,32 @@ fn tiny_matches_burn_for_every_task_and_odd_sizes() {
                 );
             }
         }
+    }
+}
+
+/// RAFT-Stereo's separate feature encoder (instance norm, as its SceneFlow model) at tiny
+/// widths: the core's f32 forward equals Burn's; int8 refuses it by name.
+#[test]
+fn a_separate_feature_encoder_matches_burn() {
+    let device = device(44);
+    for task in [Task::Joint, Task::StereoOnly] {
+        let mut cfg = Preset::Tiny.config(VKITTI2.len());
+        cfg.task = task;
+        cfg.encoder.shared_backbone = false;
+        cfg.encoder.matching_norm = Norm::Instance;
+        let net = S3mNet::new(&cfg, &device).unwrap();
+        assert!(net.stereo.as_ref().unwrap().encoder.matching_conv.is_none());
+        let file = export(&net, &VKITTI2, Precision::F32);
+        for (h, w) in [(64, 96), (37, 70)] {
+            let d = compare(&net, &file, &stereo_pair(h, w, 3, 7), &device);
+            check(&format!("tiny {task} separate {h}x{w}"), d);
+            assert!(d.disparity_range > 1e-3, "{d:?}");
+        }
+        let mut table = TensorTable::new();
+        let err = s3m_trainer::quant::plan::derive(&Model::new(&file, &mut table).unwrap())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("shared_backbone false"), "{err}");
     }
 }
 
@@ -116,11 +142,20 @@ fn rgb(pairs: &Checkpoint, name: &str, (h, w): (u32, u32)) -> RgbImage {
 
 #[test]
 fn the_core_computes_the_official_raft_stereo_disparity() {
-    let ckpt = raft_fixture("realtime.pth");
-    let pairs = raft_fixture("realtime-pairs.pth");
+    for (geometry, preset) in [
+        ("realtime", Preset::RaftRealtime),
+        ("sceneflow", Preset::RaftSceneflow),
+    ] {
+        official_disparity(geometry, preset);
+    }
+}
+
+fn official_disparity(geometry: &str, preset: Preset) {
+    let ckpt = raft_fixture(&format!("{geometry}.pth"));
+    let pairs = raft_fixture(&format!("{geometry}-pairs.pth"));
     let device = Device::flex();
-    let mut cfg = Preset::RaftRealtime.config(19);
-    cfg.update.hidden = 32; // the fixture's hidden dims
+    let mut cfg = preset.config(19);
+    cfg.update.hidden = 32; // the fixtures' hidden dims
     let net = raft_stereo::load(S3mNet::new(&cfg, &device).unwrap(), &ckpt).unwrap();
     let classes = class_table(s3m_data::Format::Kitti2015, net.config()).unwrap();
     let file = export(&net, classes, Precision::F32);
@@ -150,7 +185,7 @@ fn the_core_computes_the_official_raft_stereo_disparity() {
             .iter()
             .zip(&theirs)
             .fold(0f32, |m, (a, b)| m.max((a - b).abs()));
-        eprintln!("core {crop}: max |Δd| {err:.3e} px");
-        assert!(err <= 1e-4, "{crop}: max |Δd| {err} px");
+        eprintln!("core, {geometry} {crop}: max |Δd| {err:.3e} px");
+        assert!(err <= 1e-4, "{geometry} {crop}: max |Δd| {err} px");
     }
 }

@@ -66,14 +66,20 @@ pub enum Preset {
     /// side: the geometry of the official `raftstereo-realtime.pth`
     /// (`s3m_trainer::import::raft_stereo`).
     RaftRealtime,
+    /// RAFT-Stereo's SceneFlow model exactly (separate instance-norm feature encoder and
+    /// batch-norm context encoder, n_downsample 2, 3 GRU levels, 16 training and 32 test
+    /// iterations, standard widths) with edge's semantic side on taps 1, 3, 4: the geometry
+    /// of the official `raftstereo-sceneflow.pth` (and the Middlebury and ETH3D models).
+    RaftSceneflow,
 }
 
 impl Preset {
-    pub const ALL: [Preset; 4] = [
+    pub const ALL: [Preset; 5] = [
         Preset::Paper,
         Preset::Edge,
         Preset::Tiny,
         Preset::RaftRealtime,
+        Preset::RaftSceneflow,
     ];
 
     pub fn name(self) -> &'static str {
@@ -82,6 +88,7 @@ impl Preset {
             Preset::Edge => "edge",
             Preset::Tiny => "tiny",
             Preset::RaftRealtime => "raft-realtime",
+            Preset::RaftSceneflow => "raft-sceneflow",
         }
     }
 
@@ -98,6 +105,7 @@ impl Preset {
                     norm: Norm::Batch,
                     matching_norm: Norm::Instance,
                     matching_channels: 256,
+                    shared_backbone: true,
                 };
                 c.corr = CorrConfig {
                     levels: 4,
@@ -115,6 +123,19 @@ impl Preset {
                 };
                 c
             }
+            Preset::RaftSceneflow => {
+                let mut c = Preset::RaftRealtime.config(classes);
+                c.preset = preset;
+                c.encoder.n_downsample = 2;
+                c.encoder.shared_backbone = false;
+                c.update.gru_levels = 3;
+                c.update.slow_fast = false;
+                c.update.train_iters = 16;
+                c.update.test_iters = 32;
+                // At 1/4 the maps of fused levels 1/2, 1/4, 1/8 are layers 1, 3 and 4.
+                c.ffa.taps = [1, 3, 4];
+                c
+            }
             // Decision 1: the authors' concrete choices where the paper is silent.
             Preset::Paper => ModelConfig {
                 preset,
@@ -126,6 +147,7 @@ impl Preset {
                         norm: Norm::Batch,
                         matching_norm: Norm::Instance,
                         matching_channels: 256,
+                        shared_backbone: true,
                     },
                     corr: CorrConfig {
                         levels: 4,
@@ -167,6 +189,7 @@ impl Preset {
                         norm: Norm::Batch,
                         matching_norm: Norm::Batch,
                         matching_channels: 128,
+                        shared_backbone: true,
                     },
                     corr: CorrConfig {
                         levels: 4,
@@ -208,6 +231,7 @@ impl Preset {
                         norm: Norm::Batch,
                         matching_norm: Norm::Batch,
                         matching_channels: 16,
+                        shared_backbone: true,
                     },
                     corr: CorrConfig {
                         levels: 2,

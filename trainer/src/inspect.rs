@@ -9,8 +9,9 @@ use burn::tensor::{Device, Tensor};
 
 /// The component a parameter path belongs to: the paper's module names.
 fn component(path: &str) -> &'static str {
-    const PARTS: [(&str, &str); 9] = [
+    const PARTS: [(&str, &str); 10] = [
         ("stereo.encoder.matching", "matching head"),
+        ("stereo.encoder.feature", "feature encoder"),
         ("stereo.encoder.context", "context encoder"),
         ("stereo.encoder", "joint encoder"),
         ("encoder", "joint encoder"),

@@ -258,8 +258,9 @@ struct TrainArgs {
     /// preset's, its RGB stem summed to one channel; loaded after --init.
     #[arg(long, conflicts_with = "resume")]
     ed_init: Option<PathBuf>,
-    /// Start the stereo branch from a RAFT-Stereo checkpoint (.pth) of the shared-backbone
-    /// geometry, e.g. the official raftstereo-realtime.pth with --preset raft-realtime;
+    /// Start the stereo branch from a RAFT-Stereo checkpoint (.pth) of the preset's geometry,
+    /// e.g. the official raftstereo-realtime.pth with --preset raft-realtime, or
+    /// raftstereo-sceneflow.pth with --preset raft-sceneflow;
     /// loaded after --init. docs/public-weights.md.
     #[arg(long, conflicts_with = "resume")]
     raft_stereo: Option<PathBuf>,

@@ -8,6 +8,7 @@
 //! The values computed in between are meaningless (ids pass through real convs); only the
 //! ids are read, and the outputs are never written.
 
+use super::int8::SEPARATE_FEATURE_ENCODER;
 use super::{Arith, Conv, F32, Gate, R};
 use crate::Error;
 use crate::arena::Map;
@@ -169,6 +170,11 @@ impl Arith for Describe {
     /// Every norm is described; the exporter refuses the ones int8 cannot fold.
     fn check_norm(_: Norm) -> R<()> {
         Ok(())
+    }
+
+    /// As the integer network ([`super::int8::SEPARATE_FEATURE_ENCODER`]).
+    fn check_feature_encoder() -> R<()> {
+        Err(SEPARATE_FEATURE_ENCODER)
     }
 
     fn conv(ctx: &mut Ctx, name: &Name, inputs: &[M], conv: Conv) -> R<M> {

@@ -80,6 +80,10 @@ impl Arith for F32 {
         Ok(())
     }
 
+    fn check_feature_encoder() -> R<()> {
+        Ok(())
+    }
+
     /// `.weight` [cout, Σc, k, k] and `.bias` [cout] (with a bias), then the norm, ReLU, tap.
     fn conv(ctx: &mut Ctx, name: &Name, inputs: &[M], conv: Conv) -> R<M> {
         let cin = inputs.iter().map(|m| m.c).sum();

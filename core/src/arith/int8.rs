@@ -39,6 +39,12 @@ const INSTANCE_NORM: Error = Error::Unsupported {
     what: "instance norm (the paper preset's matching head) is not in s3m-int8/1",
 };
 
+/// Left out too, until the trainer's integer reference has it: s3m-int8/1 files have the
+/// shared backbone.
+pub(crate) const SEPARATE_FEATURE_ENCODER: Error = Error::Unsupported {
+    what: "a separate feature encoder (encoder.shared_backbone false) is not in s3m-int8/1",
+};
+
 /// What a conv's output is (docs/int8-scheme.md, Conv).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Kind {
@@ -171,6 +177,10 @@ impl Arith for Int8 {
             Norm::Instance => Err(INSTANCE_NORM),
             _ => Ok(()),
         }
+    }
+
+    fn check_feature_encoder() -> R<()> {
+        Err(SEPARATE_FEATURE_ENCODER)
     }
 
     fn conv(ctx: &mut Ctx, name: &Name, inputs: &[F], c: Conv) -> R<F> {

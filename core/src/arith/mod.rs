@@ -153,6 +153,8 @@ pub trait Arith: Sized {
 
     /// Whether a residual block may have norm layers of kind `norm`.
     fn check_norm(norm: Norm) -> R<()>;
+    /// Whether the network may have RAFT-Stereo's separate feature encoder.
+    fn check_feature_encoder() -> R<()>;
     /// Conv `name` over the channel concatenation of `inputs`.
     fn conv(ctx: &mut Ctx, name: &Name, inputs: &[Feat<Self>], conv: Conv) -> R<Feat<Self>>;
     /// `name`: x + y (ReLU'd with `relu`) written over x (`into_x`) or y, tapped as `name`.

@@ -514,6 +514,18 @@ fn loading_names_what_is_missing_unused_or_out_of_range() {
         ),
         Err(Error::Unsupported { .. })
     ));
+    // Nor is the separate feature encoder (even with batch norm).
+    let separate = variant(
+        r#""matching_channels":8}"#,
+        r#""matching_channels":8,"shared_backbone":false}"#,
+    );
+    assert!(matches!(
+        Int8Model::new(
+            &build(&separate, &tensors, INTEGER_SCHEME),
+            &mut TensorTable::new()
+        ),
+        Err(Error::Unsupported { what }) if what.contains("shared_backbone false")
+    ));
 }
 
 #[test]

@@ -1,11 +1,13 @@
 //! The joint encoder (architecture §1; trainer `model/encoder.rs`): one residual CNN shared by
 //! both images (and, in int8, one set of scales). The core runs it per image: the left image
 //! through every layer the variant needs (its maps F1…F5 feed the context heads and the FFA
-//! taps), the right image through layer3 only (the matching features).
+//! taps), the right image through layer3 only (the matching features). With RAFT-Stereo's
+//! separate feature encoder (`encoder.shared_backbone` false) the left image alone goes
+//! through it, and the matching features of both come from [`feature_encoder`].
 
 use crate::Error;
 use crate::arith::{Arith, Conv, Feat, State};
-use crate::config::Config;
+use crate::config::{Config, Norm};
 use crate::name::Name;
 use crate::net::blocks::{Ctx, conv_norm_relu, residual_block};
 
@@ -13,29 +15,28 @@ use crate::net::blocks::{Ctx, conv_norm_relu, residual_block};
 pub type Features<A> = [Option<Feat<A>>; 5];
 
 /// Runs the stem and layers 1..=`deepest` (two residual blocks `layerK.0`, `layerK.1` each,
-/// the first with the layer's stride), keeping every layer's output (F1, F2, …); the stem's
-/// output is overwritten by F1.
+/// the first with the layer's stride) with `norm`, keeping every layer's output (F1, F2, …);
+/// the stem's output is overwritten by F1.
 pub fn backbone<A: Arith>(
     ctx: &mut Ctx,
     cfg: &Config,
     prefix: &Name,
     image: Feat<A>,
-    deepest: usize,
+    (deepest, norm): (usize, Norm),
 ) -> Result<Features<A>, Error> {
     const LAYERS: [&str; 5] = ["layer1", "layer2", "layer3", "layer4", "layer5"];
-    let e = &cfg.encoder;
-    let w = e.widths;
+    let w = cfg.encoder.widths;
     let widths = [w[0], w[1], w[2], w[3], w[3]];
     let mut f: Features<A> = [None; 5];
     let mut mark = ctx.arena.mark();
     let stem = prefix.join("stem");
-    let mut x = conv_norm_relu::<A>(ctx, &stem, &[image], (w[0], 7, cfg.layer_stride(0)), e.norm)?;
+    let mut x = conv_norm_relu::<A>(ctx, &stem, &[image], (w[0], 7, cfg.layer_stride(0)), norm)?;
     let layers = LAYERS.iter().zip(widths).zip(f.iter_mut());
     for (k, ((layer, width), out)) in (1..=deepest.min(5)).zip(layers) {
         let layer = prefix.join(layer);
         let shape = (width, cfg.layer_stride(k));
-        let y = residual_block::<A>(ctx, &layer.index(0), x, shape, e.norm)?;
-        let y = residual_block::<A>(ctx, &layer.index(1), y, (width, 1), e.norm)?;
+        let y = residual_block::<A>(ctx, &layer.index(0), x, shape, norm)?;
+        let y = residual_block::<A>(ctx, &layer.index(1), y, (width, 1), norm)?;
         x = ctx.arena.keep(mark, y)?;
         *out = Some(x);
         mark = ctx.arena.mark();
@@ -56,9 +57,29 @@ pub fn right_layer3<A: Arith>(
     image: Feat<A>,
 ) -> Result<Feat<A>, Error> {
     let mark = ctx.arena.mark();
-    let f = backbone::<A>(ctx, cfg, prefix, image, 3)?;
+    let f = backbone::<A>(ctx, cfg, prefix, image, (3, cfg.encoder.norm))?;
     let f3 = f[2].ok_or(Error::LAYOUT)?;
     ctx.arena.keep(mark, f3)
+}
+
+/// RAFT-Stereo's separate feature encoder (`fnet`) on one image: stem and layers 1–3 in the
+/// matching norm, then a 1×1 conv (`feature.head`) to the correlation's D channels; only
+/// its output is kept.
+pub fn feature_encoder<A: Arith>(
+    ctx: &mut Ctx,
+    cfg: &Config,
+    prefix: &Name,
+    image: Feat<A>,
+) -> Result<Feat<A>, Error> {
+    A::check_feature_encoder()?;
+    let e = &cfg.encoder;
+    let prefix = prefix.join("feature");
+    let mark = ctx.arena.mark();
+    let f = backbone::<A>(ctx, cfg, &prefix, image, (3, e.matching_norm))?;
+    let f3 = f[2].ok_or(Error::LAYOUT)?;
+    let conv = Conv::new(e.matching_channels, 1);
+    let y = A::conv(ctx, &prefix.join("head"), &[f3], conv)?;
+    ctx.arena.keep(mark, y)
 }
 
 /// The matching-feature head on a layer3 map: a residual block of the matching norm and a

@@ -333,9 +333,12 @@ fn stages<A: Arith>(
         "encoder"
     });
     let deepest = encoder::deepest_layer(&cfg);
-    let features = encoder::backbone::<A>(ctx, &cfg, &prefix, left, deepest)?;
+    let features = encoder::backbone::<A>(ctx, &cfg, &prefix, left, (deepest, cfg.encoder.norm))?;
     let mut disparity = match right {
-        Some(right) => Some(stereo_branch::<A>(ctx, &cfg, &prefix, &features, right)?),
+        Some(right) => {
+            let pair = (left, right);
+            Some(stereo_branch::<A>(ctx, &cfg, &prefix, &features, pair)?)
+        }
         None => None,
     };
     let logits = match cfg.task.has_semantics() {
@@ -389,14 +392,25 @@ fn stereo_branch<A: Arith>(
     cfg: &Config,
     prefix: &Name,
     features: &encoder::Features<A>,
-    right: Feat<A>,
+    (left, right): (Feat<A>, Feat<A>),
 ) -> Result<Disp<A>, Error> {
     let mark = ctx.arena.mark();
-    let f3r = encoder::right_layer3::<A>(ctx, cfg, prefix, right)?;
-    let fmap2 = encoder::matching::<A>(ctx, cfg, prefix, f3r)?;
-    let fmap2 = ctx.arena.keep(mark, fmap2)?;
-    let f3 = features[2].ok_or(Error::LAYOUT)?;
-    let fmap1 = encoder::matching::<A>(ctx, cfg, prefix, f3)?;
+    let (fmap1, fmap2) = match cfg.encoder.shared_backbone {
+        true => {
+            let f3r = encoder::right_layer3::<A>(ctx, cfg, prefix, right)?;
+            let fmap2 = encoder::matching::<A>(ctx, cfg, prefix, f3r)?;
+            let fmap2 = ctx.arena.keep(mark, fmap2)?;
+            let f3 = features[2].ok_or(Error::LAYOUT)?;
+            (encoder::matching::<A>(ctx, cfg, prefix, f3)?, fmap2)
+        }
+        false => {
+            let fmap2 = encoder::feature_encoder::<A>(ctx, cfg, prefix, right)?;
+            (
+                encoder::feature_encoder::<A>(ctx, cfg, prefix, left)?,
+                fmap2,
+            )
+        }
+    };
     ctx.stage(Stage::Correlation);
     let start = ctx.arena.mark();
     let mut pyramid = A::pyramid(ctx, fmap1, fmap2, &cfg.corr)?;

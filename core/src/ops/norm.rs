@@ -48,14 +48,22 @@ pub fn instance_norm(arena: &mut Arena, x: Map<f32>, epsilon: f32) -> Result<(),
         return Ok(());
     }
     let plane = x.plane();
-    let n = plane as f32;
+    let n = plane as f64;
     let exec = arena.executor();
     let data = arena.get_mut(x)?;
     in_parts(exec, (data, &[(); 0]), (plane, 0), &|_, data, _| {
         for values in data.chunks_exact_mut(plane.max(1)) {
-            let mean = values.iter().sum::<f32>() / n;
-            let var = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / n;
-            let std = libm::sqrtf(var + epsilon);
+            // Sums in f64: RAFT-Stereo's separate feature encoder at n_downsample 2 normalises
+            // full-resolution planes, and summed in f32 they moved the disparity of a 96×320
+            // pair after 32 iterations by 2.2e-4 px against PyTorch's (6.7e-5 so).
+            let mean = values.iter().map(|&v| f64::from(v)).sum::<f64>() / n;
+            let var = values
+                .iter()
+                .map(|&v| (f64::from(v) - mean) * (f64::from(v) - mean))
+                .sum::<f64>()
+                / n;
+            let std = libm::sqrt(var + f64::from(epsilon)) as f32;
+            let mean = mean as f32;
             for v in values {
                 *v = (*v - mean) / std;
             }

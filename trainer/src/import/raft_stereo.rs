@@ -1,6 +1,8 @@
 //! The stereo branch from a RAFT-Stereo checkpoint (princeton-vl/RAFT-Stereo's `RAFTStereo`,
-//! as its training script saves it), for the shared-backbone geometry (`--shared_backbone`,
-//! the real-time model's): `cnet` is the joint encoder, `conv2` the matching head.
+//! as its training script saves it), of either geometry: `cnet` is the joint encoder, and
+//! the matching features come from `conv2` (the matching head of the shared backbone,
+//! `--shared_backbone`, the real-time model's) or from `fnet` (the separate feature encoder
+//! of the SceneFlow, Middlebury and ETH3D models; s3m's `encoder.shared_backbone` false).
 //!
 //! What the mapping has to bridge (docs/public-weights.md):
 //! - RAFT-Stereo carries a y flow that is always zero (it zeroes the y update): its flow head
@@ -57,6 +59,12 @@ fn name(path: &str) -> String {
         ["encoder", "stem", "norm", "batch", p] => format!("cnet.norm1.{}", norm(p)),
         ["encoder", layer, b, rest @ ..] if layer.starts_with("layer") => {
             format!("cnet.{layer}.{b}.{}", block(rest))
+        }
+        ["encoder", "feature", "stem", "conv", p] => format!("fnet.conv1.{p}"),
+        ["encoder", "feature", "stem", "norm", "batch", p] => format!("fnet.norm1.{}", norm(p)),
+        ["encoder", "feature", "head", p] => format!("fnet.conv2.{p}"),
+        ["encoder", "feature", layer, b, rest @ ..] => {
+            format!("fnet.{layer}.{b}.{}", block(rest))
         }
         ["encoder", "matching_block", rest @ ..] => format!("conv2.0.{}", block(rest)),
         ["encoder", "matching_conv", p] => format!("conv2.1.{p}"),
@@ -152,6 +160,19 @@ pub fn load(mut net: S3mNet, ckpt: &Checkpoint) -> Result<S3mNet, String> {
             net.config().task
         ));
     };
+    let separate = ckpt.shape("fnet.conv1.weight").is_some();
+    if separate == net.config().encoder.shared_backbone {
+        let (file, preset) = match separate {
+            true => ("a separate feature encoder (fnet)", "raft-sceneflow"),
+            false => ("the shared backbone (no fnet)", "raft-realtime"),
+        };
+        return Err(format!(
+            "{}: the file has {file}, the {} network not (encoder.shared_backbone is {}); use e.g. --preset {preset}",
+            ckpt.path.display(),
+            net.config().preset,
+            !separate
+        ));
+    }
     let built = file_levels(ckpt);
     let ignored = |name: &str| {
         let unused_level = LEVELS[built.min(3)..].iter().any(|l| {
@@ -201,6 +222,16 @@ mod tests {
                 "conv2.0.conv1.weight",
             ),
             ("encoder.matching_conv.bias", "conv2.1.bias"),
+            ("encoder.feature.stem.conv.weight", "fnet.conv1.weight"),
+            (
+                "encoder.feature.layer2.0.downsample.conv.weight",
+                "fnet.layer2.0.downsample.0.weight",
+            ),
+            (
+                "encoder.feature.layer3.1.conv2.bias",
+                "fnet.layer3.1.conv2.bias",
+            ),
+            ("encoder.feature.head.weight", "fnet.conv2.weight"),
             (
                 "encoder.context.0.hidden.block.conv2.weight",
                 "cnet.outputs08.0.0.conv2.weight",

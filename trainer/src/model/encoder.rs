@@ -67,7 +67,53 @@ impl ContextLevel {
     }
 }
 
-/// RAFT-Stereo's shared backbone ("MultiBasicEncoder" with the shared-backbone option).
+/// RAFT-Stereo's separate feature encoder (`fnet`, `encoder.shared_backbone` false): stem and
+/// layers 1–3 of the encoder's widths in the matching norm, and a 1×1 conv to the
+/// correlation's D channels, on both images.
+#[derive(Module, Debug)]
+pub struct FeatureEncoder {
+    pub stem: ConvNormRelu,
+    pub layer1: Vec<ResidualBlock>,
+    pub layer2: Vec<ResidualBlock>,
+    pub layer3: Vec<ResidualBlock>,
+    pub head: Conv,
+}
+
+impl FeatureEncoder {
+    fn new(cfg: &ModelConfig, device: &Device) -> Self {
+        let e = &cfg.encoder;
+        let (w, norm) = (e.widths, e.matching_norm);
+        let stride = |k| cfg.layer_stride(k);
+        Self {
+            stem: ConvNormRelu::new(3, w[0], 7, stride(0), norm, device),
+            layer1: layer(w[0], w[0], stride(1), norm, device),
+            layer2: layer(w[0], w[1], stride(2), norm, device),
+            layer3: layer(w[1], w[2], stride(3), norm, device),
+            head: conv(w[2], e.matching_channels, 1, 1, true, device),
+        }
+        .map(&mut KaimingFanOut)
+    }
+
+    fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        let x = self.stem.forward(x);
+        let x = [&self.layer1, &self.layer2, &self.layer3]
+            .into_iter()
+            .fold(x, |x, l| run(l, x));
+        self.head.forward(x)
+    }
+
+    /// Its batch norms learn statistics from each training batch.
+    pub fn learn_statistics(&mut self) {
+        self.stem.norm.fixed_statistics = false;
+        let blocks = [&mut self.layer1, &mut self.layer2, &mut self.layer3];
+        for block in blocks.into_iter().flatten() {
+            block.learn_statistics();
+        }
+    }
+}
+
+/// RAFT-Stereo's shared backbone ("MultiBasicEncoder" with the shared-backbone option), or
+/// its context encoder beside a separate [`FeatureEncoder`].
 #[derive(Module, Debug)]
 pub struct JointEncoder {
     pub stem: ConvNormRelu,
@@ -77,9 +123,12 @@ pub struct JointEncoder {
     /// Left-only deeper layers, built when a GRU level or an FFA tap needs them.
     pub layer4: Option<Vec<ResidualBlock>>,
     pub layer5: Option<Vec<ResidualBlock>>,
-    /// The matching-feature head; absent in the segmentation-only variant.
+    /// The matching-feature head; absent in the segmentation-only variant and beside a
+    /// separate feature encoder.
     pub matching_block: Option<ResidualBlock>,
     pub matching_conv: Option<Conv>,
+    /// The separate feature encoder (`encoder.shared_backbone` false, with stereo).
+    pub feature: Option<FeatureEncoder>,
     /// One context encoder per GRU level, finest first (on layer3, layer4, layer5); none in
     /// the segmentation-only variant.
     pub context: Vec<ContextLevel>,
@@ -108,6 +157,7 @@ impl JointEncoder {
         let e = &cfg.encoder;
         let (w, norm, ds) = (e.widths, e.norm, e.n_downsample);
         let stereo = cfg.task != Task::SegmentationOnly;
+        let shared = e.shared_backbone;
         let levels = if stereo { cfg.update.gru_levels } else { 0 };
         let tapped = |k| cfg.task != Task::StereoOnly && cfg.ffa.taps.contains(&k);
         // validate() keeps the taps within 2 + gru_levels, so layer5 is needed only with 3 levels.
@@ -134,12 +184,13 @@ impl JointEncoder {
             layer4: has_layer4.then(|| layer(w[2], w[3], 2, norm, device).map(&mut KaimingFanOut)),
             layer5: (levels >= 3)
                 .then(|| layer(w[3], w[3], 2, norm, device).map(&mut KaimingFanOut)),
-            matching_block: stereo.then(|| {
+            matching_block: (stereo && shared).then(|| {
                 ResidualBlock::new(w[2], w[2], e.matching_norm, 1, device).map(&mut KaimingFanOut)
             }),
-            matching_conv: stereo.then(|| {
+            matching_conv: (stereo && shared).then(|| {
                 conv(w[2], e.matching_channels, 3, 1, true, device).map(&mut KaimingFanOut)
             }),
+            feature: (stereo && !shared).then(|| FeatureEncoder::new(cfg, device)),
             context,
         }
     }
@@ -169,15 +220,21 @@ impl JointEncoder {
 
     /// Encodes a rectified pair [B, 3, H, W] each, in [-1, 1], with H and W multiples of
     /// 2^(n_downsample + gru_levels − 1) (the model pads to 32, decision 6). Both images go
-    /// through stem…layer3 as one 2B batch; everything after is per image, so batch entries
-    /// never mix. Only built for tasks with stereo (the matching head exists).
+    /// through stem…layer3 (of the shared backbone, or of the separate feature encoder) as
+    /// one 2B batch; everything after is per image, so batch entries never mix. Only built
+    /// for tasks with stereo (the matching head or the feature encoder exists).
     pub fn forward(&self, left: Tensor<4>, right: Tensor<4>) -> EncoderOutput {
         let b = left.dims()[0];
-        let (features, f3) = self.backbone(Tensor::cat(vec![left, right], 0), b);
-        let (Some(block), Some(conv)) = (&self.matching_block, &self.matching_conv) else {
-            unreachable!("StereoBranch builds its encoder with the matching head")
+        let pair = Tensor::cat(vec![left.clone(), right], 0);
+        let (features, matching) = match (&self.feature, &self.matching_block, &self.matching_conv)
+        {
+            (Some(feature), _, _) => (self.backbone(left, b).0, feature.forward(pair)),
+            (None, Some(block), Some(conv)) => {
+                let (features, f3) = self.backbone(pair, b);
+                (features, conv.forward(block.forward(f3)))
+            }
+            _ => unreachable!("StereoBranch builds its encoder with matching features"),
         };
-        let matching = conv.forward(block.forward(f3));
         // Level k's heads read F(3 + k).
         let (hidden, context) = self
             .context

@@ -71,8 +71,9 @@ pub struct TrainConfig {
     /// line is stored as its latest checkpoint, so the run stays reproducible.
     #[serde(default)]
     pub init: Option<PathBuf>,
-    /// The stereo branch from this RAFT-Stereo checkpoint (the shared-backbone geometry of
-    /// the `raft-realtime` preset; [`crate::import::raft_stereo`]), loaded after `init`. Read
+    /// The stereo branch from this RAFT-Stereo checkpoint (of `model`'s geometry, e.g. the
+    /// `raft-realtime` or `raft-sceneflow` preset; [`crate::import::raft_stereo`]), loaded
+    /// after `init`. Read
     /// at the start of a new run only.
     #[serde(default)]
     pub raft_stereo: Option<PathBuf>,
