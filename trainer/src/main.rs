@@ -2,7 +2,7 @@
 
 use clap::{Args, Parser, Subcommand};
 use s3m_data::{self as data, Format, Summary};
-use s3m_trainer::config::{Preset, Task};
+use s3m_trainer::config::{ModelConfig, Preset, Task};
 use s3m_trainer::device::DeviceSpec;
 use s3m_trainer::export::{self as weights, Precision};
 use s3m_trainer::loss::LossConfig;
@@ -11,7 +11,9 @@ use s3m_trainer::quant::calibrate::RangeMethod;
 use s3m_trainer::quant::export::{Options, WeightClip};
 use s3m_trainer::quant::int8_from_float;
 use s3m_trainer::train::loader::LoaderConfig;
-use s3m_trainer::train::run::{OptimConfig, RunOptions, Start, TrainConfig, load_model, train};
+use s3m_trainer::train::run::{
+    OptimConfig, RunOptions, Start, TrainConfig, load_model, network_of, train,
+};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -42,10 +44,43 @@ enum Command {
     /// A randomly initialised preset as a weight file (f32, or int8 calibrated on synthetic
     /// pairs): models for tests that need no training.
     Random(RandomArgs),
+    /// Public weights (a RAFT-Stereo checkpoint, an ImageNet ResNet for E^D) as a run at step
+    /// 0, for train --init, export and eval (docs/public-weights.md).
+    Import(ImportArgs),
     /// Write a checkpoint as an s3m weight file (safetensors, docs/weights-format.md).
     Export(ExportArgs),
     /// The integer reference's golden vectors of an int8 file (docs/int8-scheme.md).
     Golden(s3m_trainer::golden::GoldenArgs),
+}
+
+#[derive(Args)]
+struct ImportArgs {
+    /// The network the files are mapped onto: raft-realtime or raft-sceneflow for the
+    /// official RAFT-Stereo models, any preset for an E^D file alone.
+    #[arg(long)]
+    preset: Preset,
+    /// A RAFT-Stereo checkpoint (.pth) of the preset's geometry for the stereo branch.
+    #[arg(long, required_unless_present = "ed_init")]
+    raft_stereo: Option<PathBuf>,
+    /// A torchvision ResNet state dict (resnet18 … resnet152) for E^D: E^D takes the file's
+    /// geometry in place of the preset's, its RGB stem summed to one channel.
+    #[arg(long)]
+    ed_init: Option<PathBuf>,
+    /// joint, stereo-only or segmentation-only.
+    #[arg(long, default_value = "joint")]
+    task: Task,
+    /// The label layout the semantic head is for (kitti2015 and cityscapes-like sets: 19
+    /// classes; vkitti2: 15); it names the classes of the run's exports.
+    #[arg(long, default_value = "kitti2015")]
+    format: Format,
+    /// The seed of the weights no file gives (e.g. the semantic side).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// The run folder to write (config.json and one checkpoint at step 0).
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    device: DeviceArg,
 }
 
 #[derive(Args)]
@@ -205,8 +240,9 @@ fn parse_size(s: &str) -> Result<[usize; 2], String> {
 
 #[derive(Args)]
 struct TrainArgs {
-    /// Network preset: paper, edge or tiny.
-    #[arg(long, required_unless_present = "resume")]
+    /// Network preset: paper, edge, tiny, raft-realtime or raft-sceneflow; with --init and
+    /// no --preset, the network of the --init run.
+    #[arg(long, required_unless_present_any = ["resume", "init"])]
     preset: Option<Preset>,
     /// Dataset root.
     #[arg(long, required_unless_present = "resume")]
@@ -236,9 +272,10 @@ struct TrainArgs {
     /// Continue the run in this folder from its latest checkpoint (its stored config is used).
     #[arg(long, conflicts_with_all = ["preset", "data", "format", "out", "init"])]
     resume: Option<PathBuf>,
-    /// joint, stereo-only or segmentation-only (the paper's comparisons).
-    #[arg(long, default_value = "joint")]
-    task: Task,
+    /// joint, stereo-only or segmentation-only (the paper's comparisons); default joint, or
+    /// the --init run's without --preset.
+    #[arg(long)]
+    task: Option<Task>,
     /// SCG weight α (0: plain cross-entropy and L1, the "w/o SCG" ablation).
     #[arg(long, default_value_t = 0.1)]
     alpha: f32,
@@ -250,7 +287,8 @@ struct TrainArgs {
     #[arg(long, default_value = "matching")]
     batch_statistics: BatchStatistics,
     /// Start from these weights (a run folder's latest checkpoint or a checkpoint folder) with
-    /// a fresh optimiser and schedule, e.g. a model pre-trained on scripts/shift-set.py pairs.
+    /// a fresh optimiser and schedule, e.g. a model pre-trained on scripts/shift-set.py pairs
+    /// or public weights written by `s3m-train import`.
     #[arg(long)]
     init: Option<PathBuf>,
     /// Start the disparity encoder E^D from a torchvision ResNet state dict (resnet18 …
@@ -334,6 +372,7 @@ fn main() -> ExitCode {
         Command::Train(args) => report(run_train(&args)),
         Command::Eval(args) => report(run_eval(&args)),
         Command::Inspect(args) => report(run_inspect(&args)),
+        Command::Import(args) => report(run_import(&args)),
         Command::Export(args) => report(run_export(&args)),
         Command::Golden(args) => report(s3m_trainer::golden::run(&args)),
         Command::Random(args) => report(run_random(&args)),
@@ -480,25 +519,20 @@ fn run_train(a: &TrainArgs) -> Result<(), Failure> {
         return Ok(());
     }
     // clap makes these present without --resume.
-    let (Some(out), Some(preset), Some(data), Some(format)) =
-        (a.out.clone(), a.preset, a.data.clone(), a.format)
-    else {
-        return Err("--preset, --data, --format and --out are required for a new run".into());
+    let (Some(out), Some(data), Some(format)) = (a.out.clone(), a.data.clone(), a.format) else {
+        return Err("--data, --format and --out are required for a new run".into());
     };
-    let classes = format.classes().map_or(19, <[_]>::len);
-    let mut model = preset.config(classes);
-    model.task = a.task;
-    if let Some(path) = &a.ed_init {
-        let ckpt = s3m_trainer::import::Checkpoint::open(path)?;
-        let e = s3m_trainer::import::resnet::geometry(&ckpt)?;
-        s3m::outln!(
-            "E^D: {} from {} (the preset's is {})",
-            s3m_trainer::import::resnet::name(&e),
-            path.display(),
-            s3m_trainer::import::resnet::name(&model.ffa.disparity_encoder)
-        );
-        model.ffa.disparity_encoder = e;
-    }
+    let model = match (a.preset, &a.init) {
+        (Some(preset), _) => network(preset, format, a.task, a.ed_init.as_deref())?,
+        (None, Some(init)) => {
+            let mut model = network_of(init)?;
+            if let Some(task) = a.task {
+                model.task = task;
+            }
+            model
+        }
+        (None, None) => return Err("--preset or --init is required for a new run".into()),
+    };
     let cfg = TrainConfig {
         model,
         loss: LossConfig {
@@ -526,6 +560,56 @@ fn run_train(a: &TrainArgs) -> Result<(), Failure> {
         checkpoint_every: a.checkpoint_every,
     };
     train(Start::New(&cfg), &out, &opts, &device)?;
+    Ok(())
+}
+
+/// `preset`'s network for `format`'s classes and `task` (default joint), with E^D in the
+/// geometry of the ResNet file `ed_init`.
+fn network(
+    preset: Preset,
+    format: Format,
+    task: Option<Task>,
+    ed_init: Option<&std::path::Path>,
+) -> Result<ModelConfig, Failure> {
+    let classes = format.classes().map_or(19, <[_]>::len);
+    let mut model = preset.config(classes);
+    model.task = task.unwrap_or(Task::Joint);
+    if let Some(path) = ed_init {
+        let ckpt = s3m_trainer::import::Checkpoint::open(path)?;
+        let e = s3m_trainer::import::resnet::geometry(&ckpt)?;
+        s3m::outln!(
+            "E^D: {} from {} (the preset's is {})",
+            s3m_trainer::import::resnet::name(&e),
+            path.display(),
+            s3m_trainer::import::resnet::name(&model.ffa.disparity_encoder)
+        );
+        model.ffa.disparity_encoder = e;
+    }
+    Ok(model)
+}
+
+fn run_import(a: &ImportArgs) -> Result<(), Failure> {
+    let import = s3m_trainer::import::run::Import {
+        model: network(a.preset, a.format, Some(a.task), a.ed_init.as_deref())?,
+        format: a.format,
+        seed: a.seed,
+        raft_stereo: a.raft_stereo.clone(),
+        ed_init: a.ed_init.clone(),
+    };
+    let dir = s3m_trainer::import::run::write(&import, &a.out, &a.device.device()?)?;
+    let from: Vec<String> = [&a.raft_stereo, &a.ed_init]
+        .into_iter()
+        .flatten()
+        .map(|p| p.display().to_string())
+        .collect();
+    s3m::outln!(
+        "wrote {} ({} {}, {} classes) from {}",
+        dir.display(),
+        a.preset,
+        a.task,
+        import.model.classes,
+        from.join(" and ")
+    );
     Ok(())
 }
 

@@ -6,3 +6,5 @@ mod cli;
 mod raft_stereo;
 #[path = "import/resnet.rs"]
 mod resnet;
+#[path = "import/run.rs"]
+mod run;

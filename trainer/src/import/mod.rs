@@ -5,9 +5,11 @@
 //!
 //! - [`resnet`]: E^D from a torchvision ImageNet ResNet (decision 3).
 //! - [`raft_stereo`]: the stereo branch from a RAFT-Stereo checkpoint.
+//! - [`run`]: either or both written as a run (`s3m-train import`).
 
 pub mod raft_stereo;
 pub mod resnet;
+pub mod run;
 
 use burn::module::Module;
 use burn::store::ModuleSnapshot;

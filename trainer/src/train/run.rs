@@ -284,32 +284,20 @@ pub fn train(
         Start::New(cfg) => cfg.clone(),
         Start::Resume => read_config(out)?,
     };
-    if let (Some(init), false) = (&cfg.init, resume) {
-        cfg.init = Some(same_network(init, &cfg.model)?);
+    if resume && cfg.steps == 0 {
+        return Err(TrainError::Config(format!(
+            "{} holds imported weights (s3m-train import), not a run to continue; train from them with --init {0}",
+            out.display()
+        )));
     }
     let set = data::open(cfg.format, &cfg.data)?;
     cfg.check(set.as_ref())?;
-    let ed_init = match (&cfg.ed_init, resume) {
-        (Some(path), false) => {
-            Some(import::resnet::open_for(path, &cfg.model).map_err(TrainError::Config)?)
-        }
-        _ => None,
-    };
-    let raft_stereo = match (&cfg.raft_stereo, resume) {
-        (Some(path), false) => Some(import::Checkpoint::open(path).map_err(TrainError::Config)?),
-        _ => None,
+    let imports = match resume {
+        false => Some(Imports::open(&mut cfg)?),
+        true => None,
     };
     if !resume {
-        if checkpoint::latest(out)?.is_some() {
-            return Err(TrainError::Config(format!(
-                "{} already holds a run; continue it with --resume",
-                out.display()
-            )));
-        }
-        fs::create_dir_all(out).map_err(io(out))?;
-        let json =
-            serde_json::to_vec_pretty(&cfg).map_err(|e| TrainError::Config(e.to_string()))?;
-        checkpoint::write_atomic(&out.join("config.json"), &json)?;
+        create_run(out, &cfg)?;
     }
     device.seed(cfg.seed);
     let train_device = device.clone().autodiff();
@@ -331,19 +319,13 @@ pub fn train(
         .with_weight_decay(cfg.optim.weight_decay)
         .init();
     let mut start = 0;
-    if let Some(dir) = checkpoint::latest(out)?.filter(|_| resume) {
-        let (m, o, state) = checkpoint::load(&dir, model, optim)?;
-        (model, optim, start) = (m, o, state.step);
-    } else {
-        if let Some(init) = &cfg.init {
-            model = load_weights(model, init)?;
+    match (checkpoint::latest(out)?.filter(|_| resume), imports) {
+        (Some(dir), _) => {
+            let (m, o, state) = checkpoint::load(&dir, model, optim)?;
+            (model, optim, start) = (m, o, state.step);
         }
-        if let Some(ckpt) = &raft_stereo {
-            model = import::raft_stereo::load(model, ckpt).map_err(TrainError::Config)?;
-        }
-        if let Some(ckpt) = &ed_init {
-            model = import::resnet::load_into(model, ckpt).map_err(TrainError::Config)?;
-        }
+        (None, Some(imports)) => model = imports.load(model, &cfg)?,
+        (None, None) => {}
     }
     let log_path = out.join("log.jsonl");
     truncate_log(&log_path, start)?;
@@ -482,6 +464,64 @@ fn progress_bar(show: bool, start: usize, steps: usize) -> Option<indicatif::Pro
     })
 }
 
+/// A new run's files, opened and checked before its folder is made: its `init` checkpoint
+/// (stored as the folder it names) and the public weights it imports.
+pub(crate) struct Imports {
+    raft_stereo: Option<import::Checkpoint>,
+    ed_init: Option<import::Checkpoint>,
+}
+
+impl Imports {
+    pub(crate) fn open(cfg: &mut TrainConfig) -> Result<Self, TrainError> {
+        if let Some(init) = &cfg.init {
+            cfg.init = Some(same_network(init, &cfg.model)?);
+        }
+        let ed_init = match &cfg.ed_init {
+            Some(path) => {
+                Some(import::resnet::open_for(path, &cfg.model).map_err(TrainError::Config)?)
+            }
+            None => None,
+        };
+        let raft_stereo = match &cfg.raft_stereo {
+            Some(path) => Some(import::Checkpoint::open(path).map_err(TrainError::Config)?),
+            None => None,
+        };
+        Ok(Self {
+            raft_stereo,
+            ed_init,
+        })
+    }
+
+    /// `model` with the start's weights: `init`'s, then the RAFT-Stereo and ResNet files'.
+    pub(crate) fn load(self, mut model: S3mNet, cfg: &TrainConfig) -> Result<S3mNet, TrainError> {
+        if let Some(init) = &cfg.init {
+            model = load_weights(model, init)?;
+        }
+        if let Some(ckpt) = &self.raft_stereo {
+            model = import::raft_stereo::load(model, ckpt).map_err(TrainError::Config)?;
+        }
+        if let Some(ckpt) = &self.ed_init {
+            model = import::resnet::load_into(model, ckpt).map_err(TrainError::Config)?;
+        }
+        Ok(model)
+    }
+}
+
+/// Makes the folder of a new run in `out` and stores `cfg` there; refuses a folder that
+/// already holds one.
+pub(crate) fn create_run(out: &Path, cfg: &TrainConfig) -> Result<(), TrainError> {
+    if checkpoint::latest(out)?.is_some() {
+        return Err(TrainError::Config(format!(
+            "{} already holds a run; continue it with --resume, or choose another --out",
+            out.display()
+        )));
+    }
+    fs::create_dir_all(out).map_err(io(out))?;
+    let json = serde_json::to_vec_pretty(cfg).map_err(|e| TrainError::Config(e.to_string()))?;
+    checkpoint::write_atomic(&out.join("config.json"), &json)?;
+    Ok(())
+}
+
 /// A run folder (its latest checkpoint) or a checkpoint folder: the checkpoint and its run's
 /// config.
 fn checkpoint_of(path: &Path) -> Result<(PathBuf, TrainConfig), TrainError> {
@@ -503,6 +543,11 @@ fn checkpoint_of(path: &Path) -> Result<(PathBuf, TrainConfig), TrainError> {
         .map(Path::to_path_buf)
         .unwrap_or_default();
     Ok((path.to_path_buf(), read_config(&run)?))
+}
+
+/// The network of the run or checkpoint folder `path` (for a run started from it).
+pub fn network_of(path: &Path) -> Result<ModelConfig, TrainError> {
+    Ok(checkpoint_of(path)?.1.model)
 }
 
 /// The checkpoint that `path` names, if its run built the network `cfg`.
