@@ -93,14 +93,14 @@ impl S3mNet {
     /// The same network with `which` batch norms learning statistics in training (a training
     /// knob: the record and the exported file do not store it, so set it after loading).
     pub fn with_batch_statistics(mut self, which: BatchStatistics) -> Self {
-        if which == BatchStatistics::Matching {
-            if let Some(e) = self.stereo.as_mut().map(|s| &mut s.encoder) {
-                if let Some(block) = e.matching_block.as_mut() {
-                    block.learn_statistics();
-                }
-                if let Some(feature) = e.feature.as_mut() {
-                    feature.learn_statistics();
-                }
+        if which == BatchStatistics::Matching
+            && let Some(e) = self.stereo.as_mut().map(|s| &mut s.encoder)
+        {
+            if let Some(block) = e.matching_block.as_mut() {
+                block.learn_statistics();
+            }
+            if let Some(feature) = e.feature.as_mut() {
+                feature.learn_statistics();
             }
         }
         self
