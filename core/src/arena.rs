@@ -131,6 +131,14 @@ pub fn copy_slice<T: Copy>(dst: &mut [T], src: &[T]) -> Result<(), Error> {
     Ok(())
 }
 
+/// Σ `sizes` without overflow: `Error::Layout` where it would.
+pub fn total_of(sizes: &[usize]) -> Result<usize, Error> {
+    sizes
+        .iter()
+        .try_fold(0usize, |a, &b| a.checked_add(b))
+        .ok_or(Error::LAYOUT)
+}
+
 /// The first Σ `sizes` elements of `buf` cut into consecutive pieces of `sizes`.
 pub fn split<T, const N: usize>(
     mut buf: &mut [T],

@@ -3,7 +3,7 @@
 //! the GRU's `[h, x]` and the decoder's dense skips are never copied together.
 
 use crate::Error;
-use crate::arena::{Arena, Map, copy_slice, split, take_front};
+use crate::arena::{Arena, Map, copy_slice, split, take_front, total_of};
 use crate::exec::{MAX_WORKERS, channel_share, for_each};
 use crate::file::Tensor;
 use crate::ops::window::Window;
@@ -163,14 +163,6 @@ struct Part<'a> {
     packed: &'a mut [f32],
     dst: &'a mut [f32],
     groups: core::ops::Range<usize>,
-}
-
-/// The sum of `sizes`, checked.
-fn total_of(sizes: &[usize]) -> Result<usize, Error> {
-    sizes
-        .iter()
-        .try_fold(0usize, |a, &b| a.checked_add(b))
-        .ok_or(Error::LAYOUT)
 }
 
 /// Packed weights of one pass (f32 elements, 256 KiB): at least one group, else as many as

@@ -72,23 +72,15 @@ fn accepts(acc: &[f32], rows: &Rows, w: &[f32], g: &Kern) -> Option<[usize; MAX_
     fits.then(|| core::array::from_fn(|kx| win.tap(kx)))
 }
 
-/// Whether this CPU runs the f32 kernel: AVX2 + FMA on x86-64 (probed at run time); NEON,
-/// which every aarch64 target s3m builds for has (aarch64-unknown-none included).
+/// Whether this CPU runs the SIMD kernels, f32 and int8 alike: AVX2 + FMA on x86-64 (probed
+/// once, at run time); NEON, which every aarch64 target s3m builds for has
+/// (aarch64-unknown-none included).
 pub fn present() -> bool {
     #[cfg(target_arch = "x86_64")]
     let found = x86::available();
     #[cfg(target_arch = "aarch64")]
     let found = true;
     #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
-    let found = false;
-    found
-}
-
-/// Whether the CPU has AVX2 and FMA (probed once, here): the int8 kernels ask the same probe.
-pub fn avx2_fma() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    let found = x86::available();
-    #[cfg(not(target_arch = "x86_64"))]
     let found = false;
     found
 }

@@ -8,7 +8,7 @@
 //! every stride, so SIMD kernels load it as it stands.
 
 use crate::Error;
-use crate::arena::{Elem, Map, copy_slice, view};
+use crate::arena::{Elem, Map, copy_slice, total_of, view};
 
 /// One conv layer's window geometry.
 #[derive(Clone, Copy, Debug)]
@@ -36,10 +36,7 @@ impl Window {
         if k == 0 || stride == 0 {
             return Err(Error::LAYOUT);
         }
-        let plen = [rw, (k - 1) / stride, slack]
-            .iter()
-            .try_fold(0usize, |a, &b| a.checked_add(b))
-            .ok_or(Error::LAYOUT)?;
+        let plen = total_of(&[rw, (k - 1) / stride, slack])?;
         Ok(Self {
             k,
             stride,

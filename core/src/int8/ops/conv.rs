@@ -17,7 +17,7 @@
 
 use super::Requant;
 use crate::Error;
-use crate::arena::{Arena, Map, split, take_front};
+use crate::arena::{Arena, Map, split, take_front, total_of};
 use crate::exec::{MAX_WORKERS, channel_share, for_each};
 use crate::file::Tensor;
 use crate::int8::ops::Int;
@@ -194,10 +194,7 @@ pub fn conv<T: Int>(
     // i32 words per worker: accumulators, the row table (u32), the ring of bytes.
     let ring_bytes = win.ring_len()?;
     let per_worker = [mul(block, rw)?, table, ring_bytes.div_ceil(4)];
-    let worker_len = per_worker
-        .iter()
-        .try_fold(0usize, |a, &b| a.checked_add(b))
-        .ok_or(Error::LAYOUT)?;
+    let worker_len = total_of(&per_worker)?;
     let packed_len = mul(pass / block.max(1), block_words)?;
     let total = mul(workers, worker_len)?
         .checked_add(packed_len)

@@ -1,6 +1,6 @@
 //! The int8 path's SIMD kernel: the conv's row sums ([`rows_portable`]) with AVX2 on
 //! x86-64 CPUs that have it, found at run time by the f32 kernel's probe
-//! ([`crate::ops::simd::avx2_fma`]), and with NEON on every aarch64 target (ARMv8.0
+//! ([`crate::ops::simd::present`]), and with NEON on every aarch64 target (ARMv8.0
 //! `smlal`; below). Integer sums are exact and wrap alike in both, so the two
 //! agree bit for bit; the tests compare them on random rows, weights and sizes.
 //!
@@ -14,6 +14,8 @@
 use super::conv::rows_portable;
 use super::conv::{Kern, ROWS, Rows, TILE};
 use crate::ops::conv::MAX_K;
+// The f32 kernel's probe (AVX2 + FMA on x86-64, NEON on aarch64) serves this kernel too.
+use crate::ops::simd::present;
 
 /// [`rows_portable`]'s sums with SIMD; returns false, touching nothing, where the CPU lacks
 /// the instructions or the call is not one the kernel takes (n > 8, more than `MAX_K` taps,
@@ -50,17 +52,6 @@ pub fn rows(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) -> bool {
     run!(1 2 3 4 5 6 7 8);
     let _ = (a, b, offs, tiles);
     present
-}
-
-/// Whether this CPU runs the kernel: AVX2 on x86-64 (probed at run time), NEON on aarch64.
-pub fn present() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    let found = crate::ops::simd::avx2_fma();
-    #[cfg(target_arch = "aarch64")]
-    let found = true;
-    #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
-    let found = false;
-    found
 }
 
 /// The taps' offsets where the kernels take the call: 1 ..= 8 channels, 1 ..= `MAX_K` taps,
