@@ -514,8 +514,10 @@ fn run_train(a: &TrainArgs) -> Result<(), Failure> {
             ..LoaderConfig::default()
         },
     };
+    let t0 = std::time::Instant::now();
     if let Some(run) = &a.resume {
-        train(Start::Resume, run, &opts, &device)?;
+        let done = train(Start::Resume, run, &opts, &device)?;
+        trained(run, &done, t0);
         return Ok(());
     }
     // clap makes these present without --resume.
@@ -559,8 +561,31 @@ fn run_train(a: &TrainArgs) -> Result<(), Failure> {
         val_frames: a.val_frames,
         checkpoint_every: a.checkpoint_every,
     };
-    train(Start::New(&cfg), &out, &opts, &device)?;
+    let done = train(Start::New(&cfg), &out, &opts, &device)?;
+    trained(&out, &done, t0);
     Ok(())
+}
+
+/// The run's closing line on stdout: the progress bar shows only on a terminal, and a run
+/// under nohup or a script still says what it did.
+fn trained(
+    run: &std::path::Path,
+    done: &[s3m_trainer::train::run::StepLog],
+    t0: std::time::Instant,
+) {
+    let (Some(first), Some(last)) = (done.first(), done.last()) else {
+        s3m::outln!("{}: already trained to its last step", run.display());
+        return;
+    };
+    let s = t0.elapsed().as_secs_f64();
+    s3m::outln!(
+        "trained steps {}..{} in {s:.1} s ({:.2} s a step), last loss {:.4} -> {}",
+        first.step,
+        last.step,
+        s / done.len() as f64,
+        last.loss,
+        run.display()
+    );
 }
 
 /// `preset`'s network for `format`'s classes and `task` (default joint), with E^D in the
