@@ -66,9 +66,10 @@ fn tiny_overfits_one_synthetic_pair() {
     let dir = tempfile::tempdir().unwrap();
     synth_set(dir.path(), 1, (64, 32));
     let data = dir.path().join("training");
-    // Measured: 550 steps at lr 3e-3 reach EPE 0.09 px and Acc 99.2 % in ~120 s (dev profile,
-    // 2 cores); 500 keeps a wide margin on both bounds inside the CI budget.
-    let steps = 500;
+    // Measured (dev profile, 2 cores): 300 steps at lr 3e-3 reach EPE 0.056 px, Acc 97.6 %
+    // (int8: 0.057 px, 95.0 %) in 48 s; 500 steps gave 0.057 px, 99.4 % in 90 s, which CI's
+    // 30 minutes cannot spare for 1.8 pp of accuracy above the bound.
+    let steps = 300;
     let cfg = config(&data, steps, 3e-3);
     let run = dir.path().join("run");
     let device = Device::flex();
