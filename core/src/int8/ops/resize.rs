@@ -7,6 +7,7 @@ use crate::Error;
 use crate::arena::{Arena, Map, view};
 use crate::exec::in_parts;
 use crate::int8::ops::Int;
+use crate::ops::resize::COLUMN_BLOCK;
 
 /// Fraction bits of the interpolation weight.
 pub const F: u32 = 15;
@@ -60,25 +61,36 @@ pub fn bilinear_rows<T: Int>(
     let exec = arena.executor();
     let (lo, dst) = arena.io(out)?;
     let src = view(lo, x)?;
-    let at = |p: &[T], y: usize, x0: usize| -> Result<i64, Error> {
+    let cell = |p: &[T], y: usize, x0: usize| -> Result<i64, Error> {
         p.get(y * x.w + x0).map(|&v| v.into()).ok_or(Error::LAYOUT)
     };
     // Channels shared between the workers, each plane resized on its own.
     in_parts(exec, (dst, src), (n * w, x.plane()), &|_, dst, src| {
-        // Not a `zip` of the two chunk iterators: its constructor, not always inlined,
-        // divides by their chunk sizes and so keeps a panic path.
-        let mut planes = dst.chunks_exact_mut((n * w).max(1));
-        for p in src.chunks_exact(x.plane().max(1)) {
-            let Some(o) = planes.next() else { break };
-            for (r, oy) in rows.clone().enumerate() {
-                let (y0, y1, wy) = axis(oy, x.h, h);
-                for ox in 0..w {
-                    let (x0, x1, wx) = axis(ox, x.w, w);
-                    let top = lerp(at(p, y0, x0)?, at(p, y0, x1)?, wx);
-                    let bottom = lerp(at(p, y1, x0)?, at(p, y1, x1)?, wx);
-                    *o.get_mut(r * w + ox).ok_or(Error::LAYOUT)? = T::sat(lerp(top, bottom, wy));
+        let (plane, out_plane) = (x.plane(), n * w);
+        // The columns' sources a block at a time, each computed once for every plane and row
+        // (`axis` divides twice; per output it cost more than the interpolation).
+        let mut table = [(0, 0, 0); COLUMN_BLOCK];
+        let mut first = 0;
+        while first < w {
+            let last = w.min(first + COLUMN_BLOCK);
+            for (t, ox) in table.iter_mut().zip(first..last) {
+                *t = axis(ox, x.w, w);
+            }
+            let cols = table.get(..last - first).ok_or(Error::LAYOUT)?;
+            for p in 0..src.len() / plane.max(1) {
+                let i = src.get(p * plane..(p + 1) * plane).ok_or(Error::LAYOUT)?;
+                for (r, oy) in rows.clone().enumerate() {
+                    let (y0, y1, wy) = axis(oy, x.h, h);
+                    let at = p * out_plane + r * w;
+                    let out = dst.get_mut(at + first..at + last).ok_or(Error::LAYOUT)?;
+                    for (o, &(x0, x1, wx)) in out.iter_mut().zip(cols) {
+                        let top = lerp(cell(i, y0, x0)?, cell(i, y0, x1)?, wx);
+                        let bottom = lerp(cell(i, y1, x0)?, cell(i, y1, x1)?, wx);
+                        *o = T::sat(lerp(top, bottom, wy));
+                    }
                 }
             }
+            first = last;
         }
         Ok(())
     })?;
@@ -127,9 +139,16 @@ mod tests {
     fn check<T: Int>(rng: &mut Rng, draw: impl Fn(&mut Rng) -> T) {
         for _ in 0..150 {
             let (c, h, w) = rng.dims([1, 2], [1, 7], [1, 7]);
-            let (ho, wo) = (rng.range(1, 15) as usize, rng.range(1, 15) as usize);
+            // A quarter of the outputs wider than one or two column blocks.
+            let wide = rng.below(4) == 0;
+            let block = COLUMN_BLOCK as i64;
+            let wo = match wide {
+                true => rng.range(block - 1, 2 * block + 5),
+                false => rng.range(1, 15),
+            };
+            let (ho, wo) = (rng.range(1, 15) as usize, wo as usize);
             let v: Vec<T> = (0..c * h * w).map(|_| draw(rng)).collect();
-            let mut buf = std::vec![0.0f32; 2048];
+            let mut buf = std::vec![0.0f32; 8192];
             let mut arena = Arena::new(&mut buf, ALIGN);
             let x = arena.put::<T>((c, h, w), &v);
             let full = bilinear(&mut arena, x, ho, wo).unwrap();
