@@ -36,6 +36,9 @@ pub fn load(
     Ok(m)
 }
 
+/// Columns of the label map whose argmax runs together (their best logits on the stack).
+const LABEL_BLOCK: usize = 64;
+
 /// Crops the padded maps back to the input and writes the requested outputs.
 pub fn write_outputs(
     arena: &Arena,
@@ -65,20 +68,81 @@ pub fn write_outputs(
         }
     }
     if let Some(labels) = out.labels.as_deref_mut() {
+        // A block of columns at a time, each class's row cropped once for the block (per
+        // pixel, the crop cost more than the comparison).
+        let mut best = [f32::NEG_INFINITY; LABEL_BLOCK];
         for (y, row) in labels.chunks_exact_mut(w.max(1)).enumerate().take(h) {
-            for (x, label) in row.iter_mut().enumerate() {
-                let mut best = f32::NEG_INFINITY;
-                *label = 0;
+            for (i, block) in row.chunks_mut(LABEL_BLOCK).enumerate() {
+                block.fill(0);
+                best.fill(f32::NEG_INFINITY);
                 for c in 0..l.c {
-                    let v = crop(l, c, y)?.get(x).copied().ok_or(Error::LAYOUT)?;
-                    // The first maximum wins, as Burn's argmax; NaN never wins.
-                    if v > best {
-                        best = v;
-                        *label = c as u8;
+                    let logits = crop(l, c, y)?.get(i * LABEL_BLOCK..).ok_or(Error::LAYOUT)?;
+                    for ((label, best), &v) in block.iter_mut().zip(&mut best).zip(logits) {
+                        // The first maximum wins, as Burn's argmax; NaN never wins.
+                        if v > *best {
+                            *best = v;
+                            *label = c as u8;
+                        }
                     }
                 }
             }
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use super::*;
+    use std::vec;
+    use std::vec::Vec;
+
+    /// Labels of cropped logits wider than two blocks, with ties, NaN and −∞, against the
+    /// arg-max one pixel at a time (the first maximum wins, NaN never does, class 0 where
+    /// nothing beats −∞).
+    #[test]
+    fn labels_are_the_first_maximum_of_each_pixel_in_the_crop() {
+        let (classes, h, w) = (5, 3, 2 * LABEL_BLOCK + 9);
+        let pad = Padding {
+            height: h,
+            width: w,
+            top: 2,
+            left: 7,
+            padded: [h + 4, w + 11],
+        };
+        let [hp, wp] = pad.padded;
+        // Five classes over four finite values: every pixel without NaN or −∞ has a tie.
+        let value = |c: usize, i: usize| match (i * 7919 + c * 13) % 29 {
+            0 => f32::NAN,
+            1 => f32::NEG_INFINITY,
+            k => (k % 4) as f32,
+        };
+        let logits: Vec<f32> = (0..classes * hp * wp)
+            .map(|i| value(i / (hp * wp), i))
+            .collect();
+        let mut buf = vec![0.0f32; logits.len() + 16];
+        let mut arena = Arena::new(&mut buf, 4);
+        let l = arena.put::<f32>((classes, hp, wp), &logits);
+        let mut labels = vec![9u8; h * w];
+        let mut out = Outputs {
+            disparity: None,
+            labels: Some(&mut labels),
+            logits: None,
+        };
+        write_outputs(&arena, &pad, None, Some(l), &mut out).unwrap();
+        for y in 0..h {
+            for x in 0..w {
+                let at = |c: usize| logits[(c * hp + y + pad.top) * wp + x + pad.left];
+                let (mut want, mut best) = (0, f32::NEG_INFINITY);
+                for c in 0..classes {
+                    if at(c) > best {
+                        (want, best) = (c, at(c));
+                    }
+                }
+                assert_eq!(usize::from(labels[y * w + x]), want, "pixel ({x}, {y})");
+            }
+        }
+        assert!(labels.iter().any(|&c| c > 0), "labels vary");
+    }
 }
