@@ -45,41 +45,61 @@ pub fn bilinear_rows(
     let src = view(lo, x)?;
     // Channels shared between the workers, each plane resized on its own.
     in_parts(exec, (dst, src), (n * w, x.plane()), &|_, dst, src| {
-        let (plane, out_plane) = (x.plane(), n * w);
-        // The columns' sources a block at a time, each computed once for every plane and row
-        // (`source` is an f64 floor; per output it cost more than the interpolation).
-        let mut table = [(0, 0, 0.0); COLUMN_BLOCK];
-        let mut first = 0;
-        while first < w {
-            let last = w.min(first + COLUMN_BLOCK);
-            for (t, ox) in table.iter_mut().zip(first..last) {
-                *t = source(ox, x.w, w);
-            }
-            let cols = table.get(..last - first).ok_or(Error::LAYOUT)?;
-            for p in 0..src.len() / plane.max(1) {
-                let i = src.get(p * plane..(p + 1) * plane).ok_or(Error::LAYOUT)?;
-                for (r, oy) in rows.clone().enumerate() {
-                    let (y0, y1, wy) = source(oy, x.h, h);
-                    let row = |y: usize| i.get(y * x.w..(y + 1) * x.w).ok_or(Error::LAYOUT);
-                    let (row0, row1) = (row(y0)?, row(y1)?);
-                    let at = p * out_plane + r * w;
-                    let out = dst.get_mut(at + first..at + last).ok_or(Error::LAYOUT)?;
-                    for (o, &(x0, x1, wx)) in out.iter_mut().zip(cols) {
-                        let at = |row: &[f32], x: usize| row.get(x).copied().ok_or(Error::LAYOUT);
-                        let (a, b) = (at(row0, x0)?, at(row0, x1)?);
-                        let (c, d) = (at(row1, x0)?, at(row1, x1)?);
-                        *o = a * (1.0 - wx) * (1.0 - wy)
-                            + b * wx * (1.0 - wy)
-                            + c * (1.0 - wx) * wy
-                            + d * wx * wy;
-                    }
+        let sources = (|ox| source(ox, x.w, w), |oy| source(oy, x.h, h));
+        by_column_blocks(
+            (dst, src),
+            (x.plane(), rows.clone(), w),
+            sources,
+            |i, (y0, y1, wy), cols, out| {
+                let row = |y: usize| i.get(y * x.w..(y + 1) * x.w).ok_or(Error::LAYOUT);
+                let (row0, row1) = (row(y0)?, row(y1)?);
+                for (o, &(x0, x1, wx)) in out.iter_mut().zip(cols) {
+                    let at = |row: &[f32], x: usize| row.get(x).copied().ok_or(Error::LAYOUT);
+                    let (a, b) = (at(row0, x0)?, at(row0, x1)?);
+                    let (c, d) = (at(row1, x0)?, at(row1, x1)?);
+                    *o = a * (1.0 - wx) * (1.0 - wy)
+                        + b * wx * (1.0 - wy)
+                        + c * (1.0 - wx) * wy
+                        + d * wx * wy;
                 }
-            }
-            first = last;
-        }
-        Ok(())
+                Ok(())
+            },
+        )
     })?;
     Ok(out)
+}
+
+/// The walk of both bilinear resizes (f32 and int8) over one worker's planes: for each block of
+/// up to [`COLUMN_BLOCK`] output columns the columns' sources (`sources.0`, computed once for
+/// every plane and row: an f64 floor or two divisions cost more per output than the
+/// interpolation), then for every plane of `src` and output row `oy` of `rows`:
+/// `f(plane, sources.1(oy), the block's column sources, the block of dst's row)`.
+pub fn by_column_blocks<S: Copy + Default, T, U>(
+    (dst, src): (&mut [T], &[U]),
+    (plane, rows, w): (usize, core::ops::Range<usize>, usize),
+    sources: (impl Fn(usize) -> S, impl Fn(usize) -> S),
+    f: impl Fn(&[U], S, &[S], &mut [T]) -> Result<(), Error>,
+) -> Result<(), Error> {
+    let out_plane = rows.len() * w;
+    let mut table = [S::default(); COLUMN_BLOCK];
+    let mut first = 0;
+    while first < w {
+        let last = w.min(first + COLUMN_BLOCK);
+        for (t, ox) in table.iter_mut().zip(first..last) {
+            *t = sources.0(ox);
+        }
+        let cols = table.get(..last - first).ok_or(Error::LAYOUT)?;
+        for p in 0..src.len() / plane.max(1) {
+            let i = src.get(p * plane..(p + 1) * plane).ok_or(Error::LAYOUT)?;
+            for (r, oy) in rows.clone().enumerate() {
+                let at = p * out_plane + r * w;
+                let out = dst.get_mut(at + first..at + last).ok_or(Error::LAYOUT)?;
+                f(i, sources.1(oy), cols, out)?;
+            }
+        }
+        first = last;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -7,7 +7,7 @@ use crate::Error;
 use crate::arena::{Arena, Map, view};
 use crate::exec::in_parts;
 use crate::int8::ops::Int;
-use crate::ops::resize::COLUMN_BLOCK;
+use crate::ops::resize::by_column_blocks;
 
 /// Fraction bits of the interpolation weight.
 pub const F: u32 = 15;
@@ -66,33 +66,20 @@ pub fn bilinear_rows<T: Int>(
     };
     // Channels shared between the workers, each plane resized on its own.
     in_parts(exec, (dst, src), (n * w, x.plane()), &|_, dst, src| {
-        let (plane, out_plane) = (x.plane(), n * w);
-        // The columns' sources a block at a time, each computed once for every plane and row
-        // (`axis` divides twice; per output it cost more than the interpolation).
-        let mut table = [(0, 0, 0); COLUMN_BLOCK];
-        let mut first = 0;
-        while first < w {
-            let last = w.min(first + COLUMN_BLOCK);
-            for (t, ox) in table.iter_mut().zip(first..last) {
-                *t = axis(ox, x.w, w);
-            }
-            let cols = table.get(..last - first).ok_or(Error::LAYOUT)?;
-            for p in 0..src.len() / plane.max(1) {
-                let i = src.get(p * plane..(p + 1) * plane).ok_or(Error::LAYOUT)?;
-                for (r, oy) in rows.clone().enumerate() {
-                    let (y0, y1, wy) = axis(oy, x.h, h);
-                    let at = p * out_plane + r * w;
-                    let out = dst.get_mut(at + first..at + last).ok_or(Error::LAYOUT)?;
-                    for (o, &(x0, x1, wx)) in out.iter_mut().zip(cols) {
-                        let top = lerp(cell(i, y0, x0)?, cell(i, y0, x1)?, wx);
-                        let bottom = lerp(cell(i, y1, x0)?, cell(i, y1, x1)?, wx);
-                        *o = T::sat(lerp(top, bottom, wy));
-                    }
+        let sources = (|ox| axis(ox, x.w, w), |oy| axis(oy, x.h, h));
+        by_column_blocks(
+            (dst, src),
+            (x.plane(), rows.clone(), w),
+            sources,
+            |i, (y0, y1, wy), cols, out| {
+                for (o, &(x0, x1, wx)) in out.iter_mut().zip(cols) {
+                    let top = lerp(cell(i, y0, x0)?, cell(i, y0, x1)?, wx);
+                    let bottom = lerp(cell(i, y1, x0)?, cell(i, y1, x1)?, wx);
+                    *o = T::sat(lerp(top, bottom, wy));
                 }
-            }
-            first = last;
-        }
-        Ok(())
+                Ok(())
+            },
+        )
     })?;
     Ok(out)
 }
@@ -141,7 +128,7 @@ mod tests {
             let (c, h, w) = rng.dims([1, 2], [1, 7], [1, 7]);
             // A quarter of the outputs wider than one or two column blocks.
             let wide = rng.below(4) == 0;
-            let block = COLUMN_BLOCK as i64;
+            let block = crate::ops::resize::COLUMN_BLOCK as i64;
             let wo = match wide {
                 true => rng.range(block - 1, 2 * block + 5),
                 false => rng.range(1, 15),
