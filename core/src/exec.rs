@@ -115,17 +115,20 @@ pub fn in_parts<T: Send, U: Sync>(
     for_each(exec, &mut parts, &|(first, d, s)| f(*first, d, s))
 }
 
-/// Worker `i` of `used`'s share of a pass of `channels` output channels computed in groups
-/// of `group`: its groups, and how many channels they hold.
-pub fn channel_share(
-    channels: usize,
+/// The kernel calls of a worker's output channels `chans`: consecutive ranges of at most
+/// `group` channels, as even as that allows (64 channels on two workers: 32 each, in calls of
+/// 5, 5, 6, 5, 5, 6), so that workers' shares differ by one channel, not by a group. Each
+/// output value is computed the same way in a call of any width, so the split changes no bit.
+pub fn groups_of(
+    chans: core::ops::Range<usize>,
     group: usize,
-    i: usize,
-    used: usize,
-) -> (core::ops::Range<usize>, usize) {
-    let groups = share(channels.div_ceil(group.max(1)), i, used);
-    let n = (groups.end * group).min(channels) - (groups.start * group).min(channels);
-    (groups, n)
+) -> impl Iterator<Item = core::ops::Range<usize>> + Clone {
+    let n = chans.len();
+    let calls = n.div_ceil(group.max(1));
+    (0..calls).map(move |j| {
+        let r = share(n, j, calls);
+        chans.start + r.start..chans.start + r.end
+    })
 }
 
 /// The range of `n` items worker `i` of `workers` takes (contiguous, sizes differing by at
@@ -169,6 +172,22 @@ pub(crate) mod tests {
                     ends.iter()
                         .all(|r| r.len() == n / w || r.len() == n / w + 1)
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn groups_tile_a_share_with_calls_of_at_most_a_group() {
+        let calls: std::vec::Vec<_> = groups_of(3..35, 6).collect();
+        assert_eq!(calls, [3..8, 8..13, 13..19, 19..24, 24..29, 29..35]);
+        for n in 0..40 {
+            for group in 1..9 {
+                let calls: std::vec::Vec<_> = groups_of(5..5 + n, group).collect();
+                assert_eq!(calls.len(), n.div_ceil(group));
+                assert!(calls.iter().all(|r| !r.is_empty() && r.len() <= group));
+                assert!(calls.windows(2).all(|p| p[0].end == p[1].start));
+                assert_eq!(calls.first().map_or(5, |r| r.start), 5);
+                assert_eq!(calls.last().map_or(5 + n, |r| r.end), 5 + n);
             }
         }
     }

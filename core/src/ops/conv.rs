@@ -4,7 +4,7 @@
 
 use crate::Error;
 use crate::arena::{Arena, Map, copy_slice, split, take_front, total_of};
-use crate::exec::{MAX_WORKERS, channel_share, for_each};
+use crate::exec::{MAX_WORKERS, for_each, groups_of, share};
 use crate::file::Tensor;
 use crate::ops::window::Window;
 
@@ -77,10 +77,9 @@ pub fn conv2d(
             Some(bias) => bias.read(p0, biases)?,
             None => biases.fill(0.0),
         }
-        // The pass's groups shared out between the workers, each with its output channels
-        // and its groups' packed weights.
-        let groups = np.div_ceil(group.max(1));
-        let used = workers.min(groups);
+        // The pass's channels shared out evenly between the workers, each with its output
+        // channels and their packed weights.
+        let used = workers.min(np);
         let mut parts = heapless::Vec::<Part, MAX_WORKERS>::new();
         let mut out_rest = dst
             .get_mut(p0 * plane..(p0 + np) * plane)
@@ -90,7 +89,8 @@ pub fn conv2d(
         for (i, mem) in chunks.take(used).enumerate() {
             let [acc, offs, ring, raw] = split(mem, per_worker)?;
             win.init(ring, 0.0)?;
-            let (groups, channels) = channel_share(np, group, i, used);
+            let chans = share(np, i, used);
+            let channels = chans.len();
             let part = Part {
                 acc,
                 offs: bytemuck::cast_slice_mut(offs),
@@ -98,20 +98,20 @@ pub fn conv2d(
                 raw,
                 packed: take_front(&mut packed_rest, channels * wlen)?,
                 dst: take_front(&mut out_rest, channels * plane)?,
-                groups,
+                chans,
             };
             parts.push(part).map_err(|_| Error::LAYOUT)?;
         }
         let biases = &*biases;
         for_each(exec, &mut parts, &|part: &mut Part| {
-            let first = part.groups.start * group;
-            for (g0, packed) in part
-                .groups
-                .clone()
-                .map(|g| g * group)
-                .zip(part.packed.chunks_mut((group * wlen).max(1)))
-            {
-                let n = group.min(np - g0);
+            let first = part.chans.start;
+            for call in groups_of(part.chans.clone(), group) {
+                let (g0, n) = (call.start, call.len());
+                let at = (g0 - first) * wlen;
+                let packed = part
+                    .packed
+                    .get_mut(at..at + n * wlen)
+                    .ok_or(Error::LAYOUT)?;
                 let raw = part.raw.get_mut(..n * wlen).ok_or(Error::LAYOUT)?;
                 weight.read((p0 + g0) * wlen, raw)?;
                 // [j][r·k + kx] → [r·k + kx][j]: the kernel broadcasts one tap's n weights
@@ -128,8 +128,8 @@ pub fn conv2d(
                     data: part.ring,
                     offs: part.offs,
                 };
-                for g0 in part.groups.clone().map(|g| g * group) {
-                    let n = group.min(np - g0);
+                for call in groups_of(part.chans.clone(), group) {
+                    let (g0, n) = (call.start, call.len());
                     let at = (g0 - first) * wlen;
                     let w = part.packed.get(at..at + n * wlen).ok_or(Error::LAYOUT)?;
                     let mut b = [0.0f32; GROUP];
@@ -153,7 +153,7 @@ pub fn conv2d(
     Ok(out)
 }
 
-/// One worker's share of a pass: its scratch, its output channels (`groups` of the pass)
+/// One worker's share of a pass: its scratch, its output channels (`chans` of the pass)
 /// and their packed weights.
 struct Part<'a> {
     acc: &'a mut [f32],
@@ -162,7 +162,7 @@ struct Part<'a> {
     raw: &'a mut [f32],
     packed: &'a mut [f32],
     dst: &'a mut [f32],
-    groups: core::ops::Range<usize>,
+    chans: core::ops::Range<usize>,
 }
 
 /// Packed weights of one pass (f32 elements, 256 KiB): at least one group, else as many as

@@ -7,6 +7,7 @@ use crate::arena::Arena;
 use crate::arena::{Map, view};
 use crate::arith;
 use crate::config::{CorrConfig, MAX_CORR_LEVELS};
+use crate::exec::in_parts;
 use crate::ops::pool::halve_width;
 
 /// Pyramid level k as a map of h·w rows (one per left pixel) of w_k columns.
@@ -36,12 +37,14 @@ pub fn pyramid(
     if !arena.planning() {
         // Burn multiplies the matmul's result by the f64 scale cast to f32.
         let scale = (1.0 / libm::sqrt(d as f64)) as f32;
+        let exec = arena.executor();
         let (lo, out) = arena.io(volume)?;
         let (f1, f2) = (view(lo, fmap1)?, view(lo, fmap2)?);
-        out.fill(0.0);
-        if w > 0 {
-            // Row y of every channel of both maps against the volume's rows (y, x1).
-            for (y, rows) in out.chunks_exact_mut((w * w).max(1)).enumerate().take(h) {
+        // Row y of every channel of both maps against the volume's rows (y, x1); the feature
+        // rows y shared between the workers.
+        in_parts(exec, (out, &[(); 0]), (w * w, 0), &|first, out, _| {
+            out.fill(0.0);
+            for (y, rows) in (first..).zip(out.chunks_exact_mut((w * w).max(1))) {
                 for c in 0..d {
                     let at = (c * h + y) * w;
                     let (Some(row1), Some(row2)) = (f1.get(at..at + w), f2.get(at..at + w)) else {
@@ -54,8 +57,9 @@ pub fn pyramid(
                     }
                 }
             }
-        }
-        out.iter_mut().for_each(|v| *v *= scale);
+            out.iter_mut().for_each(|v| *v *= scale);
+            Ok(())
+        })?;
     }
     levels[0] = Some(volume);
     let mut last = volume;

@@ -3,35 +3,43 @@
 
 use crate::Error;
 use crate::arena::{Arena, Map, view};
+use crate::exec::in_parts;
 use crate::ops::conv::out_side;
 
 /// 3×3 windows, stride 2, padding 1: max over the inside cells (padding is −∞), or the sum of
-/// the inside cells / 9 (padding counts as zero cells, PyTorch's count_include_pad).
+/// the inside cells / 9 (padding counts as zero cells, PyTorch's count_include_pad). Planes
+/// are shared between the workers.
 fn pool3x3s2(arena: &mut Arena, x: Map<f32>, max: bool) -> Result<Map<f32>, Error> {
     let (ho, wo) = (out_side(x.h, 3, 2), out_side(x.w, 3, 2));
     let out = arena.alloc::<f32>(x.c, ho, wo)?;
-    if arena.planning() {
+    if arena.planning() || x.is_empty() {
         return Ok(out);
     }
+    let exec = arena.executor();
     let (lo, dst) = arena.io(out)?;
     let src = view(lo, x)?;
-    for (i, o) in src
-        .chunks_exact(x.plane().max(1))
-        .zip(dst.chunks_exact_mut((ho * wo).max(1)))
-    {
-        for oy in 0..ho {
-            for ox in 0..wo {
-                let mut acc = if max { f32::NEG_INFINITY } else { 0.0 };
-                for iy in (2 * oy).saturating_sub(1)..(2 * oy + 2).min(x.h) {
-                    for ix in (2 * ox).saturating_sub(1)..(2 * ox + 2).min(x.w) {
-                        let v = *i.get(iy * x.w + ix).ok_or(Error::LAYOUT)?;
-                        acc = if max { acc.max(v) } else { acc + v };
+    in_parts(exec, (dst, src), (ho * wo, x.plane()), &|_, dst, src| {
+        for (i, o) in src
+            .chunks_exact(x.plane().max(1))
+            .zip(dst.chunks_exact_mut((ho * wo).max(1)))
+        {
+            for oy in 0..ho {
+                for ox in 0..wo {
+                    let mut acc = if max { f32::NEG_INFINITY } else { 0.0 };
+                    for iy in (2 * oy).saturating_sub(1)..(2 * oy + 2).min(x.h) {
+                        let row = i.get(iy * x.w..(iy + 1) * x.w).ok_or(Error::LAYOUT)?;
+                        let cols = (2 * ox).saturating_sub(1)..(2 * ox + 2).min(x.w);
+                        for &v in row.get(cols).ok_or(Error::LAYOUT)? {
+                            acc = if max { acc.max(v) } else { acc + v };
+                        }
                     }
+                    *o.get_mut(oy * wo + ox).ok_or(Error::LAYOUT)? =
+                        if max { acc } else { acc / 9.0 };
                 }
-                *o.get_mut(oy * wo + ox).ok_or(Error::LAYOUT)? = if max { acc } else { acc / 9.0 };
             }
         }
-    }
+        Ok(())
+    })?;
     Ok(out)
 }
 
@@ -51,15 +59,20 @@ pub fn halve_width(arena: &mut Arena, x: Map<f32>) -> Result<Map<f32>, Error> {
     if arena.planning() || wo == 0 {
         return Ok(out);
     }
+    let exec = arena.executor();
     let (lo, dst) = arena.io(out)?;
     let src = view(lo, x)?;
-    for (i, o) in src
-        .chunks_exact(x.w.max(1))
-        .zip(dst.chunks_exact_mut(wo.max(1)))
-    {
-        for (o, &[a, b]) in o.iter_mut().zip(i.as_chunks::<2>().0) {
-            *o = (a + b) / 2.0;
+    // Rows shared between the workers.
+    in_parts(exec, (dst, src), (wo, x.w), &|_, dst, src| {
+        for (i, o) in src
+            .chunks_exact(x.w.max(1))
+            .zip(dst.chunks_exact_mut(wo.max(1)))
+        {
+            for (o, &[a, b]) in o.iter_mut().zip(i.as_chunks::<2>().0) {
+                *o = (a + b) / 2.0;
+            }
         }
-    }
+        Ok(())
+    })?;
     Ok(out)
 }

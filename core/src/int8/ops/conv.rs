@@ -18,7 +18,7 @@
 use super::Requant;
 use crate::Error;
 use crate::arena::{Arena, Map, split, take_front, total_of};
-use crate::exec::{MAX_WORKERS, channel_share, for_each};
+use crate::exec::{MAX_WORKERS, for_each, groups_of, share};
 use crate::file::Tensor;
 use crate::int8::ops::Int;
 use crate::name::Name;
@@ -184,7 +184,8 @@ pub fn conv<T: Int>(
     // The scratch is planned for either layout (2 or 4 rows a word), so that a host plans
     // the scratch of an ECU image built with dotprod: the words of 2-row groups (the more),
     // the row table of 4-row groups (the longer).
-    let block_words = mul(mul(nrows.div_ceil(2), k)?, block)?;
+    let channel_words = mul(nrows.div_ceil(2), k)?;
+    let block_words = mul(channel_words, block)?;
     let table = 4 * nrows.div_ceil(4);
     // Output channels per pass over the input: whole blocks whose packed weights fit
     // PASS_WEIGHTS words (at least one block), so the window is filled once per pass.
@@ -210,9 +211,9 @@ pub fn conv<T: Int>(
     let plane = ho * wo;
     for p0 in (0..p.cout.div_ceil(pass.max(1))).map(|i| i * pass) {
         let np = pass.min(p.cout - p0);
-        // The pass's blocks shared out between the workers, each with its output channels.
-        let blocks = np.div_ceil(block.max(1));
-        let used = workers.min(blocks);
+        // The pass's channels shared out evenly between the workers, each with its output
+        // channels and their packed weights.
+        let used = workers.min(np);
         let mut parts = heapless::Vec::<Part<T>, MAX_WORKERS>::new();
         let mut out_rest = dst
             .get_mut(p0 * plane..(p0 + np) * plane)
@@ -228,33 +229,30 @@ pub fn conv<T: Int>(
             // A last group short of rows is filled up with the fill row (at weight 0).
             let fill_row = win.fill_offset()?;
             offs.get_mut(nrows..).ok_or(Error::LAYOUT)?.fill(fill_row);
-            let (blocks, channels) = channel_share(np, block, i, used);
+            let chans = share(np, i, used);
             let part = Part {
                 acc,
                 offs,
                 ring,
-                words: take_front(&mut words_rest, blocks.len() * block_words)?,
-                dst: take_front(&mut out_rest, channels * plane)?,
-                blocks,
+                words: take_front(&mut words_rest, chans.len() * channel_words)?,
+                dst: take_front(&mut out_rest, chans.len() * plane)?,
+                chans,
             };
             parts.push(part).map_err(|_| Error::LAYOUT)?;
         }
         for_each(exec, &mut parts, &|part: &mut Part<T>| {
-            let first = part.blocks.start * block;
-            for (b0, words) in part
-                .blocks
-                .clone()
-                .map(|b| b * block)
-                .zip(part.words.chunks_exact_mut(block_words.max(1)))
-            {
-                let n = block.min(np - b0);
-                let words = words.get_mut(..groups * k * n).ok_or(Error::LAYOUT)?;
-                pack(words, p, p0 + b0, n)?;
+            let first = part.chans.start;
+            for call in groups_of(part.chans.clone(), block) {
+                let at = (call.start - first) * channel_words;
+                let n = call.len();
+                let words = part.words.get_mut(at..at + groups * k * n);
+                pack(words.ok_or(Error::LAYOUT)?, p, p0 + call.start, n)?;
             }
             for oy in 0..ho {
                 win.advance(part.ring, part.offs, lo, inputs, oy, oy == 0, fill)?;
-                for b0 in part.blocks.clone().map(|b| b * block) {
-                    let (o0, n) = (p0 + b0, block.min(np - b0));
+                for call in groups_of(part.chans.clone(), block) {
+                    let (b0, n) = (call.start, call.len());
+                    let o0 = p0 + b0;
                     let g = Kern { n, wo, rw, win };
                     for (a, o) in part.acc.chunks_exact_mut(rw.max(1)).zip(o0..o0 + n) {
                         a.fill(p.bias.i32_at(o)?);
@@ -264,7 +262,7 @@ pub fn conv<T: Int>(
                         bytes: part.ring,
                         offs,
                     };
-                    let at = (b0 - first) / block.max(1) * block_words;
+                    let at = (b0 - first) * channel_words;
                     let words = part
                         .words
                         .get(at..at + groups * k * n)
@@ -289,7 +287,7 @@ pub fn conv<T: Int>(
     Ok(dst_map)
 }
 
-/// One worker's share of a pass: its scratch and its output channels (`blocks` of the pass).
+/// One worker's share of a pass: its scratch and its output channels (`chans` of the pass).
 struct Part<'a, T> {
     acc: &'a mut [i32],
     offs: &'a mut [u32],
@@ -297,7 +295,7 @@ struct Part<'a, T> {
     /// Its blocks' packed weights.
     words: &'a mut [i32],
     dst: &'a mut [T],
-    blocks: core::ops::Range<usize>,
+    chans: core::ops::Range<usize>,
 }
 
 /// Packed weight words of one pass (i32, 256 KiB): at least one block, else as many as fit.

@@ -12,6 +12,7 @@ use crate::Error;
 use crate::arena::{Arena, Map, view};
 use crate::arith;
 use crate::config::{CorrConfig, MAX_CORR_LEVELS};
+use crate::exec::in_parts;
 use crate::int8::ops::eltwise::Point;
 
 /// The prefix-sum volume: h·w rows (one per left pixel) of w + 1 columns.
@@ -45,31 +46,36 @@ pub fn pyramid(
     let cols = w + 1;
     let volume = arena.alloc::<i32>(1, h * w, cols)?;
     if !arena.planning() {
+        let exec = arena.executor();
         let (lo, out) = arena.io(volume)?;
         let (f1, f2) = (view(lo, fmap1)?, view(lo, fmap2)?);
-        out.fill(0);
-        for y in 0..h {
-            for c in 0..d {
-                let at = (c * h + y) * w;
-                let row2 = f2.get(at..at + w).ok_or(Error::LAYOUT)?;
-                let row1 = f1.get(at..at + w).ok_or(Error::LAYOUT)?;
-                for (x1, &a) in row1.iter().enumerate() {
-                    let at = (y * w + x1) * cols + 1;
-                    let dst = out.get_mut(at..at + w).ok_or(Error::LAYOUT)?;
-                    let a = i32::from(a);
-                    for (o, &b) in dst.iter_mut().zip(row2) {
-                        *o = o.wrapping_add(a * i32::from(b));
+        // The feature rows y shared between the workers (rows y·w … of the volume).
+        in_parts(exec, (out, &[(); 0]), (w * cols, 0), &|first, out, _| {
+            out.fill(0);
+            for (y, rows) in (first..).zip(out.chunks_exact_mut((w * cols).max(1))) {
+                for c in 0..d {
+                    let at = (c * h + y) * w;
+                    let row2 = f2.get(at..at + w).ok_or(Error::LAYOUT)?;
+                    let row1 = f1.get(at..at + w).ok_or(Error::LAYOUT)?;
+                    for (x1, &a) in row1.iter().enumerate() {
+                        let at = x1 * cols + 1;
+                        let dst = rows.get_mut(at..at + w).ok_or(Error::LAYOUT)?;
+                        let a = i32::from(a);
+                        for (o, &b) in dst.iter_mut().zip(row2) {
+                            *o = o.wrapping_add(a * i32::from(b));
+                        }
                     }
                 }
             }
-        }
-        for row in out.chunks_exact_mut(cols.max(1)) {
-            let mut sum = 0i32;
-            for v in row.iter_mut() {
-                sum = sum.wrapping_add(*v);
-                *v = sum;
+            for row in out.chunks_exact_mut(cols.max(1)) {
+                let mut sum = 0i32;
+                for v in row.iter_mut() {
+                    sum = sum.wrapping_add(*v);
+                    *v = sum;
+                }
             }
-        }
+            Ok(())
+        })?;
     }
     Ok(Pyramid {
         volume,
