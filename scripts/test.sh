@@ -25,7 +25,8 @@ lap "fmt and clippy"
 # firmware-sim/tool (in the main run) reuse this build of the host image.
 CARGO_TARGET_DIR=target/ecu-host cargo test "${ECU_CRATES[@]}"
 lap "ECU host tests"
-cargo test "${MAIN_CRATES[@]}"
+# It builds the tools' binaries too; the cross-crate tests run those (tests/src/lib.rs).
+S3M_BINARIES_BUILT=1 cargo test "${MAIN_CRATES[@]}"
 lap "main tests"
 # The fuzz targets' committed corpora through the targets' bodies, on stable and without
 # libFuzzer (fuzz/README.md): a workspace of its own, built in a target folder of its own.

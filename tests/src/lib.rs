@@ -13,10 +13,17 @@ pub fn repo_root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
+/// Set by scripts/test.sh for its `cargo test` of the whole workspace, which has built every
+/// binary of the run into the target folder before any test starts. A `cargo build -p` of one
+/// package resolves its dependencies' features without the workspace's dev-dependencies, so in
+/// a clean clone it compiled the binary a second time (84 s of CI for tests/tests/infer_cli.rs).
+pub const BINARIES_BUILT: &str = "S3M_BINARIES_BUILT";
+
 /// Binary `bin` of workspace package `package`, built by cargo once per test binary into the
 /// target folder this test runs from (cargo hands a test the paths of its own package's
-/// binaries only). Only for packages whose build resolves the features of the test build
-/// (`s3m`): the trainer's would rebuild Burn, so its binary is tested in its own package.
+/// binaries only), unless [`BINARIES_BUILT`] says the run's build already made it. Only for
+/// packages whose build resolves the features of the test build (`s3m`): the trainer's would
+/// rebuild Burn, so its binary is tested in its own package.
 pub fn binary(package: &str, bin: &str) -> PathBuf {
     static BUILT: Mutex<BTreeMap<String, PathBuf>> = Mutex::new(BTreeMap::new());
     let mut built = BUILT.lock().unwrap_or_else(|e| e.into_inner());
@@ -34,15 +41,22 @@ pub fn binary(package: &str, bin: &str) -> PathBuf {
         Some("debug") | None => "dev",
         Some(other) => other,
     };
-    let status = Command::new(env!("CARGO"))
-        .current_dir(repo_root())
-        .env("CARGO_TARGET_DIR", target)
-        .args(["build", "--locked", "-q", "-p", package, "--bin", bin])
-        .args(["--profile", profile])
-        .status()
-        .expect("cargo runs");
-    assert!(status.success(), "building {bin} of {package} failed");
+    if std::env::var_os(BINARIES_BUILT).is_none() {
+        let status = Command::new(env!("CARGO"))
+            .current_dir(repo_root())
+            .env("CARGO_TARGET_DIR", target)
+            .args(["build", "--locked", "-q", "-p", package, "--bin", bin])
+            .args(["--profile", profile])
+            .status()
+            .expect("cargo runs");
+        assert!(status.success(), "building {bin} of {package} failed");
+    }
     let path = profile_dir.join(bin);
+    assert!(
+        path.is_file(),
+        "{} is missing: {BINARIES_BUILT} is set, but the run built no {bin}",
+        path.display()
+    );
     built.insert(bin.to_string(), path.clone());
     path
 }
