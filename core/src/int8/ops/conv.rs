@@ -11,9 +11,9 @@
 //! executor's workers ([`crate::exec`]).
 //!
 //! The kernel ([`rows_portable`], and its SIMD twins in [`super::simd`]) takes the rows in
-//! groups of [`ROWS`] and keeps a block's accumulators across all of them: AVX2 multiplies a
-//! pair's bytes with one `pmaddwd` (|x·w| ≤ 2^14, so the pair's sum is exact in i32), NEON
-//! with `smlal`, or four rows at once with `sdot` where the target has dotprod.
+//! groups of [`rows_per_word`] and keeps a block's accumulators across all of them: AVX2
+//! multiplies a pair's bytes with one `pmaddwd` (|x·w| ≤ 2^14, so the pair's sum is exact in
+//! i32), NEON with `smlal`, or four rows at once with `sdot` where the CPU has dotprod.
 
 use super::Requant;
 use crate::Error;
@@ -54,8 +54,8 @@ pub const BLOCK: usize = 8;
 /// Output columns per kernel tile: accumulator rows are padded to a multiple of it.
 pub const TILE: usize = 8;
 
-/// The padded input rows of one kernel call (see [`Window`]): pair `i` is the rows at byte
-/// offsets `offs[2i]` and `offs[2i + 1]` of `bytes`.
+/// The padded input rows of one kernel call (see [`Window`]): group `i` of R rows is the rows
+/// at byte offsets `offs[R·i]` … `offs[R·i + R − 1]` of `bytes`.
 pub struct Rows<'a> {
     pub bytes: &'a [i8],
     pub offs: &'a [u32],
@@ -73,33 +73,32 @@ pub struct Kern {
 
 /// Rows whose weights share one i32 word of the packed weights, and that the kernels take
 /// together: two (as i16 halves, the operand layout of `pmaddwd` and of the 16-bit `smlal`),
-/// or four (as bytes, the operand layout of `sdot`) where the target has dotprod.
-pub const ROWS: usize = if cfg!(all(target_arch = "aarch64", target_feature = "dotprod")) {
-    4
-} else {
-    2
-};
+/// or four (as bytes, the operand layout of `sdot`) where the CPU has dotprod
+/// ([`super::simd::dotprod`]: given by the build, or found at run time on aarch64 Linux).
+/// Both layouts give the same integers; the scratch is planned for either.
+pub fn rows_per_word() -> usize {
+    if super::simd::dotprod() { 4 } else { 2 }
+}
 
-/// The [`ROWS`] weights of one tap as one word: row i's weight in half (ROWS = 2) or byte
-/// (ROWS = 4) i.
-pub fn weight_word(w: [i8; ROWS]) -> i32 {
+/// The R weights of one tap as one word: row i's weight in half (R = 2) or byte (R = 4) i.
+pub fn weight_word<const R: usize>(w: [i8; R]) -> i32 {
+    let bits = 32 / R.max(1) as u32;
     w.iter().enumerate().fold(0u32, |word, (i, &v)| {
-        let bits = 32 / ROWS as u32;
         let v = (v as i32 as u32) & (u32::MAX >> (32 - bits));
         word | (v << (bits * i as u32))
     }) as i32
 }
 
 /// [`weight_word`]'s weights.
-pub fn word_weights(word: i32) -> [i8; ROWS] {
-    let bits = 32 / ROWS as u32;
+pub fn word_weights<const R: usize>(word: i32) -> [i8; R] {
+    let bits = 32 / R.max(1) as u32;
     core::array::from_fn(|i| (word >> (bits * i as u32)) as i8)
 }
 
-/// acc[j·rw + x] += Σ_i Σ_kx Σ_r row_{i,r}[tap(kx) + x]·w_r for x < wo over groups i of
-/// [`ROWS`] rows, where (w_0, …) is `w[(i·k + kx)·n + j]` (see [`weight_word`]). Rows or weights out of range are
-/// skipped (the callers never pass them).
-pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
+/// acc[j·rw + x] += Σ_i Σ_kx Σ_r row_{i,r}[tap(kx) + x]·w_r for x < wo over groups i of R
+/// rows, where (w_0, …) is `w[(i·k + kx)·n + j]` (see [`weight_word`]). Rows or weights out
+/// of range are skipped (the callers never pass them).
+pub fn rows_portable<const R: usize>(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
     let (n, k) = (g.n, g.win.k);
     let Ok(len) = g.win.row_len() else {
         return;
@@ -117,7 +116,7 @@ pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
     };
     for (group, wi) in rows
         .offs
-        .as_chunks::<ROWS>()
+        .as_chunks::<R>()
         .0
         .iter()
         .zip(w.chunks_exact((k * n).max(1)))
@@ -133,7 +132,7 @@ pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
             for kx in 0..k {
                 let v = wi.get(kx * n + j).copied().unwrap_or(0);
                 let tap = g.win.tap(kx);
-                for (row, wv) in group.iter().flatten().zip(word_weights(v)) {
+                for (row, wv) in group.iter().flatten().zip(word_weights::<R>(v)) {
                     let Some(row) = row.get(tap..) else {
                         continue;
                     };
@@ -152,6 +151,21 @@ pub fn rows_portable(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) {
 /// rows, the packed weights, the row table and the window of padded input rows live
 /// above the output.
 pub fn conv<T: Int>(
+    arena: &mut Arena,
+    inputs: &[Map<i8>],
+    p: &ConvParams,
+    stride: usize,
+    out: impl Fn(i64) -> T + Sync,
+    simd: bool,
+) -> Result<Map<T>, Error> {
+    match rows_per_word() {
+        4 => conv_in::<T, 4>(arena, inputs, p, stride, out, simd),
+        _ => conv_in::<T, 2>(arena, inputs, p, stride, out, simd),
+    }
+}
+
+/// [`conv`] with the weights packed R rows a word.
+fn conv_in<T: Int, const R: usize>(
     arena: &mut Arena,
     inputs: &[Map<i8>],
     p: &ConvParams,
@@ -180,7 +194,7 @@ pub fn conv<T: Int>(
     // 8 elements of slack: the SIMD kernel loads 16 bytes for a tile's 8 columns.
     let win = Window::new((k, stride), (cin, h, w), rw, TILE)?;
     let nrows = win.rows()?;
-    let groups = nrows.div_ceil(ROWS);
+    let groups = nrows.div_ceil(R);
     // The scratch is planned for either layout (2 or 4 rows a word), so that a host plans
     // the scratch of an ECU image built with dotprod: the words of 2-row groups (the more),
     // the row table of 4-row groups (the longer).
@@ -246,7 +260,7 @@ pub fn conv<T: Int>(
                 let at = (call.start - first) * channel_words;
                 let n = call.len();
                 let words = part.words.get_mut(at..at + groups * k * n);
-                pack(words.ok_or(Error::LAYOUT)?, p, p0 + call.start, n)?;
+                pack::<R>(words.ok_or(Error::LAYOUT)?, p, p0 + call.start, n)?;
             }
             for oy in 0..ho {
                 win.advance(part.ring, part.offs, lo, inputs, oy, oy == 0, fill)?;
@@ -257,7 +271,7 @@ pub fn conv<T: Int>(
                     for (a, o) in part.acc.chunks_exact_mut(rw.max(1)).zip(o0..o0 + n) {
                         a.fill(p.bias.i32_at(o)?);
                     }
-                    let offs = part.offs.get(..ROWS * groups).ok_or(Error::LAYOUT)?;
+                    let offs = part.offs.get(..R * groups).ok_or(Error::LAYOUT)?;
                     let rows = Rows {
                         bytes: part.ring,
                         offs,
@@ -267,8 +281,8 @@ pub fn conv<T: Int>(
                         .words
                         .get(at..at + groups * k * n)
                         .ok_or(Error::LAYOUT)?;
-                    if !(simd && super::simd::rows(part.acc, &rows, words, &g)) {
-                        rows_portable(part.acc, &rows, words, &g);
+                    if !(simd && super::simd::rows::<R>(part.acc, &rows, words, &g)) {
+                        rows_portable::<R>(part.acc, &rows, words, &g);
                     }
                     for (j, a) in part.acc.chunks_exact(rw.max(1)).take(n).enumerate() {
                         let q = p.requant(o0 + j)?;
@@ -306,9 +320,14 @@ fn mul(a: usize, b: usize) -> Result<usize, Error> {
 }
 
 /// Output channels o0..o0 + n's weights in the kernel's order: row r = ci·k + ky (the
-/// order of the window's row table), groups of [`ROWS`] rows, then kx, then the channel; a
-/// short last group is filled up with the fill row at weight 0.
-fn pack(wbuf: &mut [i32], p: &ConvParams, o0: usize, n: usize) -> Result<(), Error> {
+/// order of the window's row table), groups of R rows, then kx, then the channel; a short
+/// last group is filled up with the fill row at weight 0.
+fn pack<const R: usize>(
+    wbuf: &mut [i32],
+    p: &ConvParams,
+    o0: usize,
+    n: usize,
+) -> Result<(), Error> {
     let (k, cin) = (p.k, p.cin);
     let wlen = cin * k * k;
     for j in 0..n {
@@ -322,7 +341,7 @@ fn pack(wbuf: &mut [i32], p: &ConvParams, o0: usize, n: usize) -> Result<(), Err
             }
         };
         for (i, chunk) in wbuf.chunks_exact_mut((k * n).max(1)).enumerate() {
-            let rows: [&[i8]; ROWS] = core::array::from_fn(|r| taps(ROWS * i + r));
+            let rows: [&[i8]; R] = core::array::from_fn(|r| taps(R * i + r));
             for (kx, word) in chunk.iter_mut().skip(j).step_by(n.max(1)).enumerate() {
                 *word = weight_word(rows.map(|t| t.get(kx).copied().unwrap_or(0)));
             }
@@ -473,8 +492,12 @@ mod tests {
             };
             let mark = arena.mark();
             let rule = |v: i64| v.saturating_add(z_out.into()).clamp(lo.into(), 127) as i8;
-            let portable = conv(&mut arena, &maps, &params, s, rule, false).unwrap();
+            // Both weight layouts, whichever this CPU's kernels take.
+            let portable = conv_in::<_, 2>(&mut arena, &maps, &params, s, rule, false).unwrap();
             let portable = arena.get(portable).unwrap().to_vec();
+            arena.release(mark);
+            let quads = conv_in::<_, 4>(&mut arena, &maps, &params, s, rule, false).unwrap();
+            assert_eq!(arena.get(quads).unwrap(), &portable[..], "four rows a word");
             arena.release(mark);
             let out = conv(&mut arena, &maps, &params, s, rule, true).unwrap();
             assert_eq!(arena.high_water(), {
@@ -537,11 +560,16 @@ mod tests {
 
     #[test]
     fn weight_words_hold_each_rows_weight_in_its_half_or_byte() {
+        words::<2>();
+        words::<4>();
+    }
+
+    fn words<const R: usize>() {
         for v in [-128i8, -127, -1, 0, 1, 5, 127] {
-            let w: [i8; ROWS] = core::array::from_fn(|i| v.wrapping_add(i as i8 * 37));
+            let w: [i8; R] = core::array::from_fn(|i| v.wrapping_add(i as i8 * 37));
             let word = weight_word(w);
-            assert_eq!(word_weights(word), w);
-            let bits = 32 / ROWS;
+            assert_eq!(word_weights::<R>(word), w);
+            let bits = 32 / R;
             let field = |i: usize| (word >> (bits * i)) & ((1i64 << bits) - 1) as i32;
             // Sign-extended to the field's width: what pmaddwd (i16 halves) and sdot (bytes) read.
             for (i, &x) in w.iter().enumerate() {

@@ -1,8 +1,9 @@
 //! The int8 path's SIMD kernel: the conv's row sums ([`rows_portable`]) with AVX2 on
 //! x86-64 CPUs that have it, found at run time by the f32 kernel's probe
-//! ([`crate::ops::simd::present`]), and with NEON on every aarch64 target (ARMv8.0
-//! `smlal`; below). Integer sums are exact and wrap alike in both, so the two
-//! agree bit for bit; the tests compare them on random rows, weights and sizes.
+//! ([`crate::ops::simd::present`]), and with NEON on every aarch64 target (ARMv8.0 `smlal`
+//! on row pairs, ARMv8.2 `sdot` on row quads where the CPU has dotprod: [`dotprod`]).
+//! Integer sums are exact and wrap alike in all of them, so they agree bit for bit; the tests
+//! compare them on random rows, weights and sizes.
 //!
 //! Per tile of 8 output columns the block's (≤ 8) accumulators stay in registers across every
 //! row pair and tap: the pair's bytes at one tap are interleaved and widened to i16
@@ -12,51 +13,79 @@
 
 #[cfg(test)]
 use super::conv::rows_portable;
-use super::conv::{Kern, ROWS, Rows, TILE};
+use super::conv::{Kern, Rows, TILE};
 use crate::ops::conv::MAX_K;
 // The f32 kernel's probe (AVX2 + FMA on x86-64, NEON on aarch64) serves this kernel too.
 use crate::ops::simd::present;
 
-/// [`rows_portable`]'s sums with SIMD; returns false, touching nothing, where the CPU lacks
-/// the instructions or the call is not one the kernel takes (n > 8, more than `MAX_K` taps,
-/// rows or buffers shorter than the tiles read).
-pub fn rows(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) -> bool {
-    let present = present();
+/// Whether the CPU has ARMv8.2's dot product (`sdot`), and so the conv packs four rows a
+/// word: where the build enables `dotprod` (an ECU image for a Cortex-A55/A76), always; on
+/// aarch64 Linux without it, the CPU's ID register says (read once; the kernel answers EL0's
+/// `mrs` of it, as it has since Linux 4.11); elsewhere never.
+pub fn dotprod() -> bool {
+    #[cfg(all(target_arch = "aarch64", target_feature = "dotprod"))]
+    let found = true;
+    #[cfg(all(
+        target_arch = "aarch64",
+        not(target_feature = "dotprod"),
+        target_os = "linux"
+    ))]
+    let found = neon::dotprod_probed();
+    #[cfg(not(all(
+        target_arch = "aarch64",
+        any(target_feature = "dotprod", target_os = "linux")
+    )))]
+    let found = false;
+    found
+}
+
+/// [`rows_portable`]'s sums with SIMD for R rows a word; returns false, touching nothing,
+/// where the CPU lacks the instructions or the call is not one the kernel takes (n > 8, more
+/// than `MAX_K` taps, rows or buffers shorter than the tiles read, R = 4 without dotprod,
+/// R other than 2 on x86).
+pub fn rows<const R: usize>(acc: &mut [i32], rows: &Rows, w: &[i32], g: &Kern) -> bool {
+    let present = present() && (R == 2 || (R == 4 && dotprod()));
     let tiles = g.wo.div_ceil(TILE);
-    let Some(taps) = accepts(acc, rows, w, g).filter(|_| present) else {
+    let Some(taps) = accepts::<R>(acc, rows, w, g).filter(|_| present) else {
         return false;
     };
     let Some(taps) = taps.get(..g.win.k) else {
         return false;
     };
-    let (a, b, offs) = (
-        acc.as_mut_ptr(),
-        rows.bytes.as_ptr(),
-        rows.offs.as_chunks().0,
-    );
+    let (a, b) = (acc.as_mut_ptr(), rows.bytes.as_ptr());
     macro_rules! run {
-        ($($n:literal)*) => {
+        ($module:ident :: $kernel:ident, $r:literal, $($n:literal)*) => {
             match g.n {
                 $(
                     // SAFETY: the CPU has the kernel's instructions (above); `accepts` keeps
                     // every access inside `acc` and `rows.bytes`.
                     $n => unsafe {
-                        arch::kernel::<$n>(a, g.rw, tiles, b, offs, w.as_chunks().0, taps)
+                        $module::$kernel::<$n>(a, g.rw, tiles, b, rows.offs.as_chunks::<$r>().0, w.as_chunks().0, taps)
                     },
                 )*
                 _ => return false,
             }
         };
     }
-    #[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
-    run!(1 2 3 4 5 6 7 8);
-    let _ = (a, b, offs, tiles);
+    match R {
+        #[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+        2 => run!(arch::kernel, 2, 1 2 3 4 5 6 7 8),
+        #[cfg(target_arch = "aarch64")]
+        4 => run!(neon::kernel_dot, 4, 1 2 3 4 5 6 7 8),
+        _ => return false,
+    }
+    let _ = (a, b, tiles);
     present
 }
 
 /// The taps' offsets where the kernels take the call: 1 ..= 8 channels, 1 ..= `MAX_K` taps,
 /// and every tile's reads inside `acc`, `rows.bytes` and `w`.
-fn accepts(acc: &[i32], rows: &Rows, w: &[i32], g: &Kern) -> Option<[usize; MAX_K]> {
+fn accepts<const R: usize>(
+    acc: &[i32],
+    rows: &Rows,
+    w: &[i32],
+    g: &Kern,
+) -> Option<[usize; MAX_K]> {
     let Kern { n, wo, rw, win } = *g;
     let k = win.k;
     let tiles = wo.div_ceil(TILE);
@@ -69,7 +98,8 @@ fn accepts(acc: &[i32], rows: &Rows, w: &[i32], g: &Kern) -> Option<[usize; MAX_
         && tiles * TILE <= rw
         && rw + k.saturating_sub(1) / win.stride.max(1) + TILE <= win.plen
         && acc.len() >= n.saturating_sub(1).checked_mul(rw)? + tiles * TILE
-        && w.len() >= (rows.offs.len() / ROWS).checked_mul(k * n)?
+        && rows.offs.len().is_multiple_of(R)
+        && w.len() >= (rows.offs.len() / R.max(1)).checked_mul(k * n)?
         && rows.offs.iter().all(|&o| {
             (o as usize)
                 .checked_add(len)
@@ -147,24 +177,72 @@ use neon as arch;
 
 #[cfg(target_arch = "aarch64")]
 mod neon {
-    use crate::int8::ops::conv::{ROWS, TILE};
+    use crate::int8::ops::conv::TILE;
     use core::arch::aarch64::*;
 
-    /// The tiles' sums on NEON: per tile of 8 columns each channel's two i32x4 accumulators
-    /// stay in registers across every row group and tap; [`step`] adds one tap of one group.
+    /// Row pairs (ARMv8.0: Cortex-A53/A72): see [`tiles`].
     ///
     /// # Safety
-    /// `acc` holds `(N − 1)·rw + 8·tiles` i32; for every row offset o and tap t, bytes o + t
-    /// … o + t + 8·tiles lie in `bytes`.
+    /// As [`tiles`].
     #[target_feature(enable = "neon")]
     pub unsafe fn kernel<const N: usize>(
         acc: *mut i32,
         rw: usize,
-        tiles: usize,
+        tiles_n: usize,
         bytes: *const i8,
-        offs: &[[u32; ROWS]],
+        offs: &[[u32; 2]],
         w: &[[i32; N]],
         taps: &[usize],
+    ) {
+        // SAFETY: the caller's contract is tiles'.
+        unsafe {
+            tiles(acc, rw, tiles_n, bytes, offs, w, taps, |s, r, wv| {
+                pair(s, r, wv)
+            })
+        }
+    }
+
+    /// Row quads (ARMv8.2 dotprod: Cortex-A55/A76 and later): see [`tiles`].
+    ///
+    /// # Safety
+    /// As [`tiles`], and the CPU has dotprod.
+    #[target_feature(enable = "neon,dotprod")]
+    pub unsafe fn kernel_dot<const N: usize>(
+        acc: *mut i32,
+        rw: usize,
+        tiles_n: usize,
+        bytes: *const i8,
+        offs: &[[u32; 4]],
+        w: &[[i32; N]],
+        taps: &[usize],
+    ) {
+        // SAFETY: the caller's contract is tiles'; this function has dotprod, which quad
+        // needs.
+        unsafe {
+            tiles(acc, rw, tiles_n, bytes, offs, w, taps, |s, r, wv| {
+                quad(s, r, wv)
+            })
+        }
+    }
+
+    /// The tiles' sums on NEON: per tile of 8 columns each channel's two i32x4 accumulators
+    /// stay in registers across every row group and tap; `step` adds one tap of one group.
+    ///
+    /// # Safety
+    /// `acc` holds `(N − 1)·rw + 8·tiles` i32; for every row offset o and tap t, bytes o + t
+    /// … o + t + 8·tiles lie in `bytes`.
+    #[inline]
+    #[target_feature(enable = "neon")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn tiles<const N: usize, const R: usize>(
+        acc: *mut i32,
+        rw: usize,
+        tiles: usize,
+        bytes: *const i8,
+        offs: &[[u32; R]],
+        w: &[[i32; N]],
+        taps: &[usize],
+        step: impl Fn(&mut [[int32x4_t; 2]; N], [int8x8_t; R], &[i32; N]),
     ) {
         for t in 0..tiles {
             let x = t * TILE;
@@ -196,13 +274,11 @@ mod neon {
         }
     }
 
-    /// ARMv8.0 (Cortex-A53/A72): the pair's bytes widened to i16 once (`sxtl`), then per
-    /// channel four `smlal`/`smlal2` by the pair's weights (16-bit products, exact; sums wrap
-    /// as the portable kernel's do).
-    #[cfg(not(target_feature = "dotprod"))]
+    /// A pair's bytes widened to i16 once (`sxtl`), then per channel four `smlal`/`smlal2` by
+    /// the pair's weights (16-bit products, exact; sums wrap as the portable kernel's do).
     #[inline]
     #[target_feature(enable = "neon")]
-    fn step<const N: usize>(sum: &mut [[int32x4_t; 2]; N], r: [int8x8_t; ROWS], wv: &[i32; N]) {
+    fn pair<const N: usize>(sum: &mut [[int32x4_t; 2]; N], r: [int8x8_t; 2], wv: &[i32; N]) {
         let (va, vb) = (vmovl_s8(r[0]), vmovl_s8(r[1]));
         let (la, lb) = (vget_low_s16(va), vget_low_s16(vb));
         for (s, &word) in sum.iter_mut().zip(wv) {
@@ -214,13 +290,11 @@ mod neon {
         }
     }
 
-    /// ARMv8.2 dotprod (Cortex-A55/A76 and later): the group's four rows interleaved once
-    /// into (r0, r1, r2, r3) byte groups per column, then per channel two `sdot`s by its four
-    /// weights for 32 MACs.
-    #[cfg(target_feature = "dotprod")]
+    /// A quad's four rows interleaved once into (r0, r1, r2, r3) byte groups per column, then
+    /// per channel two `sdot`s by its four weights for 32 MACs.
     #[inline]
-    #[target_feature(enable = "neon")]
-    fn step<const N: usize>(sum: &mut [[int32x4_t; 2]; N], r: [int8x8_t; ROWS], wv: &[i32; N]) {
+    #[target_feature(enable = "neon,dotprod")]
+    fn quad<const N: usize>(sum: &mut [[int32x4_t; 2]; N], r: [int8x8_t; 4], wv: &[i32; N]) {
         let (ab, cd) = (vzip_s8(r[0], r[1]), vzip_s8(r[2], r[3]));
         let quads = |x: int8x8_t, y: int8x8_t| {
             let z = vzip_s16(vreinterpret_s16_s8(x), vreinterpret_s16_s8(y));
@@ -237,10 +311,10 @@ mod neon {
 
     /// acc += the dot products of a's and b's 4-byte groups, lane by lane (`sdot`; its
     /// intrinsic is not stable yet). Exact in i32, wrapping as the portable sums do.
-    #[cfg(target_feature = "dotprod")]
-    #[inline(always)]
+    #[inline]
+    #[target_feature(enable = "neon,dotprod")]
     fn dot(mut acc: int32x4_t, a: int8x16_t, b: int8x16_t) -> int32x4_t {
-        // SAFETY: compiled only where the target has dotprod; registers only.
+        // SAFETY: this function has dotprod; registers only.
         unsafe {
             core::arch::asm!(
                 "sdot {acc:v}.4s, {a:v}.16b, {b:v}.16b",
@@ -252,13 +326,38 @@ mod neon {
         }
         acc
     }
+
+    /// ID_AA64ISAR0_EL1's DP field (bits 47:44) is non-zero: probed once.
+    #[cfg(all(not(target_feature = "dotprod"), target_os = "linux"))]
+    pub fn dotprod_probed() -> bool {
+        use core::sync::atomic::{AtomicU8, Ordering};
+        /// 0: not probed yet, 1: absent, 2: present.
+        static DOTPROD: AtomicU8 = AtomicU8::new(0);
+        match DOTPROD.load(Ordering::Relaxed) {
+            0 => {
+                let isar0: u64;
+                // SAFETY: reads an ID register, which Linux emulates for EL0; no memory.
+                unsafe {
+                    core::arch::asm!(
+                        "mrs {}, ID_AA64ISAR0_EL1",
+                        out(reg) isar0,
+                        options(nomem, nostack, preserves_flags),
+                    );
+                }
+                let found = (isar0 >> 44) & 0xf != 0;
+                DOTPROD.store(1 + u8::from(found), Ordering::Relaxed);
+                found
+            }
+            state => state == 2,
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     extern crate std;
     use super::*;
-    use crate::int8::ops::conv::{ROWS, TILE, weight_word};
+    use crate::int8::ops::conv::{TILE, weight_word};
     use crate::int8::ops::testing::Rng;
     use crate::ops::conv::MAX_K;
     use crate::ops::window::Window;
@@ -267,7 +366,11 @@ mod tests {
     /// One random call: `nrows` rows of a window over a `w`-wide input (padded with the
     /// fill, in stride phases), a row table with repeats and the fill row, weights at the i8
     /// edges; both kernels from the same accumulators, compared on the outputs.
-    fn case(rng: &mut Rng, fill: i8, (k, s, n, w): (usize, usize, usize, usize)) -> bool {
+    fn case<const R: usize>(
+        rng: &mut Rng,
+        fill: i8,
+        (k, s, n, w): (usize, usize, usize, usize),
+    ) -> bool {
         let pad = k / 2;
         if w + 2 * pad < k {
             return true;
@@ -287,7 +390,7 @@ mod tests {
             .unwrap();
         // Groups of any rows of the window, or the fill row.
         let groups = rng.range(1, 6) as usize;
-        let offs: Vec<u32> = (0..ROWS * groups)
+        let offs: Vec<u32> = (0..R * groups)
             .map(|_| match rng.below(nrows as u64 + 1) as usize {
                 r if r < nrows => offs[r * k + rng.below(k as u64) as usize],
                 _ => (nrows * k * len) as u32,
@@ -301,7 +404,7 @@ mod tests {
             _ => rng.u64() as i8,
         };
         let wt: Vec<i32> = (0..groups * k * n)
-            .map(|_| weight_word(core::array::from_fn(|_| edgy(rng))))
+            .map(|_| weight_word::<R>(core::array::from_fn(|_| edgy(rng))))
             .collect();
         let start: Vec<i32> = (0..n * rw).map(|_| rng.u64() as i32).collect();
         let rows = Rows {
@@ -310,7 +413,7 @@ mod tests {
         };
         let g = Kern { n, wo, rw, win };
         let mut fast = start.clone();
-        if !super::rows(&mut fast, &rows, &wt, &g) {
+        if !super::rows::<R>(&mut fast, &rows, &wt, &g) {
             assert_eq!(
                 fast, start,
                 "a refused call must leave the accumulators alone"
@@ -318,13 +421,13 @@ mod tests {
             return false;
         }
         let mut twin = start.clone();
-        rows_portable(&mut twin, &rows, &wt, &g);
+        rows_portable::<R>(&mut twin, &rows, &wt, &g);
         for j in 0..n {
             let at = j * rw;
             assert_eq!(
                 fast[at..at + wo],
                 twin[at..at + wo],
-                "fill {fill} k {k} s {s} n {n} w {w} channel {j}"
+                "{R} rows a word, fill {fill} k {k} s {s} n {n} w {w} channel {j}"
             );
         }
         true
@@ -332,6 +435,13 @@ mod tests {
 
     #[test]
     fn matches_the_portable_twin_on_random_rows_fills_and_sizes() {
+        // Pairs wherever there is SIMD; quads where the CPU has dotprod (aarch64 under QEMU's
+        // `max` CPU), else refused untouched.
+        twin::<2>(present());
+        twin::<4>(present() && dotprod());
+    }
+
+    fn twin<const R: usize>(taken: bool) {
         let mut rng = Rng::new(11);
         let mut used = 0;
         for fill in -128..=127i8 {
@@ -340,11 +450,12 @@ mod tests {
                     [(1, 1), (3, 1), (3, 2), (7, 2), (7, 1), (1, 2)][rng.below(6) as usize];
                 let n = rng.range(1, 8) as usize;
                 let w = rng.range(1, 41) as usize;
-                used += usize::from(case(&mut rng, fill, (k, s, n, w)));
+                used += usize::from(case::<R>(&mut rng, fill, (k, s, n, w)));
             }
         }
-        if present() {
-            assert!(used > 900, "the SIMD kernel took {used} calls");
+        match taken {
+            true => assert!(used > 900, "the {R}-row kernel took {used} calls"),
+            false => assert_eq!(used, 0, "a {R}-row kernel this CPU lacks took calls"),
         }
     }
 
@@ -353,10 +464,10 @@ mod tests {
         let bytes = [0i8; 64];
         let rows = Rows {
             bytes: &bytes,
-            offs: &[0; ROWS],
+            offs: &[0; 2],
         };
         let mut acc = [1i32; 32];
-        let w = [weight_word([1; ROWS]); 27];
+        let w = [weight_word([1; 2]); 27];
         let win = |k: usize, slack| Window::new((k, 1), (1, 1, 1), 8, slack).unwrap();
         // (n, wo, rw, window): nine channels, a kernel wider than MAX_K, a row without the
         // slack the 16-byte loads need, rows past the end of the bytes.
@@ -367,7 +478,7 @@ mod tests {
             (1, 24, 24, win(3, TILE)),
         ] {
             let g = Kern { n, wo, rw, win };
-            assert!(!super::rows(&mut acc, &rows, &w, &g), "{g:?}");
+            assert!(!super::rows::<2>(&mut acc, &rows, &w, &g), "{g:?}");
             assert_eq!(acc, [1; 32]);
         }
     }
