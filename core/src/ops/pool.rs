@@ -2,16 +2,22 @@
 //! that counts its zero padding, and the correlation pyramid's pairwise mean along x.
 
 use crate::Error;
-use crate::arena::{Arena, Map, view};
+use crate::arena::{Arena, Elem, Map, view};
 use crate::exec::in_parts;
 use crate::ops::conv::out_side;
 
-/// 3×3 windows, stride 2, padding 1: max over the inside cells (padding is −∞), or the sum of
-/// the inside cells / 9 (padding counts as zero cells, PyTorch's count_include_pad). Planes
-/// are shared between the workers.
-fn pool3x3s2(arena: &mut Arena, x: Map<f32>, max: bool) -> Result<Map<f32>, Error> {
+/// 3×3 windows, stride 2, padding 1: `fold` over each window's inside cells from `init`,
+/// then `finish`; planes shared between the workers. The f32 pools below and the int8 path's
+/// (`int8::ops::pool`) are this one walk.
+pub fn pool3x3s2<T: Elem, U: Elem>(
+    arena: &mut Arena,
+    x: Map<T>,
+    init: U,
+    fold: impl Fn(U, T) -> U + Sync,
+    finish: impl Fn(U) -> U + Sync,
+) -> Result<Map<U>, Error> {
     let (ho, wo) = (out_side(x.h, 3, 2), out_side(x.w, 3, 2));
-    let out = arena.alloc::<f32>(x.c, ho, wo)?;
+    let out = arena.alloc::<U>(x.c, ho, wo)?;
     if arena.planning() || x.is_empty() {
         return Ok(out);
     }
@@ -25,16 +31,15 @@ fn pool3x3s2(arena: &mut Arena, x: Map<f32>, max: bool) -> Result<Map<f32>, Erro
         {
             for oy in 0..ho {
                 for ox in 0..wo {
-                    let mut acc = if max { f32::NEG_INFINITY } else { 0.0 };
+                    let mut acc = init;
                     for iy in (2 * oy).saturating_sub(1)..(2 * oy + 2).min(x.h) {
                         let row = i.get(iy * x.w..(iy + 1) * x.w).ok_or(Error::LAYOUT)?;
                         let cols = (2 * ox).saturating_sub(1)..(2 * ox + 2).min(x.w);
                         for &v in row.get(cols).ok_or(Error::LAYOUT)? {
-                            acc = if max { acc.max(v) } else { acc + v };
+                            acc = fold(acc, v);
                         }
                     }
-                    *o.get_mut(oy * wo + ox).ok_or(Error::LAYOUT)? =
-                        if max { acc } else { acc / 9.0 };
+                    *o.get_mut(oy * wo + ox).ok_or(Error::LAYOUT)? = finish(acc);
                 }
             }
         }
@@ -43,12 +48,15 @@ fn pool3x3s2(arena: &mut Arena, x: Map<f32>, max: bool) -> Result<Map<f32>, Erro
     Ok(out)
 }
 
+/// Max over the inside cells (the padding is −∞).
 pub fn max_pool_3x3s2(arena: &mut Arena, x: Map<f32>) -> Result<Map<f32>, Error> {
-    pool3x3s2(arena, x, true)
+    pool3x3s2(arena, x, f32::NEG_INFINITY, f32::max, |m| m)
 }
 
+/// The sum of the inside cells / 9 (the padding counts as zero cells, PyTorch's
+/// count_include_pad).
 pub fn avg_pool_3x3s2(arena: &mut Arena, x: Map<f32>) -> Result<Map<f32>, Error> {
-    pool3x3s2(arena, x, false)
+    pool3x3s2(arena, x, 0.0, |s, v| s + v, |s| s / 9.0)
 }
 
 /// Rows of `x` ([rows, w] viewed as c·h rows) halved along x: the mean of each column pair, an

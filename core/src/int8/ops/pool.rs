@@ -2,59 +2,17 @@
 //! sums (i16 state → i32; padding counts as 0, the 1/9 is in the next multiplier).
 
 use crate::Error;
-use crate::arena::{Arena, Map, view};
-use crate::exec::in_parts;
-use crate::int8::ops::Int;
-use crate::ops::conv::out_side;
-
-/// 3×3 windows, stride 2, padding 1: `fold` over the inside cells of each window from `init`;
-/// planes shared between the workers.
-fn pool3x3s2<T: Int, U: Int>(
-    arena: &mut Arena,
-    x: Map<T>,
-    init: U,
-    fold: impl Fn(U, T) -> U + Sync,
-) -> Result<Map<U>, Error> {
-    let (ho, wo) = (out_side(x.h, 3, 2), out_side(x.w, 3, 2));
-    let out = arena.alloc::<U>(x.c, ho, wo)?;
-    if arena.planning() || x.is_empty() {
-        return Ok(out);
-    }
-    let exec = arena.executor();
-    let (lo, dst) = arena.io(out)?;
-    let src = view(lo, x)?;
-    in_parts(exec, (dst, src), (ho * wo, x.plane()), &|_, dst, src| {
-        for (i, o) in src
-            .chunks_exact(x.plane().max(1))
-            .zip(dst.chunks_exact_mut((ho * wo).max(1)))
-        {
-            for oy in 0..ho {
-                for ox in 0..wo {
-                    let mut acc = init;
-                    for iy in (2 * oy).saturating_sub(1)..(2 * oy + 2).min(x.h) {
-                        let row = i.get(iy * x.w..(iy + 1) * x.w).ok_or(Error::LAYOUT)?;
-                        let cols = (2 * ox).saturating_sub(1)..(2 * ox + 2).min(x.w);
-                        for &v in row.get(cols).ok_or(Error::LAYOUT)? {
-                            acc = fold(acc, v);
-                        }
-                    }
-                    *o.get_mut(oy * wo + ox).ok_or(Error::LAYOUT)? = acc;
-                }
-            }
-        }
-        Ok(())
-    })?;
-    Ok(out)
-}
+use crate::arena::{Arena, Map};
+use crate::ops::pool::pool3x3s2;
 
 /// Max over the inside cells (padding never wins).
 pub fn max_pool_3x3s2(arena: &mut Arena, x: Map<i8>) -> Result<Map<i8>, Error> {
-    pool3x3s2(arena, x, i8::MIN, i8::max)
+    pool3x3s2(arena, x, i8::MIN, i8::max, |m| m)
 }
 
 /// Sums of the inside cells (the padding's cells are 0).
 pub fn sum_pool_3x3s2(arena: &mut Arena, x: Map<i16>) -> Result<Map<i32>, Error> {
-    pool3x3s2(arena, x, 0i32, |s, v| s + i32::from(v))
+    pool3x3s2(arena, x, 0i32, |s, v| s + i32::from(v), |s| s)
 }
 
 #[cfg(test)]
