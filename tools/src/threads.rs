@@ -60,7 +60,8 @@ mod tests {
     use s3m_core::{Model, TensorTable};
 
     /// Both bundled models on a pair large enough that every kind of layer is split: the
-    /// same disparity bits and labels on 1, 2 and 3 threads, the caller's thread one of them.
+    /// same disparity bits and labels on 1, 2 and 3 threads, the caller's thread one of them
+    /// (tools/tests/threads.rs compares `s3m infer`'s files, whose PNGs hold 1/256 px).
     #[test]
     fn any_thread_count_gives_the_same_bits() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
