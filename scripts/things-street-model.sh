@@ -12,15 +12,18 @@
 # `s3m eval --per-frame` on the shared real frames next to OpenCV SGBM (scripts/sgbm.py).
 #
 # Resumable: rerun it after an interruption and it continues where it stopped (data already
-# rendered is kept, a run continues from its last checkpoint).
+# rendered is kept, a run continues from its last checkpoint). Stages 0 and 1 take about 1.4 h
+# of both cores; their result is in the repository (models/stages/edge-things: the weights of
+# stage 1's last checkpoint, without the optimiser's state), so that stage 2 starts from it
+# where $OUT holds no stage-1 run of its own. RETRAIN_THINGS=1 trains stages 0 and 1 again.
 # Env: DEVICE (any s3m-train --device; default tch-cpu, the fastest trainer on a CPU:
-# scripts/trainer-device.sh), OUT (out/things-street), THINGS_STEPS (6000), STREET_STEPS (4000),
+# scripts/trainer-device.sh), OUT (out/things-street), THINGS_STEPS (2000), STREET_STEPS (4000),
 # CROP (192x448: on tch-cpu 1.41 s a step against 0.94 at 128x320, for 2.1 times the pixels and
 # the context that disparities to 240 px need), THREADS (2), CARGO_TARGET_DIR (target).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${OUT:-out/things-street}
-THINGS_STEPS=${THINGS_STEPS:-6000}
+THINGS_STEPS=${THINGS_STEPS:-2000}
 STREET_STEPS=${STREET_STEPS:-4000}
 CROP=${CROP:-192x448}
 THREADS=${THREADS:-2}
@@ -31,14 +34,19 @@ bin=${CARGO_TARGET_DIR:-target}/release
 cargo build -q --release -p s3m -p s3m-trainer "${TRAINER_FEATURES[@]}"
 . scripts/recipe-lib.sh
 # Each stage's data is rendered when the stage starts.
-[ -f "$OUT/shift/.complete" ] || { python3 scripts/shift-set.py "$OUT/shift" --frames 1000 --size 256x96 \
-  --max-disparity 47 --seed 2 && touch "$OUT/shift/.complete"; }
-CROP=64x192 train "$OUT/shift-run" 600 "$OUT/shift" --val-every 0
-synth "$OUT/things" --kind things --frames 2000 --seed 1 --size $SIZE --camera-effects
-train "$OUT/things-run" "$THINGS_STEPS" "$OUT/things" --init "$OUT/shift-run" \
-  --val-fraction 0.02 --val-every 1000 --val-frames 10
+things_run=models/stages/edge-things
+if [ -n "${RETRAIN_THINGS:-}" ] || [ -e "$OUT/things-run" ] || [ ! -f "$things_run/config.json" ]; then
+  [ -f "$OUT/shift/.complete" ] || { python3 scripts/shift-set.py "$OUT/shift" --frames 1000 --size 256x96 \
+    --max-disparity 47 --seed 2 && touch "$OUT/shift/.complete"; }
+  CROP=64x192 train "$OUT/shift-run" 600 "$OUT/shift" --val-every 0
+  synth "$OUT/things" --kind things --frames 2000 --seed 1 --size $SIZE --camera-effects
+  train "$OUT/things-run" "$THINGS_STEPS" "$OUT/things" --init "$OUT/shift-run" \
+    --val-fraction 0.02 --val-every 1000 --val-frames 10
+  things_run=$OUT/things-run
+fi
 synth "$OUT/streets" --frames 1000 --seed 1 --size $SIZE --variation all --camera-effects
-train "$OUT/street-run" "$STREET_STEPS" "$OUT/streets" --alpha 0.1 --init "$OUT/things-run" --val-fraction 0.02 --val-every 1000 --val-frames 10
+train "$OUT/street-run" "$STREET_STEPS" "$OUT/streets" --alpha 0.1 --init "$things_run" \
+  --val-fraction 0.02 --val-every 1000 --val-frames 10
 run="$OUT/street-run"
 $bin/s3m-train export --checkpoint "$run" --precision f32 --out "$OUT/edge-f32.safetensors"
 $bin/s3m-train export --checkpoint "$run" --precision f16 --out "$OUT/edge-f16.safetensors"
