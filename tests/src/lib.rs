@@ -54,7 +54,7 @@ pub fn binary(package: &str, bin: &str) -> PathBuf {
     let path = profile_dir.join(bin);
     assert!(
         path.is_file(),
-        "{} is missing: {BINARIES_BUILT} is set, but the run built no {bin}",
+        "{} is missing after the build (or {BINARIES_BUILT} set where the run built no {bin})",
         path.display()
     );
     built.insert(bin.to_string(), path.clone());

@@ -210,7 +210,7 @@ fn conv_in<T: Int, const R: usize>(
     let ring_bytes = win.ring_len()?;
     let per_worker = [mul(block, rw)?, table, ring_bytes.div_ceil(4)];
     let worker_len = total_of(&per_worker)?;
-    let packed_len = mul(pass / block.max(1), block_words)?;
+    let packed_len = mul(pass, channel_words)?;
     let total = mul(workers, worker_len)?
         .checked_add(packed_len)
         .ok_or(Error::LAYOUT)?;
