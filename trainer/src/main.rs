@@ -88,10 +88,18 @@ struct ExportArgs {
     /// A run folder (its latest checkpoint) or one checkpoint folder.
     #[arg(long, required_unless_present = "float", conflicts_with = "float")]
     checkpoint: Option<PathBuf>,
-    /// An f32 or f16 weight file to quantise (--precision int8 only).
+    /// An f32 or f16 weight file: to quantise (--precision int8) or to write as ONNX.
     #[arg(long)]
     float: Option<PathBuf>,
-    /// f32, f16 (rounded to nearest-even) or int8 (s3m-int8/1, needs --calib).
+    /// What to write: an s3m weight file, or the network as an ONNX graph (opset 17;
+    /// docs/onnx.md) for one input size (--size).
+    #[arg(long, value_enum, default_value = "weights")]
+    format: ExportFormat,
+    /// ONNX: the input size WxH the graph is written for.
+    #[arg(long, value_parser = s3m::inspect::parse_size, required_if_eq("format", "onnx"))]
+    size: Option<(usize, usize)>,
+    /// f32, f16 (rounded to nearest-even) or int8 (s3m-int8/1, needs --calib); ONNX: how the
+    /// weights are stored (f32 or f16; the graph computes in f32).
     #[arg(long, default_value = "f32")]
     precision: FilePrecision,
     /// int8: the calibration dataset (its frames' activation ranges set the scales).
@@ -118,6 +126,13 @@ struct ExportArgs {
     out: PathBuf,
     #[command(flatten)]
     device: DeviceArg,
+}
+
+/// What `export` writes.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ExportFormat {
+    Weights,
+    Onnx,
 }
 
 /// A weight file's precision on the command line.
@@ -659,10 +674,17 @@ fn run_eval(a: &EvalArgs) -> Result<(), Failure> {
 fn run_export(a: &ExportArgs) -> Result<(), Failure> {
     s3m_data::output::output_file(&a.out)?;
     if let Some(f) = &a.float {
-        if a.precision != FilePrecision::Int8 {
-            return Err(format!("{}: --float is for --precision int8", f.display()).into());
+        if a.precision != FilePrecision::Int8 && a.format != ExportFormat::Onnx {
+            return Err(format!(
+                "{}: --float is for --precision int8 or --format onnx",
+                f.display()
+            )
+            .into());
         }
         let bytes = std::fs::read(f).map_err(|e| format!("{}: {e}", f.display()))?;
+        if a.format == ExportFormat::Onnx {
+            return export_onnx(a, &bytes, &f.display().to_string());
+        }
         // Refused before calibrating, as inspect and infer refuse it.
         s3m_core::Model::new(&bytes, &mut s3m_core::TensorTable::new())
             .map_err(|e| format!("{}: not a weight file the core accepts: {e}", f.display()))?;
@@ -683,6 +705,10 @@ fn run_export(a: &ExportArgs) -> Result<(), Failure> {
     }
     let classes = weights::class_table(cfg.format, model.config())
         .map_err(|e| format!("{}: {e}", checkpoint.display()))?;
+    if a.format == ExportFormat::Onnx {
+        let float = weights::export(&model, classes, Precision::F32);
+        return export_onnx(a, &float, &checkpoint.display().to_string());
+    }
     let precision = match a.precision {
         FilePrecision::Float(p) => p,
         FilePrecision::Int8 => {
@@ -700,6 +726,29 @@ fn run_export(a: &ExportArgs) -> Result<(), Failure> {
         classes.len(),
         cfg.format,
         w.checksum
+    );
+    Ok(())
+}
+
+/// Writes the network of the float file `float` (named `from` in messages) as ONNX.
+fn export_onnx(a: &ExportArgs, float: &[u8], from: &str) -> Result<(), Failure> {
+    let FilePrecision::Float(precision) = a.precision else {
+        return Err(
+            "--format onnx writes f32 or f16 weights (the int8 graph is not there yet)".into(),
+        );
+    };
+    let (width, height) = a.size.ok_or("--format onnx needs --size WxH")?;
+    let m = s3m_trainer::export::onnx::export(float, (height, width), precision)
+        .map_err(|e| format!("{from}: {e}"))?;
+    weights::write_atomic(&a.out, &m.bytes)?;
+    s3m::outln!(
+        "wrote {}: ONNX opset {}, {width}x{height}, {} weights, {} nodes, {} initializers, {} bytes",
+        a.out.display(),
+        s3m_trainer::export::onnx::OPSET,
+        precision,
+        m.nodes,
+        m.initializers,
+        m.bytes.len()
     );
     Ok(())
 }

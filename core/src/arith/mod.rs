@@ -9,8 +9,9 @@
 //!   i8 feature maps with zero points, norms folded into the convs, Q3.12 gates and Q0.15
 //!   states (i16), a Q16.16 disparity field (i32), σ/tanh/exp tables and requant points.
 //!
-//! A third, [`Describe`], is the f32 network walked to tell the int8 exporter what it
-//! quantises (`Model::describe`).
+//! Two more walk the f32 network for the exporters: [`Describe`] tells the int8 exporter what
+//! it quantises (`Model::describe`), [`Trace`] writes the network down as a dataflow graph for
+//! the ONNX exporter (`Model::trace`).
 //!
 //! An operation is as coarse as the point where the two genuinely differ (an int8 conv's
 //! output format, a table lookup against a float function, a requant point where f32 has
@@ -20,10 +21,12 @@
 mod describe;
 mod f32;
 mod int8;
+mod trace;
 
 pub use self::describe::{ConvOut, Describe, MAX_INPUTS, QuantOp};
 pub use self::f32::F32;
 pub use self::int8::Int8;
+pub use self::trace::{Binary, GraphOp, MAX_STAMP, Trace, Unary, Value};
 
 use crate::Error;
 use crate::arena::{Elem, Map};
@@ -204,6 +207,16 @@ pub trait Arith: Sized {
     /// The field's update `flow ← flow + delta`.
     fn add_delta(ctx: &mut Ctx, flow: Disp<Self>, delta: Disp<Self>) -> R<()>;
     fn upsampling(ctx: &mut Ctx) -> R<Self::Upsampling>;
+    /// −(convex upsampling of f·`flow`) by the mask logits `mask`: the full-resolution
+    /// disparity, pixel by pixel through [`Arith::convex`].
+    fn upsample(
+        ctx: &mut Ctx,
+        up: &Self::Upsampling,
+        (flow, mask): (Disp<Self>, Feat<Self>),
+        f: usize,
+    ) -> R<Disp<Self>> {
+        crate::net::upsample::disparity::<Self>(&mut ctx.arena, up, (flow, mask), f)
+    }
     /// One full-resolution disparity from the field's 3×3 neighbourhood `nb` (zero outside)
     /// and the sub-pixel's 9 mask logits: −Σ softmax(logits)·f·nb.
     fn convex(

@@ -5,7 +5,7 @@
 
 use crate::Error;
 use crate::arena::{Arena, Elem, Map};
-use crate::arith::{Arith, Conv, Feat, QuantOp};
+use crate::arith::{Arith, Conv, Feat, GraphOp, QuantOp};
 use crate::config::{BlockKind, Norm};
 use crate::error::Site;
 use crate::file::{Reads, Tensor, WeightFile};
@@ -66,6 +66,12 @@ impl<'f, 's, 'o> Ctx<'f, 's, 'o> {
     /// Tells the observer of quantised operation `op` (the describing walk); its id.
     pub fn quantised(&mut self, op: &QuantOp) -> u32 {
         self.observer.quantised(op)
+    }
+
+    /// Tells the observer of graph operation `op` writing a map of `shape` (the tracing walk);
+    /// the base of its output's stamps.
+    pub fn traced(&mut self, op: &GraphOp, shape: [usize; 3]) -> u32 {
+        self.observer.traced(op, shape)
     }
 
     /// The tensor `name` of exactly `shape`, marked as read.

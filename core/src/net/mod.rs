@@ -16,7 +16,7 @@ pub mod upsample;
 
 use crate::Error;
 use crate::arena::Arena;
-use crate::arith::{Arith, Describe, Disp, F32, Feat, Int8, Pyramid, QuantOp};
+use crate::arith::{Arith, Describe, Disp, F32, Feat, GraphOp, Int8, Pyramid, QuantOp, Trace};
 use crate::config::Config;
 use crate::exec::{Executor, Serial};
 use crate::file::{Precision, TensorTable, WeightFile};
@@ -56,7 +56,8 @@ pub enum TapData<'a> {
 }
 
 /// Told when each stage starts and, if it wants them, every layer output; in
-/// [`Model::describe`]'s walk, every quantised operation.
+/// [`Model::describe`]'s walk, every quantised operation; in [`Model::trace`]'s, every graph
+/// operation.
 pub trait Observer {
     fn stage(&mut self, stage: Stage);
     /// Whether `tap` should be called (taps cost a call per layer, nothing otherwise).
@@ -68,6 +69,12 @@ pub trait Observer {
     /// Operation `op` of the describing walk; the id its output is known by in later
     /// operations' inputs (below 2^24).
     fn quantised(&mut self, _op: &QuantOp<'_>) -> u32 {
+        0
+    }
+    /// Operation `op` of the tracing walk, writing a map of `shape` [c, h, w]; the base b of
+    /// its output's stamps (b … b + c − 1 are then the operation's, b > 0,
+    /// b + c ≤ [`crate::arith::MAX_STAMP`]).
+    fn traced(&mut self, _op: &GraphOp<'_>, _shape: [usize; 3]) -> u32 {
         0
     }
 }
@@ -216,20 +223,55 @@ impl Model<'_> {
     /// quantises, derived from the one graph. `scratch` holds at least
     /// [`Model::describe_len`] values.
     pub fn describe(&self, scratch: &mut [f32], observer: &mut dyn Observer) -> Result<(), Error> {
-        if self.file.precision() == Precision::Int8 {
-            return Err(Error::BadMetadata { key: "precision" });
-        }
-        let needed = self.describe_len()?;
-        if scratch.len() < needed {
-            return Err(Error::ScratchTooSmall {
-                needed: needed * 4,
-                got: scratch.len() * 4,
-            });
-        }
         let pad = Padding::new(PLAN_PROBE, PLAN_PROBE)?;
-        let mut ctx = Ctx::new(&self.file, Arena::new(scratch, Describe::GRANULE), observer);
-        forward::<Describe>(&mut ctx, &pad, None, None)
+        let needed = self.describe_len()?;
+        float_walk::<Describe>(&self.file, &pad, (needed, scratch), observer, None)
     }
+}
+
+impl Model<'_> {
+    /// Scratch length in f32 elements for [`Model::trace`] at `height` × `width`.
+    pub fn trace_len(&self, height: usize, width: usize) -> Result<usize, Error> {
+        Ok(plan::<Trace>(&self.file, height, width, &Serial)?
+            .bytes
+            .div_ceil(4))
+    }
+
+    /// Walks a float file's network for an input of `height` × `width`, telling `observer` of
+    /// every operation in order ([`GraphOp`]): the dataflow graph the ONNX exporter writes,
+    /// derived from the one graph. `scratch` holds at least [`Model::trace_len`] values.
+    pub fn trace(
+        &self,
+        (height, width): (usize, usize),
+        scratch: &mut [f32],
+        observer: &mut dyn Observer,
+    ) -> Result<(), Error> {
+        let pad = Padding::new(height, width)?;
+        let needed = self.trace_len(height, width)?;
+        let outputs = Some(&mut Outputs::default());
+        float_walk::<Trace>(&self.file, &pad, (needed, scratch), observer, outputs)
+    }
+}
+
+/// Walk `A` of a float file's network at `pad` in a scratch of at least `needed` values.
+fn float_walk<A: Arith>(
+    file: &WeightFile,
+    pad: &Padding,
+    (needed, scratch): (usize, &mut [f32]),
+    observer: &mut dyn Observer,
+    outputs: Option<&mut Outputs>,
+) -> Result<(), Error> {
+    if file.precision() == Precision::Int8 {
+        return Err(Error::BadMetadata { key: "precision" });
+    }
+    if scratch.len() < needed {
+        return Err(Error::ScratchTooSmall {
+            needed: needed * 4,
+            got: scratch.len() * 4,
+        });
+    }
+    let mut ctx = Ctx::new(file, Arena::new(scratch, A::GRANULE), observer);
+    forward::<A>(&mut ctx, pad, None, outputs)
 }
 
 /// Checks `file` against arithmetic `A`'s network: every tensor it reads is present, of its

@@ -8,7 +8,6 @@ use crate::name::Name;
 use crate::net::Stage;
 use crate::net::blocks::Ctx;
 use crate::net::update::State;
-use crate::net::upsample;
 
 /// Runs `cfg.update.test_iters` refinements and returns the full-resolution disparity of the
 /// padded input, allocated above the caller's mark (the iteration temporaries are released).
@@ -45,7 +44,7 @@ pub fn iterate<A: Arith>(
         match mask {
             Some(mask) => {
                 ctx.stage(Stage::Upsample);
-                let d = upsample::disparity::<A>(&mut ctx.arena, &up, (flow, mask), cfg.factor())?;
+                let d = A::upsample(ctx, &up, (flow, mask), cfg.factor())?;
                 ctx.tap(&Name::from("stereo.upsample"), d)?;
                 return ctx.arena.keep(mark, d);
             }

@@ -6,7 +6,9 @@
 //! - [`round_to_f16`] rounds a model's parameters and buffers through f16, so the trainer can
 //!   run exactly the weights an f16 file holds (parity tests against the core).
 //! - [`random_model`] writes a randomly initialised preset (test models).
+//! - [`onnx`] writes a float file's network as an ONNX graph.
 
+pub mod onnx;
 mod random;
 mod weights;
 

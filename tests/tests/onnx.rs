@@ -1,0 +1,161 @@
+//! The ONNX export (`s3m_trainer::export::onnx`) against the core: the graph passes ONNX's full
+//! check, and ONNX Runtime's outputs on the bundled sample pair equal the core's f32 outputs.
+//! ONNX Runtime comes from PyPI into a venv (scripts/onnxruntime.sh); where it cannot be
+//! installed the test skips and says so, except under CI=true, where it fails.
+
+use image::RgbImage;
+use s3m_core::net::Outputs;
+use s3m_core::{Image, Model, TensorTable};
+use s3m_tests::repo_root;
+use s3m_trainer::config::Preset;
+use s3m_trainer::export::{Precision, onnx, random_model};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The venv's python, or `None` (skip) where it cannot be made outside CI.
+fn python() -> Option<PathBuf> {
+    let out = Command::new("bash")
+        .arg(repo_root().join("scripts/onnxruntime.sh"))
+        .output()
+        .expect("bash runs");
+    if out.status.success() {
+        let path = String::from_utf8_lossy(&out.stdout).trim().to_string();
+        return Some(PathBuf::from(path));
+    }
+    let why = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        std::env::var("CI").as_deref() != Ok("true"),
+        "scripts/onnxruntime.sh failed under CI=true: {why}"
+    );
+    eprintln!("SKIPPED: ONNX Runtime could not be installed (scripts/onnxruntime.sh: {why})");
+    None
+}
+
+fn sample_pair() -> (RgbImage, RgbImage) {
+    let read = |side: &str| {
+        let path = repo_root().join(format!("samples/street/{side}.png"));
+        s3m_data::read_rgb(&path).expect("the bundled sample reads")
+    };
+    (read("left"), read("right"))
+}
+
+/// Disparity, logits and labels of one run.
+struct Run {
+    disparity: Vec<f32>,
+    logits: Vec<f32>,
+    labels: Vec<u8>,
+}
+
+fn core_run(file: &[u8], (l, r): &(RgbImage, RgbImage)) -> Run {
+    let (w, h) = (l.width() as usize, l.height() as usize);
+    let mut table = TensorTable::new();
+    let model = Model::new(file, &mut table).expect("the file loads");
+    let classes = model.config().classes;
+    let mut scratch = vec![0.0f32; model.scratch_len(h, w).expect("scratch size")];
+    let mut run = Run {
+        disparity: vec![0.0; h * w],
+        logits: vec![0.0; classes * h * w],
+        labels: vec![0; h * w],
+    };
+    let mut out = Outputs {
+        disparity: Some(&mut run.disparity),
+        labels: Some(&mut run.labels),
+        logits: Some(&mut run.logits),
+    };
+    model
+        .infer(&image(l), &image(r), &mut scratch, &mut out, &mut ())
+        .expect("the core runs");
+    run
+}
+
+fn image(i: &RgbImage) -> Image<'_> {
+    Image {
+        width: i.width() as usize,
+        height: i.height() as usize,
+        rgb: i.as_raw(),
+    }
+}
+
+fn read_f32(path: &Path) -> Vec<f32> {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    bytes
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect()
+}
+
+/// ONNX Runtime's run of `graph` (checked in full first) on `pair`.
+fn onnx_run(python: &Path, graph: &[u8], (l, r): &(RgbImage, RgbImage)) -> Run {
+    let dir = tempfile::tempdir().expect("a temporary folder");
+    let path = |name: &str| dir.path().join(name);
+    std::fs::write(path("m.onnx"), graph).expect("writes the graph");
+    std::fs::write(path("left.rgb"), l.as_raw()).expect("writes the left image");
+    std::fs::write(path("right.rgb"), r.as_raw()).expect("writes the right image");
+    let out = Command::new(python)
+        .arg(repo_root().join("scripts/onnx-run.py"))
+        .args([path("m.onnx"), path("left.rgb"), path("right.rgb")])
+        .args([l.width().to_string(), l.height().to_string()])
+        .arg(dir.path())
+        .output()
+        .expect("python runs");
+    assert!(
+        out.status.success(),
+        "onnx-run.py failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    Run {
+        disparity: read_f32(&path("disparity.f32")),
+        logits: read_f32(&path("logits.f32")),
+        labels: std::fs::read(path("labels.u8")).expect("labels written"),
+    }
+}
+
+/// Largest |a − b| and, relative to the largest |b|, of the logits.
+fn max_diff(a: &[f32], b: &[f32]) -> (f32, f32) {
+    assert_eq!(a.len(), b.len(), "output sizes");
+    let d = a
+        .iter()
+        .zip(b)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f32::max);
+    let m = b.iter().map(|v| v.abs()).fold(0.0, f32::max);
+    (d, d / m.max(f32::MIN_POSITIVE))
+}
+
+#[test]
+fn onnx_runtime_computes_what_the_core_computes() {
+    let Some(python) = python() else { return };
+    let pair = sample_pair();
+    let (w, h) = (pair.0.width() as usize, pair.0.height() as usize);
+    let bundled = std::fs::read(repo_root().join("models/edge-synthetic-f16.safetensors"))
+        .expect("the bundled f16 model");
+    let tiny = random_model(Preset::Tiny, 11, false).expect("a random tiny model");
+    for (name, file, precision) in [
+        ("tiny", &tiny, Precision::F32),
+        ("bundled", &bundled, Precision::F32),
+        ("bundled", &bundled, Precision::F16),
+    ] {
+        let graph = onnx::export(file, (h, w), precision).expect("the export");
+        let want = core_run(file, &pair);
+        let got = onnx_run(&python, &graph.bytes, &pair);
+        let (disp, _) = max_diff(&got.disparity, &want.disparity);
+        let (_, logits) = max_diff(&got.logits, &want.logits);
+        let labels = got
+            .labels
+            .iter()
+            .zip(&want.labels)
+            .filter(|(a, b)| a != b)
+            .count();
+        eprintln!(
+            "{name} {precision}: disparity {disp:.2e} px, logits {logits:.2e} relative, {labels} labels differ"
+        );
+        assert!(
+            disp <= 1e-3,
+            "{name} {precision}: disparity {disp} px from the core's"
+        );
+        assert!(
+            logits <= 1e-4,
+            "{name} {precision}: logits {logits} (relative) from the core's"
+        );
+    }
+}

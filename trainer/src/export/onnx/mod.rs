@@ -1,0 +1,467 @@
+//! ONNX export: a float weight file's network as an ONNX graph (opset 17) for ONNX Runtime and
+//! TensorRT, written from the core's own tracing walk ([`Model::trace`]), so the graph is the
+//! one the core runs, operation for operation, at one input size, with the file's iteration
+//! count unrolled.
+//!
+//! - Inputs `left` and `right`: the RGB images as the core takes them, uint8 [H, W, 3]. The
+//!   graph normalises (the file's v·scale + offset) and edge-pads to the core's multiple of 32.
+//! - Outputs: `disparity` f32 [H, W] (positive, pixels) where the network has stereo, `logits`
+//!   f32 [classes, H, W] and `labels` uint8 [H, W] (the first maximum) where it has semantics.
+//! - f16 stores the weights as float16 initializers, each cast to float once: the graph computes
+//!   in f32, as the core computes an f16 file.
+//! - Operators: Conv, BatchNormalization, InstanceNormalization, Relu/Sigmoid/Tanh, the four
+//!   arithmetic ones, Resize (linear, align_corners), MaxPool/AveragePool, MatMul,
+//!   GatherElements (the correlation lookup, [`corr`]), Softmax and ReduceSum (convex upsampling,
+//!   [`upsample`]), Pad, Slice, Concat, Reshape, Transpose, ArgMax, Cast: all in TensorRT's
+//!   ONNX parser.
+
+mod corr;
+mod graph;
+mod upsample;
+
+use self::graph::{Attr, Elem, Graph};
+use crate::export::Precision;
+use onnx_ir::{Message, ModelProto};
+use s3m_core::arith::{Binary, GraphOp, MAX_STAMP, Unary, Value};
+use s3m_core::config::Norm;
+use s3m_core::net::{Observer, Stage};
+use s3m_core::{Model, TensorTable};
+use safetensors::{Dtype, SafeTensors};
+use std::collections::{BTreeMap, HashMap};
+
+/// The opset the graphs are written for.
+pub const OPSET: i64 = 17;
+/// The IR version of opset 17 (ONNX 1.12).
+const IR_VERSION: i64 = 8;
+
+#[derive(Debug, thiserror::Error)]
+pub enum OnnxError {
+    #[error("not a weight file the core accepts: {0}")]
+    File(String),
+    #[error("tracing the network: {0}")]
+    Trace(String),
+}
+
+/// What [`export`] wrote.
+pub struct Exported {
+    pub bytes: Vec<u8>,
+    pub nodes: usize,
+    pub initializers: usize,
+}
+
+/// The network of the f32 or f16 weight file `weights` as an ONNX model for `height` × `width`
+/// inputs, its weights stored at `precision`.
+pub fn export(
+    weights: &[u8],
+    (height, width): (usize, usize),
+    precision: Precision,
+) -> Result<Exported, OnnxError> {
+    let mut table = TensorTable::new();
+    let model = Model::new(weights, &mut table).map_err(|e| OnnxError::File(e.to_string()))?;
+    let file = SafeTensors::deserialize(weights).map_err(|e| OnnxError::File(e.to_string()))?;
+    let mut tracer = Tracer::new(file, precision);
+    let len = model
+        .trace_len(height, width)
+        .map_err(|e| OnnxError::Trace(e.to_string()))?;
+    let mut scratch = vec![0.0f32; len];
+    model
+        .trace((height, width), &mut scratch, &mut tracer)
+        .map_err(|e| OnnxError::Trace(e.to_string()))?;
+    if let Some(e) = tracer.error {
+        return Err(OnnxError::Trace(e));
+    }
+    let mut g = tracer.g;
+    g.proto.name = "s3m".into();
+    g.proto.input = tracer.inputs;
+    g.proto.output = tracer.outputs;
+    let (nodes, initializers) = (g.proto.node.len(), g.proto.initializer.len());
+    let mut m = ModelProto::new();
+    m.ir_version = IR_VERSION;
+    m.producer_name = "s3m".into();
+    m.producer_version = env!("CARGO_PKG_VERSION").into();
+    m.opset_import.push(Default::default());
+    if let Some(op) = m.opset_import.last_mut() {
+        op.version = OPSET;
+    }
+    m.graph = Some(g.proto).into();
+    let bytes = m
+        .write_to_bytes()
+        .map_err(|e| OnnxError::Trace(e.to_string()))?;
+    Ok(Exported {
+        bytes,
+        nodes,
+        initializers,
+    })
+}
+
+/// The observer of the tracing walk that writes each operation as ONNX nodes.
+struct Tracer<'w> {
+    g: Graph,
+    file: SafeTensors<'w>,
+    /// How weights are stored.
+    elem: Elem,
+    /// Stamp bases: the value's name and its channels.
+    values: BTreeMap<u32, (String, usize)>,
+    next: u32,
+    /// Operations already written (the walk's repeats, e.g. the classifier's bands).
+    memo: HashMap<String, u32>,
+    /// Weights already written, by tensor name: the f32 value's name.
+    weights: HashMap<String, String>,
+    /// Pyramid stamps: each level's name and width, and the feature grid h × w.
+    pyramids: HashMap<u32, corr::Pyramid>,
+    inputs: Vec<onnx_ir::ValueInfoProto>,
+    outputs: Vec<onnx_ir::ValueInfoProto>,
+    error: Option<String>,
+}
+
+type R<T> = Result<T, String>;
+
+impl<'w> Tracer<'w> {
+    fn new(file: SafeTensors<'w>, precision: Precision) -> Self {
+        Self {
+            g: Graph::default(),
+            file,
+            elem: match precision {
+                Precision::F32 => Elem::F32,
+                Precision::F16 => Elem::F16,
+            },
+            values: BTreeMap::new(),
+            next: 1,
+            memo: HashMap::new(),
+            weights: HashMap::new(),
+            pyramids: HashMap::new(),
+            inputs: Vec::new(),
+            outputs: Vec::new(),
+            error: None,
+        }
+    }
+
+    /// The name of the tensor `v` stands for (a channel slice of a value, or zeros).
+    fn input(&mut self, v: Value) -> R<String> {
+        if v.stamp == 0 {
+            return Ok(self
+                .g
+                .floats(&[1, v.c, v.h, v.w], &vec![0.0; v.c * v.h * v.w]));
+        }
+        let (&base, (name, c)) = self
+            .values
+            .range(..=v.stamp)
+            .next_back()
+            .ok_or_else(|| format!("stamp {} names no value", v.stamp))?;
+        let first = (v.stamp - base) as usize;
+        if first + v.c > *c {
+            return Err(format!("channels {first}+{} of {name}, which has {c}", v.c));
+        }
+        if first == 0 && v.c == *c {
+            return Ok(name.clone());
+        }
+        let (name, end) = (name.clone(), (first + v.c) as i64);
+        Ok(self.g.slice(&name, &[first as i64], &[end], &[1]))
+    }
+
+    /// Weight `name` of exactly `dims` as an f32 value (f16 ones through a Cast).
+    fn weight(&mut self, name: &str, dims: &[usize]) -> R<String> {
+        if let Some(v) = self.weights.get(name) {
+            return Ok(v.clone());
+        }
+        let t = self
+            .file
+            .tensor(name)
+            .map_err(|e| format!("weight {name}: {e}"))?;
+        if t.shape() != dims {
+            return Err(format!(
+                "weight {name}: shape {:?}, not {dims:?}",
+                t.shape()
+            ));
+        }
+        let values: Vec<f32> = match t.dtype() {
+            Dtype::F32 => t
+                .data()
+                .chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect(),
+            Dtype::F16 => t
+                .data()
+                .chunks_exact(2)
+                .map(|b| half::f16::from_le_bytes([b[0], b[1]]).to_f32())
+                .collect(),
+            d => return Err(format!("weight {name}: dtype {d:?}, not F32 or F16")),
+        };
+        let stored = self.g.weight(name, dims, &values, self.elem);
+        let v = match self.elem {
+            Elem::F16 => {
+                let to = Attr::Int(Elem::F32 as i64);
+                self.g.node("Cast", &[&stored], vec![("to", to)])
+            }
+            _ => stored,
+        };
+        self.weights.insert(name.into(), v.clone());
+        Ok(v)
+    }
+
+    /// Writes `op`: the value it produces and its channels.
+    fn lower(&mut self, op: &GraphOp, shape: [usize; 3]) -> R<Option<(String, usize)>> {
+        let c = shape[0];
+        let out = match *op {
+            GraphOp::Input { pad, scale, offset } => self.image(pad, scale, offset)?,
+            GraphOp::Conv { .. } => self.conv(op)?,
+            GraphOp::Binary { op, x, y } => {
+                let (x, y) = (self.input(x)?, self.input(y)?);
+                self.g.binary(binary(op), &x, &y)
+            }
+            GraphOp::Constant { op, x, k } => {
+                let (x, k) = (self.input(x)?, self.g.scalar(k));
+                self.g.binary(binary(op), &x, &k)
+            }
+            GraphOp::Unary { op, x } => {
+                let x = self.input(x)?;
+                let op = match op {
+                    Unary::Relu => "Relu",
+                    Unary::Sigmoid => "Sigmoid",
+                    Unary::Tanh => "Tanh",
+                };
+                self.g.node(op, &[&x], vec![])
+            }
+            GraphOp::Resize { x, h, w } => {
+                let sizes = self.g.ints(&[1, x.c as i64, h as i64, w as i64]);
+                let x = self.input(x)?;
+                let attrs = vec![
+                    ("mode", Attr::Str("linear")),
+                    ("coordinate_transformation_mode", Attr::Str("align_corners")),
+                ];
+                self.g.node("Resize", &[&x, "", "", &sizes], attrs)
+            }
+            GraphOp::MaxPool { x } => self.pool("MaxPool", x)?,
+            GraphOp::AvgPool { x } => self.pool("AveragePool", x)?,
+            GraphOp::Pyramid {
+                fmap1,
+                fmap2,
+                levels,
+            } => {
+                let (f1, f2) = (self.input(fmap1)?, self.input(fmap2)?);
+                let p = corr::pyramid(&mut self.g, (&f1, &f2), [fmap1.c, fmap1.h, fmap1.w], levels);
+                let name = p.levels.first().map(|l| l.0.clone()).unwrap_or_default();
+                let base = self.next;
+                self.pyramids.insert(base, p);
+                return Ok(Some((name, 1)));
+            }
+            GraphOp::Lookup {
+                pyramid,
+                flow,
+                radius,
+                levels,
+            } => {
+                let f = self.input(flow)?;
+                let p = self
+                    .pyramids
+                    .get(&pyramid)
+                    .ok_or_else(|| format!("stamp {pyramid} names no pyramid"))?;
+                corr::lookup(&mut self.g, p, &f, (radius, levels))
+            }
+            GraphOp::Convex { flow, mask, factor } => {
+                let (f, m) = (self.input(flow)?, self.input(mask)?);
+                upsample::convex(&mut self.g, (&f, &m), (flow.h, flow.w), factor)
+            }
+            GraphOp::Outputs {
+                disparity,
+                logits,
+                pad,
+            } => {
+                self.write_outputs(disparity, logits, pad)?;
+                return Ok(None);
+            }
+        };
+        Ok(Some((out, c)))
+    }
+
+    /// Input image `left` or `right`, normalised and edge-padded.
+    fn image(&mut self, pad: s3m_core::net::input::Padding, scale: f32, offset: f32) -> R<String> {
+        let name = match self.inputs.len() {
+            0 => "left",
+            1 => "right",
+            n => return Err(format!("input {n}: the network takes two images")),
+        };
+        let info = Graph::value_info(name, Elem::U8, &[pad.height, pad.width, 3]);
+        self.inputs.push(info);
+        let g = &mut self.g;
+        let x = g.node("Cast", &[name], vec![("to", Attr::Int(Elem::F32 as i64))]);
+        let x = g.transpose(&x, &[2, 0, 1]);
+        let x = g.reshape(&x, &[1, 3, pad.height as i64, pad.width as i64]);
+        let (s, o) = (g.scalar(scale), g.scalar(offset));
+        let x = g.binary("Mul", &x, &s);
+        let x = g.binary("Add", &x, &o);
+        let [hp, wp] = pad.padded;
+        let (bottom, right) = (hp - pad.height - pad.top, wp - pad.width - pad.left);
+        let pads = [0, 0, pad.top, pad.left, 0, 0, bottom, right].map(|p| p as i64);
+        let pads = g.ints(&pads);
+        Ok(g.node("Pad", &[&x, &pads], vec![("mode", Attr::Str("edge"))]))
+    }
+
+    fn conv(&mut self, op: &GraphOp) -> R<String> {
+        let GraphOp::Conv {
+            name,
+            inputs,
+            cout,
+            k,
+            stride,
+            bias,
+            norm,
+            epsilon,
+            relu,
+        } = *op
+        else {
+            return Err("not a conv".into());
+        };
+        let mut xs = Vec::new();
+        for &v in inputs {
+            xs.push(self.input(v)?);
+        }
+        let cin = inputs.iter().map(|v| v.c).sum();
+        let x = match xs.as_slice() {
+            [x] => x.clone(),
+            xs => {
+                let xs: Vec<&str> = xs.iter().map(String::as_str).collect();
+                self.g.node("Concat", &xs, vec![("axis", Attr::Int(1))])
+            }
+        };
+        let mut ins = vec![
+            x,
+            self.weight(&format!("{name}.weight"), &[cout, cin, k, k])?,
+        ];
+        if bias {
+            ins.push(self.weight(&format!("{name}.bias"), &[cout])?);
+        }
+        let p = (k / 2) as i64;
+        let attrs = vec![
+            ("kernel_shape", Attr::Ints(vec![k as i64; 2])),
+            ("pads", Attr::Ints(vec![p; 4])),
+            ("strides", Attr::Ints(vec![stride as i64; 2])),
+        ];
+        let ins: Vec<&str> = ins.iter().map(String::as_str).collect();
+        let mut y = self.g.node("Conv", &ins, attrs);
+        let eps = vec![("epsilon", Attr::Float(epsilon))];
+        match norm {
+            Some((n, Norm::Batch)) => {
+                let mut ins = vec![y];
+                for t in ["gamma", "beta", "running_mean", "running_var"] {
+                    ins.push(self.weight(&format!("{n}.batch.{t}"), &[cout])?);
+                }
+                let ins: Vec<&str> = ins.iter().map(String::as_str).collect();
+                y = self.g.node("BatchNormalization", &ins, eps);
+            }
+            Some((_, Norm::Instance)) => {
+                let (one, zero) = (
+                    self.g.floats(&[cout], &vec![1.0; cout]),
+                    self.g.floats(&[cout], &vec![0.0; cout]),
+                );
+                y = self
+                    .g
+                    .node("InstanceNormalization", &[&y, &one, &zero], eps);
+            }
+            Some((_, Norm::None)) | None => {}
+        }
+        if relu {
+            y = self.g.node("Relu", &[&y], vec![]);
+        }
+        Ok(y)
+    }
+
+    fn pool(&mut self, op: &str, x: Value) -> R<String> {
+        let x = self.input(x)?;
+        let mut attrs = vec![
+            ("kernel_shape", Attr::Ints(vec![3, 3])),
+            ("pads", Attr::Ints(vec![1; 4])),
+            ("strides", Attr::Ints(vec![2, 2])),
+        ];
+        if op == "AveragePool" {
+            attrs.push(("count_include_pad", Attr::Int(1)));
+        }
+        Ok(self.g.node(op, &[&x], attrs))
+    }
+
+    /// The graph's outputs: the padded maps cropped to the input.
+    fn write_outputs(
+        &mut self,
+        disparity: Option<Value>,
+        logits: Option<Value>,
+        pad: s3m_core::net::input::Padding,
+    ) -> R<()> {
+        let (h, w) = (pad.height, pad.width);
+        let rows = [pad.top as i64, pad.left as i64];
+        let ends = [(pad.top + h) as i64, (pad.left + w) as i64];
+        if let Some(d) = disparity {
+            let d = self.input(d)?;
+            let d = self.g.slice(&d, &rows, &ends, &[2, 3]);
+            let shape = self.g.ints(&[h as i64, w as i64]);
+            self.g
+                .node_to("Reshape", &[&d, &shape], "disparity", vec![]);
+            self.outputs
+                .push(Graph::value_info("disparity", Elem::F32, &[h, w]));
+        }
+        if let Some(l) = logits {
+            let classes = l.c;
+            let l = self.input(l)?;
+            let l = self.g.slice(&l, &rows, &ends, &[2, 3]);
+            let shape = self.g.ints(&[classes as i64, h as i64, w as i64]);
+            self.g.node_to("Reshape", &[&l, &shape], "logits", vec![]);
+            let attrs = vec![("axis", Attr::Int(0)), ("keepdims", Attr::Int(0))];
+            let best = self.g.node("ArgMax", &["logits"], attrs);
+            let to = vec![("to", Attr::Int(Elem::U8 as i64))];
+            self.g.node_to("Cast", &[&best], "labels", to);
+            self.outputs
+                .push(Graph::value_info("logits", Elem::F32, &[classes, h, w]));
+            self.outputs
+                .push(Graph::value_info("labels", Elem::U8, &[h, w]));
+        }
+        Ok(())
+    }
+}
+
+fn binary(op: Binary) -> &'static str {
+    match op {
+        Binary::Add => "Add",
+        Binary::Sub => "Sub",
+        Binary::Mul => "Mul",
+        Binary::Div => "Div",
+    }
+}
+
+impl Observer for Tracer<'_> {
+    fn stage(&mut self, _: Stage) {}
+
+    fn traced(&mut self, op: &GraphOp<'_>, shape: [usize; 3]) -> u32 {
+        if self.error.is_some() {
+            return 1;
+        }
+        // Inputs repeat with equal fields (left, right); everything else is pure.
+        let key = match op {
+            GraphOp::Input { .. } => None,
+            op => Some(format!("{op:?}")),
+        };
+        if let Some(&base) = key.as_ref().and_then(|k| self.memo.get(k)) {
+            return base;
+        }
+        match self.lower(op, shape) {
+            Ok(Some((name, c))) => {
+                let base = self.next;
+                match base.checked_add(c.max(1) as u32) {
+                    Some(next) if next <= MAX_STAMP => self.next = next,
+                    _ => {
+                        self.error = Some("the walk ran out of stamps".into());
+                        return 1;
+                    }
+                }
+                self.values.insert(base, (name, c));
+                if let Some(k) = key {
+                    self.memo.insert(k, base);
+                }
+                base
+            }
+            Ok(None) => 0,
+            Err(e) => {
+                self.error = Some(e);
+                1
+            }
+        }
+    }
+}
