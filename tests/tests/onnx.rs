@@ -136,26 +136,51 @@ fn onnx_runtime_computes_what_the_core_computes() {
         ("bundled", &bundled, Precision::F16),
     ] {
         let graph = onnx::export(file, (h, w), precision).expect("the export");
-        let want = core_run(file, &pair);
         let got = onnx_run(&python, &graph.bytes, &pair);
-        let (disp, _) = max_diff(&got.disparity, &want.disparity);
-        let (_, logits) = max_diff(&got.logits, &want.logits);
-        let labels = got
-            .labels
-            .iter()
-            .zip(&want.labels)
-            .filter(|(a, b)| a != b)
-            .count();
-        eprintln!(
-            "{name} {precision}: disparity {disp:.2e} px, logits {logits:.2e} relative, {labels} labels differ"
-        );
-        assert!(
-            disp <= 1e-3,
-            "{name} {precision}: disparity {disp} px from the core's"
-        );
-        assert!(
-            logits <= 1e-4,
-            "{name} {precision}: logits {logits} (relative) from the core's"
-        );
+        agree(&format!("{name} {precision}"), &got, &core_run(file, &pair));
     }
+}
+
+/// The other geometries (separate instance-norm feature encoder, 2 and 3 GRU levels, the
+/// slow-fast schedule, n_downsample 2 and 3, ResNet blocks) on a pair whose sides are no
+/// multiple of 32, so the graph pads on every side.
+#[test]
+fn every_preset_exports_to_what_the_core_computes() {
+    let Some(python) = python() else { return };
+    let pair = s3m_synth::synthetic_pair(100, 70, 4, 3);
+    for preset in [Preset::Paper, Preset::RaftRealtime, Preset::RaftSceneflow] {
+        let file = random_model(preset, 5, false).expect("a random model");
+        let graph = onnx::export(&file, (70, 100), Precision::F32).expect("the export");
+        let got = onnx_run(&python, &graph.bytes, &pair);
+        agree(&preset.to_string(), &got, &core_run(&file, &pair));
+    }
+}
+
+/// ONNX Runtime's `got` is the core's `want`: disparity within 1e-3 px, logits within 1e-4 of
+/// their largest magnitude, and the same labels except where the core's two best logits are
+/// that close.
+fn agree(what: &str, got: &Run, want: &Run) {
+    let (disp, _) = max_diff(&got.disparity, &want.disparity);
+    let (_, logits) = max_diff(&got.logits, &want.logits);
+    let plane = want.labels.len();
+    let scale = want.logits.iter().map(|v| v.abs()).fold(0.0, f32::max);
+    let at = |p: usize, c: u8| want.logits[usize::from(c) * plane + p];
+    let (mut differ, mut unexplained) = (0, 0);
+    for (p, (&a, &b)) in got.labels.iter().zip(&want.labels).enumerate() {
+        if a != b {
+            differ += 1;
+            if at(p, b) - at(p, a) > 1e-4 * scale {
+                unexplained += 1;
+            }
+        }
+    }
+    eprintln!(
+        "{what}: disparity {disp:.2e} px, logits {logits:.2e} relative, {differ} labels differ"
+    );
+    assert!(disp <= 1e-3, "{what}: disparity {disp} px from the core's");
+    assert!(
+        logits <= 1e-4,
+        "{what}: logits {logits} (relative) from the core's"
+    );
+    assert_eq!(unexplained, 0, "{what}: labels differ beyond near-ties");
 }
