@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# ONNX Runtime and the ONNX checker for the ONNX export's tests and `s3m bench --onnx`, from PyPI
+# ONNX Runtime and the ONNX checker for the ONNX export's tests and `s3m-train bench --onnx`, from PyPI
 # into a venv of their own (default .venv-onnx in the repository, git-ignored; S3M_ONNX_VENV
 # chooses another). Prints the venv's python:
 #   python=$(bash scripts/onnxruntime.sh)

@@ -8,6 +8,7 @@ use s3m_core::net::Outputs;
 use s3m_core::{Image, Model, TensorTable};
 use s3m_tests::repo_root;
 use s3m_trainer::config::Preset;
+use s3m_trainer::export::onnx::runtime::Session;
 use s3m_trainer::export::{Precision, onnx, random_model};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -76,37 +77,17 @@ fn image(i: &RgbImage) -> Image<'_> {
     }
 }
 
-fn read_f32(path: &Path) -> Vec<f32> {
-    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    bytes
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect()
-}
-
 /// ONNX Runtime's run of `graph` (checked in full first) on `pair`.
 fn onnx_run(python: &Path, graph: &[u8], (l, r): &(RgbImage, RgbImage)) -> Run {
     let dir = tempfile::tempdir().expect("a temporary folder");
-    let path = |name: &str| dir.path().join(name);
-    std::fs::write(path("m.onnx"), graph).expect("writes the graph");
-    std::fs::write(path("left.rgb"), l.as_raw()).expect("writes the left image");
-    std::fs::write(path("right.rgb"), r.as_raw()).expect("writes the right image");
-    let out = Command::new(python)
-        .arg(repo_root().join("scripts/onnx-run.py"))
-        .args([path("m.onnx"), path("left.rgb"), path("right.rgb")])
-        .args([l.width().to_string(), l.height().to_string()])
-        .arg(dir.path())
-        .output()
-        .expect("python runs");
-    assert!(
-        out.status.success(),
-        "onnx-run.py failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let size = (l.width() as usize, l.height() as usize);
+    let mut session = Session::start(python, graph, size, dir.path().join("ort"))
+        .expect("ONNX Runtime checks and loads the graph");
+    let out = session.run(l, r).expect("ONNX Runtime runs the graph");
     Run {
-        disparity: read_f32(&path("disparity.f32")),
-        logits: read_f32(&path("logits.f32")),
-        labels: std::fs::read(path("labels.u8")).expect("labels written"),
+        disparity: out.disparity.expect("a disparity output"),
+        logits: out.logits.expect("a logits output"),
+        labels: out.labels.expect("a labels output"),
     }
 }
 

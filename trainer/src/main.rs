@@ -4,6 +4,7 @@ use clap::{Args, Parser, Subcommand};
 use s3m_data::{self as data, Format, Summary};
 use s3m_trainer::config::{ModelConfig, Preset, Task};
 use s3m_trainer::device::DeviceSpec;
+use s3m_trainer::export::onnx::runtime::OnnxRuntime;
 use s3m_trainer::export::{self as weights, Precision};
 use s3m_trainer::loss::LossConfig;
 use s3m_trainer::model::blocks::BatchStatistics;
@@ -203,6 +204,13 @@ struct BenchArgs {
     /// --forward: an int8 file of the same network (one more row, the core's integer path).
     #[arg(long, requires = "forward")]
     quant: Option<PathBuf>,
+    /// --forward: one more row, ONNX Runtime (one thread) on the file's ONNX export, through
+    /// the python of --onnx-python.
+    #[arg(long, requires = "forward")]
+    onnx: bool,
+    /// --onnx: a python with onnx and onnxruntime (bash scripts/onnxruntime.sh makes it).
+    #[arg(long, requires = "onnx", default_value_os_t = s3m_trainer::export::onnx::runtime::default_python())]
+    onnx_python: PathBuf,
     #[arg(long, required_unless_present = "forward")]
     preset: Option<Preset>,
     #[arg(long, value_parser = parse_size, default_value = "320x640")]
@@ -439,7 +447,16 @@ fn run_forward_bench(a: &BenchArgs) -> Result<(), Failure> {
         quant: a.quant.clone(),
         threads: vec![1],
     };
-    s3m::bench::run_with(&args, s3m_trainer::forward::bench_extra).map_err(|e| -> Failure { e })
+    s3m::bench::run_with(&args, |bytes, header| {
+        let mut extra = s3m_trainer::forward::bench_extra(bytes, header)?;
+        if a.onnx {
+            let python = a.onnx_python.clone();
+            let ort = OnnxRuntime::new(python, bytes.to_vec(), Precision::F32);
+            extra.engines.push(Box::new(ort));
+        }
+        Ok(extra)
+    })
+    .map_err(|e| -> Failure { e })
 }
 
 /// One row per device, all in this process, so the rows compare.

@@ -17,6 +17,7 @@
 
 mod corr;
 mod graph;
+pub mod runtime;
 mod upsample;
 
 use self::graph::{Attr, Elem, Graph};
