@@ -8,6 +8,7 @@ use s3m_core::net::Outputs;
 use s3m_core::{Image, Model, TensorTable};
 use s3m_tests::repo_root;
 use s3m_trainer::config::Preset;
+use s3m_trainer::export::onnx::Size;
 use s3m_trainer::export::onnx::runtime::Session;
 use s3m_trainer::export::{Precision, onnx, random_model};
 use std::path::{Path, PathBuf};
@@ -116,7 +117,11 @@ fn onnx_runtime_computes_what_the_core_computes() {
         ("bundled", &bundled, Precision::F32),
         ("bundled", &bundled, Precision::F16),
     ] {
-        let graph = onnx::export(file, (h, w), precision).expect("the export");
+        let size = Size::Fixed {
+            height: h,
+            width: w,
+        };
+        let graph = onnx::export(file, size, precision).expect("the export");
         let got = onnx_run(&python, &graph.bytes, &pair);
         agree(&format!("{name} {precision}"), &got, &core_run(file, &pair));
     }
@@ -131,7 +136,11 @@ fn every_preset_exports_to_what_the_core_computes() {
     let pair = s3m_synth::synthetic_pair(100, 70, 4, 3);
     for preset in [Preset::Paper, Preset::RaftRealtime, Preset::RaftSceneflow] {
         let file = random_model(preset, 5, false).expect("a random model");
-        let graph = onnx::export(&file, (70, 100), Precision::F32).expect("the export");
+        let size = Size::Fixed {
+            height: 70,
+            width: 100,
+        };
+        let graph = onnx::export(&file, size, Precision::F32).expect("the export");
         let got = onnx_run(&python, &graph.bytes, &pair);
         agree(&preset.to_string(), &got, &core_run(&file, &pair));
     }
@@ -164,4 +173,23 @@ fn agree(what: &str, got: &Run, want: &Run) {
         "{what}: logits {logits} (relative) from the core's"
     );
     assert_eq!(unexplained, 0, "{what}: labels differ beyond near-ties");
+}
+
+/// One graph for any size: ONNX Runtime runs the dynamic export of the bundled and the tiny
+/// model at the sample's size and at one that pads on every side, as the core computes them.
+#[test]
+fn a_dynamic_graph_takes_any_size() {
+    let Some(python) = python() else { return };
+    let bundled = std::fs::read(repo_root().join("models/edge-synthetic-f16.safetensors"))
+        .expect("the bundled f16 model");
+    let tiny = random_model(Preset::Tiny, 11, false).expect("a random tiny model");
+    let pairs = [sample_pair(), s3m_synth::synthetic_pair(100, 70, 4, 3)];
+    for (name, file) in [("tiny", &tiny), ("bundled", &bundled)] {
+        let graph = onnx::export(file, Size::Dynamic, Precision::F32).expect("the export");
+        for pair in &pairs {
+            let got = onnx_run(&python, &graph.bytes, pair);
+            let what = format!("{name} dynamic at {}x{}", pair.0.width(), pair.0.height());
+            agree(&what, &got, &core_run(file, pair));
+        }
+    }
 }

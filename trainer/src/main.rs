@@ -4,6 +4,7 @@ use clap::{Args, Parser, Subcommand};
 use s3m_data::{self as data, Format, Summary};
 use s3m_trainer::config::{ModelConfig, Preset, Task};
 use s3m_trainer::device::DeviceSpec;
+use s3m_trainer::export::onnx::Size;
 use s3m_trainer::export::onnx::runtime::OnnxRuntime;
 use s3m_trainer::export::{self as weights, Precision};
 use s3m_trainer::loss::LossConfig;
@@ -97,8 +98,11 @@ struct ExportArgs {
     #[arg(long, value_enum, default_value = "weights")]
     format: ExportFormat,
     /// ONNX: the input size WxH the graph is written for.
-    #[arg(long, value_parser = s3m::inspect::parse_size, required_if_eq("format", "onnx"))]
+    #[arg(long, value_parser = s3m::inspect::parse_size, conflicts_with = "dynamic")]
     size: Option<(usize, usize)>,
+    /// ONNX: a graph for any input size (named dimensions height and width) instead of --size.
+    #[arg(long)]
+    dynamic: bool,
     /// f32, f16 (rounded to nearest-even) or int8 (s3m-int8/1, needs --calib); ONNX: how the
     /// weights are stored (f32 or f16; the graph computes in f32).
     #[arg(long, default_value = "f32")]
@@ -754,12 +758,18 @@ fn export_onnx(a: &ExportArgs, float: &[u8], from: &str) -> Result<(), Failure> 
             "--format onnx writes f32 or f16 weights (the int8 graph is not there yet)".into(),
         );
     };
-    let (width, height) = a.size.ok_or("--format onnx needs --size WxH")?;
-    let m = s3m_trainer::export::onnx::export(float, (height, width), precision)
+    let (size, sides) = match (a.size, a.dynamic) {
+        (Some((width, height)), false) => {
+            (Size::Fixed { height, width }, format!("{width}x{height}"))
+        }
+        (None, true) => (Size::Dynamic, "any size".to_string()),
+        _ => return Err("--format onnx needs --size WxH or --dynamic".into()),
+    };
+    let m = s3m_trainer::export::onnx::export(float, size, precision)
         .map_err(|e| format!("{from}: {e}"))?;
     weights::write_atomic(&a.out, &m.bytes)?;
     s3m::outln!(
-        "wrote {}: ONNX opset {}, {width}x{height}, {} weights, {} nodes, {} initializers, {} bytes",
+        "wrote {}: ONNX opset {}, {sides}, {} weights, {} nodes, {} initializers, {} bytes",
         a.out.display(),
         s3m_trainer::export::onnx::OPSET,
         precision,

@@ -14,6 +14,13 @@ pub enum Elem {
     F16 = 10,
 }
 
+/// A dimension of a graph input or output.
+pub enum Dim {
+    Fixed(usize),
+    /// Given at run time (`height`, `width`).
+    Named(&'static str),
+}
+
 /// A node attribute.
 pub enum Attr {
     Int(i64),
@@ -120,8 +127,38 @@ impl Graph {
 
     /// `x`[starts..ends] along `axes`.
     pub fn slice(&mut self, x: &str, starts: &[i64], ends: &[i64], axes: &[i64]) -> String {
-        let (s, e, a) = (self.ints(starts), self.ints(ends), self.ints(axes));
-        self.node("Slice", &[x, &s, &e, &a], vec![])
+        let (s, e) = (self.ints(starts), self.ints(ends));
+        self.slice_by(x, (&s, &e), axes)
+    }
+
+    /// `x`[starts..ends] along `axes`, the bounds int64 values of the graph.
+    pub fn slice_by(&mut self, x: &str, (starts, ends): (&str, &str), axes: &[i64]) -> String {
+        let a = self.ints(axes);
+        self.node("Slice", &[x, starts, ends, &a], vec![])
+    }
+
+    /// `x` without its size-1 axes `axes`.
+    pub fn squeeze(&mut self, x: &str, axes: &[i64]) -> String {
+        let a = self.ints(axes);
+        self.node("Squeeze", &[x, &a], vec![])
+    }
+
+    /// `x` with size-1 axes inserted at `axes`.
+    pub fn unsqueeze(&mut self, x: &str, axes: &[i64]) -> String {
+        let a = self.ints(axes);
+        self.node("Unsqueeze", &[x, &a], vec![])
+    }
+
+    /// The int64 vector `lead` followed by the int64 vector value `rest` (a shape).
+    pub fn shape_of(&mut self, lead: &[i64], rest: &str) -> String {
+        let lead = self.ints(lead);
+        self.node("Concat", &[&lead, rest], vec![("axis", Attr::Int(0))])
+    }
+
+    /// Zeros of the shape held by the int64 vector value `shape`.
+    pub fn zeros(&mut self, shape: &str) -> String {
+        let zero = self.scalar(0.0);
+        self.node("Expand", &[&zero, shape], vec![])
     }
 
     pub fn transpose(&mut self, x: &str, perm: &[i64]) -> String {
@@ -133,16 +170,19 @@ impl Graph {
     }
 
     /// A graph input or output `name` of `elem` and `dims`.
-    pub fn value_info(name: &str, elem: Elem, dims: &[usize]) -> ValueInfoProto {
+    pub fn value_info(name: &str, elem: Elem, dims: &[Dim]) -> ValueInfoProto {
         let mut v = ValueInfoProto::new();
         v.name = name.into();
         let t = v.type_.mut_or_insert_default().mut_tensor_type();
         t.elem_type = elem as i32;
         let shape = t.shape.mut_or_insert_default();
-        for &d in dims {
+        for d in dims {
             shape.dim.push(Default::default());
             if let Some(dim) = shape.dim.last_mut() {
-                dim.set_dim_value(d as i64);
+                match d {
+                    Dim::Fixed(n) => dim.set_dim_value(*n as i64),
+                    Dim::Named(s) => dim.set_dim_param(s.to_string()),
+                }
             }
         }
         v

@@ -12,19 +12,23 @@
 //! - Operators: Conv, BatchNormalization, InstanceNormalization, Relu/Sigmoid/Tanh, the four
 //!   arithmetic ones, Resize (linear, align_corners), MaxPool/AveragePool, MatMul,
 //!   GatherElements (the correlation lookup, [`corr`]), Softmax and ReduceSum (convex upsampling,
-//!   [`upsample`]), Pad, Slice, Concat, Reshape, Transpose, ArgMax, Cast: all in TensorRT's
-//!   ONNX parser.
+//!   [`upsample`], with DepthToSpace), Pad, Slice, Concat, Reshape, Squeeze, Unsqueeze,
+//!   Transpose, ArgMax, Cast, and Shape, Range and Expand for the sizes: all in TensorRT's ONNX
+//!   parser.
+//! - [`Size::Dynamic`] graphs take any input size: traced at a probe size whose maps' sides
+//!   name their scale, every size in the graph is computed from the inputs' shape (⌈side/2^k⌉
+//!   of the padded input), so the same nodes serve any size.
 
 mod corr;
 mod graph;
 pub mod runtime;
 mod upsample;
 
-use self::graph::{Attr, Elem, Graph};
+use self::graph::{Attr, Dim, Elem, Graph};
 use crate::export::Precision;
 use onnx_ir::{Message, ModelProto};
 use s3m_core::arith::{Binary, GraphOp, MAX_STAMP, Unary, Value};
-use s3m_core::config::Norm;
+use s3m_core::config::{Norm, PAD_MULTIPLE};
 use s3m_core::net::{Observer, Stage};
 use s3m_core::{Model, TensorTable};
 use safetensors::{Dtype, SafeTensors};
@@ -50,17 +54,32 @@ pub struct Exported {
     pub initializers: usize,
 }
 
-/// The network of the f32 or f16 weight file `weights` as an ONNX model for `height` × `width`
-/// inputs, its weights stored at `precision`.
-pub fn export(
-    weights: &[u8],
-    (height, width): (usize, usize),
-    precision: Precision,
-) -> Result<Exported, OnnxError> {
+/// The input sizes a graph takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Size {
+    /// `height` × `width` only: every size in the graph is known when it is built.
+    Fixed { height: usize, width: usize },
+    /// Any size (the inputs' `height` and `width` are named dimensions): the graph computes its
+    /// padding, resize targets and crops from the inputs' shape.
+    Dynamic,
+}
+
+/// The size a dynamic graph is traced at: its padded sides 288 × 416 halve into distinct sides
+/// down to 1/64, so each map's size names its scale (a map of the 1/2^k grid), and it pads on
+/// every side.
+const PROBE: (usize, usize) = (283, 413);
+
+/// The network of the f32 or f16 weight file `weights` as an ONNX model for inputs of `size`,
+/// its weights stored at `precision`.
+pub fn export(weights: &[u8], size: Size, precision: Precision) -> Result<Exported, OnnxError> {
     let mut table = TensorTable::new();
     let model = Model::new(weights, &mut table).map_err(|e| OnnxError::File(e.to_string()))?;
     let file = SafeTensors::deserialize(weights).map_err(|e| OnnxError::File(e.to_string()))?;
-    let mut tracer = Tracer::new(file, precision);
+    let (height, width) = match size {
+        Size::Fixed { height, width } => (height, width),
+        Size::Dynamic => PROBE,
+    };
+    let mut tracer = Tracer::new(file, precision, size == Size::Dynamic);
     let len = model
         .trace_len(height, width)
         .map_err(|e| OnnxError::Trace(e.to_string()))?;
@@ -112,13 +131,30 @@ struct Tracer<'w> {
     pyramids: HashMap<u32, corr::Pyramid>,
     inputs: Vec<onnx_ir::ValueInfoProto>,
     outputs: Vec<onnx_ir::ValueInfoProto>,
+    /// Whether the inputs' sides are named dimensions.
+    dynamic: bool,
+    /// The padding, once the first input is written.
+    frame: Option<Frame>,
     error: Option<String>,
+}
+
+/// The input's padding as int64 [2] values of the graph (rows, columns), computed from the
+/// left input's shape, and the sides it was traced at.
+struct Frame {
+    probe: s3m_core::net::input::Padding,
+    /// The padded sides.
+    padded: String,
+    /// The crop's start (top, left) and end.
+    start: String,
+    end: String,
+    /// The sides of the 1/2^k grid, by k.
+    grids: HashMap<u32, String>,
 }
 
 type R<T> = Result<T, String>;
 
 impl<'w> Tracer<'w> {
-    fn new(file: SafeTensors<'w>, precision: Precision) -> Self {
+    fn new(file: SafeTensors<'w>, precision: Precision, dynamic: bool) -> Self {
         Self {
             g: Graph::default(),
             file,
@@ -133,16 +169,43 @@ impl<'w> Tracer<'w> {
             pyramids: HashMap::new(),
             inputs: Vec::new(),
             outputs: Vec::new(),
+            dynamic,
+            frame: None,
             error: None,
         }
+    }
+
+    /// The sides h × w of a map as an int64 [2] value: those of the 1/2^k grid of the padded
+    /// input (⌈side / 2^k⌉, what stride-2 layers give) where the traced sizes say which k, else
+    /// (one input size only) the constants.
+    fn grid(&mut self, h: usize, w: usize) -> R<String> {
+        let frame = self.frame.as_mut().ok_or("a map before the input")?;
+        let [hp, wp] = frame.probe.padded;
+        let k = (0..12u32).find(|&k| hp.div_ceil(1 << k) == h && wp.div_ceil(1 << k) == w);
+        let Some(k) = k else {
+            return match self.dynamic {
+                false => Ok(self.g.ints(&[h as i64, w as i64])),
+                true => Err(format!(
+                    "a {h}x{w} map is on no 1/2^k grid of the {hp}x{wp} input"
+                )),
+            };
+        };
+        if let Some(v) = frame.grids.get(&k) {
+            return Ok(v.clone());
+        }
+        let (round, d) = (self.g.ints(&[(1 << k) - 1; 2]), self.g.ints(&[1 << k; 2]));
+        let up = self.g.binary("Add", &frame.padded, &round);
+        let v = self.g.binary("Div", &up, &d);
+        frame.grids.insert(k, v.clone());
+        Ok(v)
     }
 
     /// The name of the tensor `v` stands for (a channel slice of a value, or zeros).
     fn input(&mut self, v: Value) -> R<String> {
         if v.stamp == 0 {
-            return Ok(self
-                .g
-                .floats(&[1, v.c, v.h, v.w], &vec![0.0; v.c * v.h * v.w]));
+            let hw = self.grid(v.h, v.w)?;
+            let shape = self.g.shape_of(&[1, v.c as i64], &hw);
+            return Ok(self.g.zeros(&shape));
         }
         let (&base, (name, c)) = self
             .values
@@ -224,7 +287,8 @@ impl<'w> Tracer<'w> {
                 self.g.node(op, &[&x], vec![])
             }
             GraphOp::Resize { x, h, w } => {
-                let sizes = self.g.ints(&[1, x.c as i64, h as i64, w as i64]);
+                let hw = self.grid(h, w)?;
+                let sizes = self.g.shape_of(&[1, x.c as i64], &hw);
                 let x = self.input(x)?;
                 let attrs = vec![
                     ("mode", Attr::Str("linear")),
@@ -240,7 +304,7 @@ impl<'w> Tracer<'w> {
                 levels,
             } => {
                 let (f1, f2) = (self.input(fmap1)?, self.input(fmap2)?);
-                let p = corr::pyramid(&mut self.g, (&f1, &f2), [fmap1.c, fmap1.h, fmap1.w], levels);
+                let p = corr::pyramid(&mut self.g, (&f1, &f2), (fmap1.c, fmap1.w), levels);
                 let name = p.levels.first().map(|l| l.0.clone()).unwrap_or_default();
                 let base = self.next;
                 self.pyramids.insert(base, p);
@@ -252,16 +316,16 @@ impl<'w> Tracer<'w> {
                 radius,
                 levels,
             } => {
-                let f = self.input(flow)?;
+                let (f, hw) = (self.input(flow)?, self.grid(flow.h, flow.w)?);
                 let p = self
                     .pyramids
                     .get(&pyramid)
                     .ok_or_else(|| format!("stamp {pyramid} names no pyramid"))?;
-                corr::lookup(&mut self.g, p, &f, (radius, levels))
+                corr::lookup(&mut self.g, p, (&f, &hw), (radius, levels))
             }
             GraphOp::Convex { flow, mask, factor } => {
                 let (f, m) = (self.input(flow)?, self.input(mask)?);
-                upsample::convex(&mut self.g, (&f, &m), (flow.h, flow.w), factor)
+                upsample::convex(&mut self.g, (&f, &m), factor)
             }
             GraphOp::Outputs {
                 disparity,
@@ -275,27 +339,65 @@ impl<'w> Tracer<'w> {
         Ok(Some((out, c)))
     }
 
-    /// Input image `left` or `right`, normalised and edge-padded.
+    /// Input image `left` or `right`, normalised and edge-padded (the padding computed from
+    /// the left one's shape, as the core's `Padding`).
     fn image(&mut self, pad: s3m_core::net::input::Padding, scale: f32, offset: f32) -> R<String> {
         let name = match self.inputs.len() {
             0 => "left",
             1 => "right",
             n => return Err(format!("input {n}: the network takes two images")),
         };
-        let info = Graph::value_info(name, Elem::U8, &[pad.height, pad.width, 3]);
-        self.inputs.push(info);
+        let [h, w] = self.sides(pad);
+        self.inputs
+            .push(Graph::value_info(name, Elem::U8, &[h, w, Dim::Fixed(3)]));
+        if self.frame.is_none() {
+            self.frame = Some(self.frame(name, pad));
+        }
         let g = &mut self.g;
         let x = g.node("Cast", &[name], vec![("to", Attr::Int(Elem::F32 as i64))]);
         let x = g.transpose(&x, &[2, 0, 1]);
-        let x = g.reshape(&x, &[1, 3, pad.height as i64, pad.width as i64]);
+        let x = g.unsqueeze(&x, &[0]);
         let (s, o) = (g.scalar(scale), g.scalar(offset));
         let x = g.binary("Mul", &x, &s);
         let x = g.binary("Add", &x, &o);
-        let [hp, wp] = pad.padded;
-        let (bottom, right) = (hp - pad.height - pad.top, wp - pad.width - pad.left);
-        let pads = [0, 0, pad.top, pad.left, 0, 0, bottom, right].map(|p| p as i64);
-        let pads = g.ints(&pads);
+        let Some(frame) = &self.frame else {
+            return Err("no padding".into());
+        };
+        let (zeros, after) = (g.ints(&[0, 0]), g.binary("Sub", &frame.padded, &frame.end));
+        let pads = [zeros.as_str(), &frame.start, &zeros, &after];
+        let pads = g.node("Concat", &pads, vec![("axis", Attr::Int(0))]);
         Ok(g.node("Pad", &[&x, &pads], vec![("mode", Attr::Str("edge"))]))
+    }
+
+    /// The inputs' and outputs' sides [height, width].
+    fn sides(&self, pad: s3m_core::net::input::Padding) -> [Dim; 2] {
+        match self.dynamic {
+            true => [Dim::Named("height"), Dim::Named("width")],
+            false => [Dim::Fixed(pad.height), Dim::Fixed(pad.width)],
+        }
+    }
+
+    /// The padding of input `name` [H, W, 3]: sides rounded up to the multiple, the margin
+    /// split with its smaller half first.
+    fn frame(&mut self, name: &str, probe: s3m_core::net::input::Padding) -> Frame {
+        let g = &mut self.g;
+        let shape = g.node("Shape", &[name], vec![]);
+        let hw = g.slice(&shape, &[0], &[2], &[0]);
+        let m = PAD_MULTIPLE as i64;
+        let (round, multiple, two) = (g.ints(&[m - 1; 2]), g.ints(&[m; 2]), g.ints(&[2; 2]));
+        let up = g.binary("Add", &hw, &round);
+        let blocks = g.binary("Div", &up, &multiple);
+        let padded = g.binary("Mul", &blocks, &multiple);
+        let margin = g.binary("Sub", &padded, &hw);
+        let start = g.binary("Div", &margin, &two);
+        let end = g.binary("Add", &start, &hw);
+        Frame {
+            probe,
+            padded,
+            start,
+            end,
+            grids: HashMap::new(),
+        }
     }
 
     fn conv(&mut self, op: &GraphOp) -> R<String> {
@@ -387,32 +489,36 @@ impl<'w> Tracer<'w> {
         logits: Option<Value>,
         pad: s3m_core::net::input::Padding,
     ) -> R<()> {
-        let (h, w) = (pad.height, pad.width);
-        let rows = [pad.top as i64, pad.left as i64];
-        let ends = [(pad.top + h) as i64, (pad.left + w) as i64];
+        let (start, end) = match &self.frame {
+            Some(f) => (f.start.clone(), f.end.clone()),
+            None => return Err("outputs before the input".into()),
+        };
         if let Some(d) = disparity {
             let d = self.input(d)?;
-            let d = self.g.slice(&d, &rows, &ends, &[2, 3]);
-            let shape = self.g.ints(&[h as i64, w as i64]);
-            self.g
-                .node_to("Reshape", &[&d, &shape], "disparity", vec![]);
+            let d = self.g.slice_by(&d, (&start, &end), &[2, 3]);
+            let axes = self.g.ints(&[0, 1]);
+            self.g.node_to("Squeeze", &[&d, &axes], "disparity", vec![]);
+            let hw = self.sides(pad);
             self.outputs
-                .push(Graph::value_info("disparity", Elem::F32, &[h, w]));
+                .push(Graph::value_info("disparity", Elem::F32, &hw));
         }
         if let Some(l) = logits {
             let classes = l.c;
             let l = self.input(l)?;
-            let l = self.g.slice(&l, &rows, &ends, &[2, 3]);
-            let shape = self.g.ints(&[classes as i64, h as i64, w as i64]);
-            self.g.node_to("Reshape", &[&l, &shape], "logits", vec![]);
+            let l = self.g.slice_by(&l, (&start, &end), &[2, 3]);
+            let axes = self.g.ints(&[0]);
+            self.g.node_to("Squeeze", &[&l, &axes], "logits", vec![]);
             let attrs = vec![("axis", Attr::Int(0)), ("keepdims", Attr::Int(0))];
             let best = self.g.node("ArgMax", &["logits"], attrs);
             let to = vec![("to", Attr::Int(Elem::U8 as i64))];
             self.g.node_to("Cast", &[&best], "labels", to);
+            let [h, w] = self.sides(pad);
+            let dims = [Dim::Fixed(classes), h, w];
             self.outputs
-                .push(Graph::value_info("logits", Elem::F32, &[classes, h, w]));
+                .push(Graph::value_info("logits", Elem::F32, &dims));
+            let hw = self.sides(pad);
             self.outputs
-                .push(Graph::value_info("labels", Elem::U8, &[h, w]));
+                .push(Graph::value_info("labels", Elem::U8, &hw));
         }
         Ok(())
     }

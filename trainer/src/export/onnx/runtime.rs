@@ -2,7 +2,7 @@
 //! makes the venv): [`Session`] serves one graph from a child process running `run.py`, which
 //! this binary carries; [`OnnxRuntime`] is the `s3m bench` engine over one session per size.
 
-use super::export;
+use super::{Size, export};
 use crate::export::Precision;
 use image::RgbImage;
 use s3m::CliError;
@@ -172,7 +172,11 @@ impl Engine for OnnxRuntime {
     fn run(&mut self, left: &RgbImage, right: &RgbImage) -> Result<Option<Vec<f32>>, CliError> {
         let (w, h) = (left.width() as usize, left.height() as usize);
         if !self.sessions.contains_key(&(w, h)) {
-            let graph = export(&self.weights, (h, w), self.precision)?;
+            let size = Size::Fixed {
+                height: h,
+                width: w,
+            };
+            let graph = export(&self.weights, size, self.precision)?;
             let dir = std::env::temp_dir().join(format!("s3m-onnx-{}-{w}x{h}", std::process::id()));
             let session = Session::start(&self.python, &graph.bytes, (w, h), dir)?;
             self.sessions.insert((w, h), session);

@@ -5,22 +5,22 @@
 use super::graph::{Attr, Graph};
 
 /// −Σ softmax(mask)·f·nb: the disparity [1, 1, f·h, f·w] from the x-flow `flow` [1, 1, h, w]
-/// and the mask logits `mask` [1, 9·f², h, w].
-pub fn convex(
-    g: &mut Graph,
-    (flow, mask): (&str, &str),
-    (h, w): (usize, usize),
-    f: usize,
-) -> String {
-    let (hi, wi, fi) = (h as i64, w as i64, f as i64);
-    let m = g.reshape(mask, &[9, fi * fi, hi, wi]);
+/// and the mask logits `mask` [1, 9·f², h, w] (channel k·f² + i·f + j: neighbour k of
+/// sub-pixel (i, j), which DepthToSpace's DCR order puts at row y·f + i, column x·f + j).
+pub fn convex(g: &mut Graph, (flow, mask): (&str, &str), f: usize) -> String {
+    let fi = f as i64;
+    // [9, f², h, w] (a 0 keeps the input's dimension).
+    let m = g.reshape(mask, &[9, fi * fi, 0, 0]);
     let weights = g.node("Softmax", &[&m], vec![("axis", Attr::Int(0))]);
     let pads = g.ints(&[0, 0, 1, 1, 0, 0, 1, 1]);
     let padded = g.node("Pad", &[flow, &pads], vec![]);
+    // Neighbour (dy, dx): rows dy … h + dy − 1 of the padded h + 2, so the end counts from
+    // the end (2 − dy short of it).
+    let end = |d: i64| if d == 2 { i64::MAX } else { d - 2 };
     let neighbours: Vec<String> = (0..9)
         .map(|k| {
             let (dy, dx) = ((k / 3) as i64, (k % 3) as i64);
-            g.slice(&padded, &[dy, dx], &[dy + hi, dx + wi], &[2, 3])
+            g.slice(&padded, &[dy, dx], &[end(dy), end(dx)], &[2, 3])
         })
         .collect();
     let neighbours: Vec<&str> = neighbours.iter().map(String::as_str).collect();
@@ -32,10 +32,9 @@ pub fn convex(
     let up = g.node(
         "ReduceSum",
         &[&weighted, &axes],
-        vec![("keepdims", Attr::Int(0))],
+        vec![("keepdims", Attr::Int(1))],
     );
     let up = g.node("Neg", &[&up], vec![]);
-    let up = g.reshape(&up, &[fi, fi, hi, wi]);
-    let up = g.transpose(&up, &[2, 0, 3, 1]);
-    g.reshape(&up, &[1, 1, fi * hi, fi * wi])
+    let attrs = vec![("blocksize", Attr::Int(fi)), ("mode", Attr::Str("DCR"))];
+    g.node("DepthToSpace", &[&up], attrs)
 }
