@@ -8,8 +8,8 @@ use s3m_core::net::Outputs;
 use s3m_core::{Image, Model, TensorTable};
 use s3m_tests::repo_root;
 use s3m_trainer::config::Preset;
-use s3m_trainer::export::onnx::Size;
 use s3m_trainer::export::onnx::runtime::Session;
+use s3m_trainer::export::onnx::{Size, Storage};
 use s3m_trainer::export::{Precision, onnx, random_model};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -121,7 +121,7 @@ fn onnx_runtime_computes_what_the_core_computes() {
             height: h,
             width: w,
         };
-        let graph = onnx::export(file, size, precision).expect("the export");
+        let graph = onnx::export(file, size, Storage::Float(precision)).expect("the export");
         let got = onnx_run(&python, &graph.bytes, &pair);
         agree(&format!("{name} {precision}"), &got, &core_run(file, &pair));
     }
@@ -140,7 +140,7 @@ fn every_preset_exports_to_what_the_core_computes() {
             height: 70,
             width: 100,
         };
-        let graph = onnx::export(&file, size, Precision::F32).expect("the export");
+        let graph = onnx::export(&file, size, Storage::Float(Precision::F32)).expect("the export");
         let got = onnx_run(&python, &graph.bytes, &pair);
         agree(&preset.to_string(), &got, &core_run(&file, &pair));
     }
@@ -185,11 +185,64 @@ fn a_dynamic_graph_takes_any_size() {
     let tiny = random_model(Preset::Tiny, 11, false).expect("a random tiny model");
     let pairs = [sample_pair(), s3m_synth::synthetic_pair(100, 70, 4, 3)];
     for (name, file) in [("tiny", &tiny), ("bundled", &bundled)] {
-        let graph = onnx::export(file, Size::Dynamic, Precision::F32).expect("the export");
+        let graph =
+            onnx::export(file, Size::Dynamic, Storage::Float(Precision::F32)).expect("the export");
         for pair in &pairs {
             let got = onnx_run(&python, &graph.bytes, pair);
             let what = format!("{name} dynamic at {}x{}", pair.0.width(), pair.0.height());
             agree(&what, &got, &core_run(file, pair));
         }
     }
+}
+
+/// The QDQ graph of the bundled model (its f16 file with the int8 file's calibration) in ONNX
+/// Runtime against the core's int8 network: they differ where the core stays integer and the
+/// graph float (qdq.rs says where), so only closely: disparity within 0.5 px at 99 % of the
+/// pixels, labels equal at 99 %, and closer to the core's int8 than the core's float is.
+#[test]
+fn the_qdq_graph_follows_the_core_int8_network() {
+    let Some(python) = python() else { return };
+    let pair = sample_pair();
+    let read =
+        |f: &str| std::fs::read(repo_root().join("models").join(f)).expect("a bundled model");
+    let (float, int8) = (
+        read("edge-synthetic-f16.safetensors"),
+        read("edge-synthetic-int8.safetensors"),
+    );
+    let size = Size::Fixed {
+        height: pair.0.height() as usize,
+        width: pair.0.width() as usize,
+    };
+    let graph = onnx::export(&float, size, Storage::Int8(&int8)).expect("the QDQ export");
+    let want = core_run(&int8, &pair);
+    let n = want.disparity.len() as f64;
+    // Shares of disparities within 0.5 px and of equal labels.
+    let shares = |r: &Run| {
+        let close = r
+            .disparity
+            .iter()
+            .zip(&want.disparity)
+            .filter(|(a, b)| (*a - *b).abs() <= 0.5);
+        let same = r.labels.iter().zip(&want.labels).filter(|(a, b)| a == b);
+        (close.count() as f64 / n, same.count() as f64 / n)
+    };
+    let (close, same) = shares(&onnx_run(&python, &graph.bytes, &pair));
+    let (f_close, f_same) = shares(&core_run(&float, &pair));
+    eprintln!(
+        "against the core's int8: QDQ {:.2} % of disparities within 0.5 px, {:.2} % of labels equal; core f16 {:.2} %, {:.2} %",
+        100.0 * close,
+        100.0 * same,
+        100.0 * f_close,
+        100.0 * f_same
+    );
+    assert!(
+        close >= 0.99,
+        "{:.2} % of disparities within 0.5 px",
+        100.0 * close
+    );
+    assert!(same >= 0.99, "{:.2} % of labels equal", 100.0 * same);
+    assert!(
+        close > f_close && same > f_same,
+        "the QDQ graph is no closer to int8 than the float network"
+    );
 }

@@ -4,8 +4,8 @@ use clap::{Args, Parser, Subcommand};
 use s3m_data::{self as data, Format, Summary};
 use s3m_trainer::config::{ModelConfig, Preset, Task};
 use s3m_trainer::device::DeviceSpec;
-use s3m_trainer::export::onnx::Size;
 use s3m_trainer::export::onnx::runtime::OnnxRuntime;
+use s3m_trainer::export::onnx::{Size, Storage};
 use s3m_trainer::export::{self as weights, Precision};
 use s3m_trainer::loss::LossConfig;
 use s3m_trainer::model::blocks::BatchStatistics;
@@ -103,6 +103,9 @@ struct ExportArgs {
     /// ONNX: a graph for any input size (named dimensions height and width) instead of --size.
     #[arg(long)]
     dynamic: bool,
+    /// ONNX --precision int8: the int8 file of --float, whose calibration the QDQ graph takes.
+    #[arg(long, requires = "float")]
+    quant: Option<PathBuf>,
     /// f32, f16 (rounded to nearest-even) or int8 (s3m-int8/1, needs --calib); ONNX: how the
     /// weights are stored (f32 or f16; the graph computes in f32).
     #[arg(long, default_value = "f32")]
@@ -208,8 +211,8 @@ struct BenchArgs {
     /// --forward: an int8 file of the same network (one more row, the core's integer path).
     #[arg(long, requires = "forward")]
     quant: Option<PathBuf>,
-    /// --forward: one more row, ONNX Runtime (one thread) on the file's ONNX export, through
-    /// the python of --onnx-python.
+    /// --forward: one more row, ONNX Runtime (one thread) on the file's ONNX export (and with
+    /// --quant one for its QDQ export), through the python of --onnx-python.
     #[arg(long, requires = "forward")]
     onnx: bool,
     /// --onnx: a python with onnx and onnxruntime (bash scripts/onnxruntime.sh makes it).
@@ -454,9 +457,14 @@ fn run_forward_bench(a: &BenchArgs) -> Result<(), Failure> {
     s3m::bench::run_with(&args, |bytes, header| {
         let mut extra = s3m_trainer::forward::bench_extra(bytes, header)?;
         if a.onnx {
-            let python = a.onnx_python.clone();
-            let ort = OnnxRuntime::new(python, bytes.to_vec(), Precision::F32);
+            let python = &a.onnx_python;
+            let ort = OnnxRuntime::new(python.clone(), bytes.to_vec(), None);
             extra.engines.push(Box::new(ort));
+            if let Some(q) = &a.quant {
+                let int8 = std::fs::read(q).map_err(|e| format!("{}: {e}", q.display()))?;
+                let ort = OnnxRuntime::new(python.clone(), bytes.to_vec(), Some(int8));
+                extra.engines.push(Box::new(ort));
+            }
         }
         Ok(extra)
     })
@@ -753,10 +761,22 @@ fn run_export(a: &ExportArgs) -> Result<(), Failure> {
 
 /// Writes the network of the float file `float` (named `from` in messages) as ONNX.
 fn export_onnx(a: &ExportArgs, float: &[u8], from: &str) -> Result<(), Failure> {
-    let FilePrecision::Float(precision) = a.precision else {
-        return Err(
-            "--format onnx writes f32 or f16 weights (the int8 graph is not there yet)".into(),
-        );
+    let int8 = match (&a.quant, a.precision) {
+        (Some(q), FilePrecision::Int8) => {
+            Some(std::fs::read(q).map_err(|e| format!("{}: {e}", q.display()))?)
+        }
+        (None, FilePrecision::Int8) => {
+            return Err(
+                "--format onnx --precision int8 needs --float and its int8 file as --quant".into(),
+            );
+        }
+        (Some(_), _) => return Err("--quant is for --precision int8".into()),
+        (None, _) => None,
+    };
+    let storage = match (&int8, a.precision) {
+        (Some(q), _) => Storage::Int8(q),
+        (None, FilePrecision::Float(p)) => Storage::Float(p),
+        (None, FilePrecision::Int8) => return Err("no int8 file".into()),
     };
     let (size, sides) = match (a.size, a.dynamic) {
         (Some((width, height)), false) => {
@@ -765,14 +785,17 @@ fn export_onnx(a: &ExportArgs, float: &[u8], from: &str) -> Result<(), Failure> 
         (None, true) => (Size::Dynamic, "any size".to_string()),
         _ => return Err("--format onnx needs --size WxH or --dynamic".into()),
     };
-    let m = s3m_trainer::export::onnx::export(float, size, precision)
+    let m = s3m_trainer::export::onnx::export(float, size, storage)
         .map_err(|e| format!("{from}: {e}"))?;
     weights::write_atomic(&a.out, &m.bytes)?;
     s3m::outln!(
-        "wrote {}: ONNX opset {}, {sides}, {} weights, {} nodes, {} initializers, {} bytes",
+        "wrote {}: ONNX opset {}, {sides}, {}, {} nodes, {} initializers, {} bytes",
         a.out.display(),
         s3m_trainer::export::onnx::OPSET,
-        precision,
+        match storage {
+            Storage::Float(p) => format!("{p} weights"),
+            Storage::Int8(_) => "int8 QDQ".into(),
+        },
         m.nodes,
         m.initializers,
         m.bytes.len()

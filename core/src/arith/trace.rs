@@ -11,6 +11,8 @@
 //! disparity field, all zeros. A band of rows (the classifier's) stands for its whole map: the
 //! banding is the core's memory schedule, not a different computation. Stamps stay below
 //! 2^24, exact in f32. The values the float operators compute in between are meaningless.
+//! Layers are tapped ([`crate::Observer::tap`]) once stamped, so a tap's first value is the
+//! stamp of the layer's output (the int8 ONNX export quantises there).
 
 use super::{Arith, Conv, F32, Gate, R};
 use crate::Error;
@@ -65,7 +67,8 @@ pub enum GraphOp<'a> {
     },
     /// Conv `name` (`.weight` [cout, Σc, k, k], `.bias` unless `bias` is false, padding k/2)
     /// over the channel concatenation of `inputs`, then the norm layer `norm` (batch norm with
-    /// its stored statistics, or instance norm, with `epsilon`), then a ReLU if `relu`.
+    /// its stored statistics, or instance norm, with `epsilon`), then a ReLU if `relu`, then
+    /// times `factor` (the mask head's 0.25, which the int8 network folds into the weights).
     Conv {
         name: &'a str,
         inputs: &'a [Value],
@@ -76,6 +79,13 @@ pub enum GraphOp<'a> {
         norm: Option<(&'a str, Norm)>,
         epsilon: f32,
         relu: bool,
+        factor: f32,
+    },
+    /// The int8 network's requant point `name` (`stereo.flow`, `<level>.hidden`,
+    /// `<level>.pool`): a wide map to int8 there; nothing in the float network.
+    Point {
+        name: &'a str,
+        x: Value,
     },
     /// `x op y`, same shapes.
     Binary {
@@ -188,6 +198,48 @@ fn resize(ctx: &mut Ctx, x: Value, (h, w): (usize, usize), y: M) -> R<M> {
     produce(ctx, y, GraphOp::Resize { x, h, w })
 }
 
+/// Conv `conv` named `name` over `inputs`, times `factor`, tapped unless untapped.
+fn conv_times(ctx: &mut Ctx, name: &Name, inputs: &[M], conv: Conv, factor: f32) -> R<M> {
+    let mut values = [Value {
+        stamp: 0,
+        c: 0,
+        h: 0,
+        w: 0,
+    }; super::MAX_INPUTS];
+    let slots = values.get_mut(..inputs.len()).ok_or(Error::LAYOUT)?;
+    for (slot, m) in slots.iter_mut().zip(inputs) {
+        *slot = value(ctx, *m)?;
+    }
+    let y = F32::conv(ctx, name, inputs, conv.untapped())?;
+    let op = GraphOp::Conv {
+        name: name.as_str(),
+        inputs: values.get(..inputs.len()).ok_or(Error::LAYOUT)?,
+        cout: conv.cout,
+        k: conv.k,
+        stride: conv.stride,
+        bias: conv.bias,
+        norm: conv.norm.map(|(n, kind)| (n.as_str(), kind)),
+        epsilon: ctx.file.norm_epsilon(),
+        relu: conv.relu,
+        factor,
+    };
+    let y = produce(ctx, y, op)?;
+    if conv.tap {
+        ctx.tap(name, y)?;
+    }
+    Ok(y)
+}
+
+/// Requant point `name` on `x`, written over `y` (`x` itself where the map is dead after).
+fn point(ctx: &mut Ctx, name: &Name, x: M, y: M) -> R<M> {
+    let v = value(ctx, x)?;
+    let op = GraphOp::Point {
+        name: name.as_str(),
+        x: v,
+    };
+    produce(ctx, y, op)
+}
+
 /// The correlation pyramid and its stamp.
 pub struct Pyramid {
     inner: F32Pyramid,
@@ -206,7 +258,8 @@ impl Arith for Trace {
     type State = f32;
     type Disp = f32;
     type Pyramid = Pyramid;
-    type Scale = ();
+    /// The GRU level whose hidden point a state passes.
+    type Scale = Name;
     type Gates = ();
     type Upsampling = ();
     type Logits = M;
@@ -248,39 +301,20 @@ impl Arith for Trace {
     }
 
     fn conv(ctx: &mut Ctx, name: &Name, inputs: &[M], conv: Conv) -> R<M> {
-        let mut values = [Value {
-            stamp: 0,
-            c: 0,
-            h: 0,
-            w: 0,
-        }; super::MAX_INPUTS];
-        let slots = values.get_mut(..inputs.len()).ok_or(Error::LAYOUT)?;
-        for (slot, m) in slots.iter_mut().zip(inputs) {
-            *slot = value(ctx, *m)?;
-        }
-        let y = F32::conv(ctx, name, inputs, conv)?;
-        let op = GraphOp::Conv {
-            name: name.as_str(),
-            inputs: values.get(..inputs.len()).ok_or(Error::LAYOUT)?,
-            cout: conv.cout,
-            k: conv.k,
-            stride: conv.stride,
-            bias: conv.bias,
-            norm: conv.norm.map(|(n, kind)| (n.as_str(), kind)),
-            epsilon: ctx.file.norm_epsilon(),
-            relu: conv.relu,
-        };
-        produce(ctx, y, op)
+        conv_times(ctx, name, inputs, conv, 1.0)
     }
 
+    /// Written over x or y as in [`F32`] (the values need no computing).
     fn add(ctx: &mut Ctx, name: &Name, (x, y): (M, M), into_x: bool, relu: bool) -> R<M> {
         let (vx, vy) = (value(ctx, x)?, value(ctx, y)?);
-        let dst = F32::add(ctx, name, (x, y), into_x, relu)?;
+        let dst = if into_x { x } else { y };
         let sum = binary(ctx, dst, (Binary::Add, vx, vy))?;
-        match relu {
-            true => unary(ctx, sum, Unary::Relu),
-            false => Ok(sum),
-        }
+        let out = match relu {
+            true => unary(ctx, sum, Unary::Relu)?,
+            false => sum,
+        };
+        ctx.tap(name, out)?;
+        Ok(out)
     }
 
     fn resize_rows(ctx: &mut Ctx, x: M, h: usize, w: usize, rows: Range<usize>) -> R<M> {
@@ -358,24 +392,30 @@ impl Arith for Trace {
         produce(ctx, d, op)
     }
 
-    fn flow_features(_: &mut Ctx, flow: M) -> R<M> {
-        Ok(flow)
+    /// Point `stereo.flow`, on a map of its own (the field goes on).
+    fn flow_features(ctx: &mut Ctx, flow: M) -> R<M> {
+        let f8 = ctx.arena.alloc::<f32>(flow.c, flow.h, flow.w)?;
+        point(ctx, &Name::from("stereo.flow"), flow, f8)
     }
 
-    fn state_features(_: &mut Ctx, _: &Name, h: M) -> R<(M, ())> {
-        Ok((h, ()))
+    /// Point `<level>.hidden`, on a map of its own (the state goes on).
+    fn state_features(ctx: &mut Ctx, level: &Name, h: M) -> R<(M, Name)> {
+        let h8 = ctx.arena.alloc::<f32>(h.c, h.h, h.w)?;
+        Ok((point(ctx, &level.join("hidden"), h, h8)?, *level))
     }
 
-    fn resize_state(ctx: &mut Ctx, above: M, hw: (usize, usize), _: &()) -> R<M> {
+    fn resize_state(ctx: &mut Ctx, above: M, hw: (usize, usize), level: &Name) -> R<M> {
         let v = value(ctx, above)?;
         let y = F32::resize_state(ctx, above, hw, &())?;
-        resize(ctx, v, hw, y)
+        let y = resize(ctx, v, hw, y)?;
+        point(ctx, &level.join("hidden"), y, y)
     }
 
     fn pool_state(ctx: &mut Ctx, level: &Name, finer: M) -> R<M> {
         let v = value(ctx, finer)?;
         let y = F32::pool_state(ctx, level, finer)?;
-        produce(ctx, y, GraphOp::AvgPool { x: v })
+        let y = produce(ctx, y, GraphOp::AvgPool { x: v })?;
+        point(ctx, &level.join("pool"), y, y)
     }
 
     fn gates(_: &mut Ctx) -> R<()> {
@@ -393,10 +433,11 @@ impl Arith for Trace {
         unary(ctx, sum, op).map(drop)
     }
 
-    fn reset(ctx: &mut Ctx, r: M, h: M, _: &()) -> R<M> {
+    fn reset(ctx: &mut Ctx, r: M, h: M, level: &Name) -> R<M> {
         let (vr, vh) = (value(ctx, r)?, value(ctx, h)?);
         let r = F32::reset(ctx, r, h, &())?;
-        binary(ctx, r, (Binary::Mul, vr, vh))
+        let r = binary(ctx, r, (Binary::Mul, vr, vh))?;
+        point(ctx, &level.join("hidden"), r, r)
     }
 
     /// h + z·(q − h), in the core's order of operations.
@@ -415,18 +456,8 @@ impl Arith for Trace {
     }
 
     fn mask_logits(ctx: &mut Ctx, name: &Name, y: M, cout: usize) -> R<M> {
-        let m = Self::conv(ctx, name, &[y], Conv::new(cout, 1).untapped())?;
-        let x = value(ctx, m)?;
-        let k = super::f32::MASK_SCALE;
-        produce(
-            ctx,
-            m,
-            GraphOp::Constant {
-                op: Binary::Mul,
-                x,
-                k,
-            },
-        )
+        let conv = Conv::new(cout, 1);
+        conv_times(ctx, name, &[y], conv, super::f32::MASK_SCALE)
     }
 
     fn disparity_features(ctx: &mut Ctx, disparity: M, max: f32) -> R<M> {

@@ -10,6 +10,7 @@ use std::collections::HashMap;
 pub enum Elem {
     F32 = 1,
     U8 = 2,
+    I8 = 3,
     I64 = 7,
     F16 = 10,
 }
@@ -79,6 +80,33 @@ impl Graph {
         t.raw_data = raw.into();
         self.proto.initializer.push(t);
         name.to_string()
+    }
+
+    /// An int8 initializer `name` of `dims`.
+    pub fn int8_weight(&mut self, name: &str, dims: &[usize], values: &[i8]) -> String {
+        let mut t = TensorProto::new();
+        t.name = name.into();
+        t.dims = dims.iter().map(|&d| d as i64).collect();
+        t.data_type = Elem::I8 as i32;
+        t.raw_data = values.iter().map(|&v| v as u8).collect::<Vec<u8>>().into();
+        self.proto.initializer.push(t);
+        name.to_string()
+    }
+
+    /// An int8 constant of `dims` (zero points; written once per value).
+    pub fn int8s(&mut self, dims: &[usize], values: &[i8]) -> String {
+        let key = (
+            Elem::I8 as i32,
+            dims.iter().map(|&d| d as i64).collect(),
+            values.iter().map(|&v| i64::from(v)).collect(),
+        );
+        if let Some(n) = self.constants.get(&key) {
+            return n.clone();
+        }
+        let name = self.fresh("int8");
+        self.int8_weight(&name, dims, values);
+        self.constants.insert(key, name.clone());
+        name
     }
 
     /// An f32 constant of `dims` (written once per value).

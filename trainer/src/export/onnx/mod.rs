@@ -21,7 +21,9 @@
 
 mod corr;
 mod graph;
+mod qdq;
 pub mod runtime;
+
 mod upsample;
 
 use self::graph::{Attr, Dim, Elem, Graph};
@@ -29,7 +31,7 @@ use crate::export::Precision;
 use onnx_ir::{Message, ModelProto};
 use s3m_core::arith::{Binary, GraphOp, MAX_STAMP, Unary, Value};
 use s3m_core::config::{Norm, PAD_MULTIPLE};
-use s3m_core::net::{Observer, Stage};
+use s3m_core::net::{Observer, Stage, TapData};
 use s3m_core::{Model, TensorTable};
 use safetensors::{Dtype, SafeTensors};
 use std::collections::{BTreeMap, HashMap};
@@ -69,17 +71,57 @@ pub enum Size {
 /// every side.
 const PROBE: (usize, usize) = (283, 413);
 
+/// How a graph holds its weights and what it computes in.
+#[derive(Debug, Clone, Copy)]
+pub enum Storage<'q> {
+    /// f32 or f16 weights (f16 cast to f32 once): the float network.
+    Float(Precision),
+    /// The int8 network as a QDQ graph ([`qdq`]), with the scales of this int8 file (the
+    /// float file's, calibrated).
+    Int8(&'q [u8]),
+}
+
 /// The network of the f32 or f16 weight file `weights` as an ONNX model for inputs of `size`,
-/// its weights stored at `precision`.
-pub fn export(weights: &[u8], size: Size, precision: Precision) -> Result<Exported, OnnxError> {
+/// stored as `storage` says.
+pub fn export<'a>(
+    weights: &'a [u8],
+    size: Size,
+    storage: Storage<'a>,
+) -> Result<Exported, OnnxError> {
     let mut table = TensorTable::new();
     let model = Model::new(weights, &mut table).map_err(|e| OnnxError::File(e.to_string()))?;
+    if model.file().precision() == s3m_core::file::Precision::Int8 {
+        return Err(OnnxError::File(
+            "an int8 file: the export reads the f32 or f16 file (and, for int8, its int8 file)"
+                .into(),
+        ));
+    }
+    let quant = match storage {
+        Storage::Float(_) => None,
+        Storage::Int8(int8) => {
+            let mut qtable = TensorTable::new();
+            let q = Model::new(int8, &mut qtable)
+                .map_err(|e| OnnxError::File(format!("the int8 file: {e}")))?;
+            if q.config() != model.config() {
+                return Err(OnnxError::File("the int8 file is another network".into()));
+            }
+            Some(
+                qdq::Quant::read(int8)
+                    .map_err(|e| OnnxError::File(format!("the int8 file: {e}")))?,
+            )
+        }
+    };
+    let precision = match storage {
+        Storage::Float(p) => p,
+        Storage::Int8(_) => Precision::F32,
+    };
     let file = SafeTensors::deserialize(weights).map_err(|e| OnnxError::File(e.to_string()))?;
     let (height, width) = match size {
         Size::Fixed { height, width } => (height, width),
         Size::Dynamic => PROBE,
     };
     let mut tracer = Tracer::new(file, precision, size == Size::Dynamic);
+    tracer.quant = quant;
     let len = model
         .trace_len(height, width)
         .map_err(|e| OnnxError::Trace(e.to_string()))?;
@@ -135,6 +177,10 @@ struct Tracer<'w> {
     dynamic: bool,
     /// The padding, once the first input is written.
     frame: Option<Frame>,
+    /// A QDQ graph's quantisation (from the int8 file).
+    quant: Option<qdq::Quant<'w>>,
+    /// A QDQ graph's int8 values: scale and zero point by value name.
+    scales: HashMap<String, (f32, f32)>,
     error: Option<String>,
 }
 
@@ -147,8 +193,8 @@ struct Frame {
     /// The crop's start (top, left) and end.
     start: String,
     end: String,
-    /// The sides of the 1/2^k grid, by k.
-    grids: HashMap<u32, String>,
+    /// The sides of the 1/2^k grid, by axis and k.
+    sides: HashMap<(usize, u32), String>,
 }
 
 type R<T> = Result<T, String>;
@@ -171,32 +217,43 @@ impl<'w> Tracer<'w> {
             outputs: Vec::new(),
             dynamic,
             frame: None,
+            quant: None,
+            scales: HashMap::new(),
             error: None,
         }
     }
 
-    /// The sides h × w of a map as an int64 [2] value: those of the 1/2^k grid of the padded
-    /// input (⌈side / 2^k⌉, what stride-2 layers give) where the traced sizes say which k, else
-    /// (one input size only) the constants.
+    /// The sides h × w of a map as an int64 [2] value: each that of the 1/2^k grid of the
+    /// padded input (⌈side / 2^k⌉, what stride-2 layers give) where the traced sizes say which
+    /// k, else (one input size only) the constants.
     fn grid(&mut self, h: usize, w: usize) -> R<String> {
+        let (rows, columns) = (self.side(0, h)?, self.side(1, w)?);
+        Ok(self
+            .g
+            .node("Concat", &[&rows, &columns], vec![("axis", Attr::Int(0))]))
+    }
+
+    /// Side `n` of axis `axis` (0 rows, 1 columns) as an int64 [1] value.
+    fn side(&mut self, axis: usize, n: usize) -> R<String> {
         let frame = self.frame.as_mut().ok_or("a map before the input")?;
-        let [hp, wp] = frame.probe.padded;
-        let k = (0..12u32).find(|&k| hp.div_ceil(1 << k) == h && wp.div_ceil(1 << k) == w);
-        let Some(k) = k else {
+        let padded = frame.probe.padded[axis];
+        let Some(k) = (0..12u32).find(|&k| padded.div_ceil(1 << k) == n) else {
             return match self.dynamic {
-                false => Ok(self.g.ints(&[h as i64, w as i64])),
+                false => Ok(self.g.ints(&[n as i64])),
                 true => Err(format!(
-                    "a {h}x{w} map is on no 1/2^k grid of the {hp}x{wp} input"
+                    "a side of {n} is on no 1/2^k grid of the padded {padded}"
                 )),
             };
         };
-        if let Some(v) = frame.grids.get(&k) {
+        if let Some(v) = frame.sides.get(&(axis, k)) {
             return Ok(v.clone());
         }
-        let (round, d) = (self.g.ints(&[(1 << k) - 1; 2]), self.g.ints(&[1 << k; 2]));
-        let up = self.g.binary("Add", &frame.padded, &round);
+        let a = axis as i64;
+        let side = self.g.slice(&frame.padded, &[a], &[a + 1], &[0]);
+        let (round, d) = (self.g.ints(&[(1 << k) - 1]), self.g.ints(&[1 << k]));
+        let up = self.g.binary("Add", &side, &round);
         let v = self.g.binary("Div", &up, &d);
-        frame.grids.insert(k, v.clone());
+        frame.sides.insert((axis, k), v.clone());
         Ok(v)
     }
 
@@ -220,7 +277,11 @@ impl<'w> Tracer<'w> {
             return Ok(name.clone());
         }
         let (name, end) = (name.clone(), (first + v.c) as i64);
-        Ok(self.g.slice(&name, &[first as i64], &[end], &[1]))
+        let slice = self.g.slice(&name, &[first as i64], &[end], &[1]);
+        if let Some(&q) = self.scales.get(&name) {
+            self.scales.insert(slice.clone(), q);
+        }
+        Ok(slice)
     }
 
     /// Weight `name` of exactly `dims` as an f32 value (f16 ones through a Cast).
@@ -228,6 +289,21 @@ impl<'w> Tracer<'w> {
         if let Some(v) = self.weights.get(name) {
             return Ok(v.clone());
         }
+        let values = self.read(name, dims)?;
+        let stored = self.g.weight(name, dims, &values, self.elem);
+        let v = match self.elem {
+            Elem::F16 => {
+                let to = Attr::Int(Elem::F32 as i64);
+                self.g.node("Cast", &[&stored], vec![("to", to)])
+            }
+            _ => stored,
+        };
+        self.weights.insert(name.into(), v.clone());
+        Ok(v)
+    }
+
+    /// The values of weight `name`, of exactly `dims`.
+    fn read(&self, name: &str, dims: &[usize]) -> R<Vec<f32>> {
         let t = self
             .file
             .tensor(name)
@@ -251,20 +327,11 @@ impl<'w> Tracer<'w> {
                 .collect(),
             d => return Err(format!("weight {name}: dtype {d:?}, not F32 or F16")),
         };
-        let stored = self.g.weight(name, dims, &values, self.elem);
-        let v = match self.elem {
-            Elem::F16 => {
-                let to = Attr::Int(Elem::F32 as i64);
-                self.g.node("Cast", &[&stored], vec![("to", to)])
-            }
-            _ => stored,
-        };
-        self.weights.insert(name.into(), v.clone());
-        Ok(v)
+        Ok(values)
     }
 
     /// Writes `op`: the value it produces and its channels.
-    fn lower(&mut self, op: &GraphOp, shape: [usize; 3]) -> R<Option<(String, usize)>> {
+    fn lower(&mut self, op: &GraphOp, shape: [usize; 3]) -> R<Lowered> {
         let c = shape[0];
         let out = match *op {
             GraphOp::Input { pad, scale, offset } => self.image(pad, scale, offset)?,
@@ -286,17 +353,31 @@ impl<'w> Tracer<'w> {
                 };
                 self.g.node(op, &[&x], vec![])
             }
-            GraphOp::Resize { x, h, w } => {
-                let hw = self.grid(h, w)?;
-                let sizes = self.g.shape_of(&[1, x.c as i64], &hw);
-                let x = self.input(x)?;
-                let attrs = vec![
-                    ("mode", Attr::Str("linear")),
-                    ("coordinate_transformation_mode", Attr::Str("align_corners")),
-                ];
-                self.g.node("Resize", &[&x, "", "", &sizes], attrs)
+            GraphOp::Resize { x: v, h, w } => {
+                let x = self.input(v)?;
+                match self.scales.get(&x).copied() {
+                    // The int8 network resizes int8 maps along x, rounds, then along y, and
+                    // rounds again, at their scale.
+                    Some(q) => {
+                        let along_x = self.resize(&x, v.c, (v.h, w))?;
+                        let along_x = qdq::fake_quant(&mut self.g, &along_x, q);
+                        let y = self.resize(&along_x, v.c, (h, w))?;
+                        let dq = qdq::fake_quant(&mut self.g, &y, q);
+                        self.scales.insert(dq.clone(), q);
+                        dq
+                    }
+                    None => self.resize(&x, v.c, (h, w))?,
+                }
             }
-            GraphOp::MaxPool { x } => self.pool("MaxPool", x)?,
+            GraphOp::MaxPool { x: v } => {
+                let x = self.input(v)?;
+                let y = self.pool("MaxPool", v)?;
+                // The max of int8 values is one of them: the same scale.
+                if let Some(q) = self.scales.get(&x).copied() {
+                    self.scales.insert(y.clone(), q);
+                }
+                y
+            }
             GraphOp::AvgPool { x } => self.pool("AveragePool", x)?,
             GraphOp::Pyramid {
                 fmap1,
@@ -308,7 +389,7 @@ impl<'w> Tracer<'w> {
                 let name = p.levels.first().map(|l| l.0.clone()).unwrap_or_default();
                 let base = self.next;
                 self.pyramids.insert(base, p);
-                return Ok(Some((name, 1)));
+                return Ok(Lowered::New(name, 1));
             }
             GraphOp::Lookup {
                 pyramid,
@@ -333,10 +414,20 @@ impl<'w> Tracer<'w> {
                 pad,
             } => {
                 self.write_outputs(disparity, logits, pad)?;
-                return Ok(None);
+                return Ok(Lowered::Nothing);
+            }
+            GraphOp::Point { name, x } => {
+                let Some(q) = &self.quant else {
+                    return Ok(Lowered::Alias(x.stamp));
+                };
+                let scale = q.point(name)?;
+                let x = self.input(x)?;
+                let dq = qdq::fake_quant(&mut self.g, &x, scale);
+                self.scales.insert(dq.clone(), scale);
+                dq
             }
         };
-        Ok(Some((out, c)))
+        Ok(Lowered::New(out, c))
     }
 
     /// Input image `left` or `right`, normalised and edge-padded (the padding computed from
@@ -366,7 +457,11 @@ impl<'w> Tracer<'w> {
         let (zeros, after) = (g.ints(&[0, 0]), g.binary("Sub", &frame.padded, &frame.end));
         let pads = [zeros.as_str(), &frame.start, &zeros, &after];
         let pads = g.node("Concat", &pads, vec![("axis", Attr::Int(0))]);
-        Ok(g.node("Pad", &[&x, &pads], vec![("mode", Attr::Str("edge"))]))
+        let x = g.node("Pad", &[&x, &pads], vec![("mode", Attr::Str("edge"))]);
+        // As int8 (q = v − 128): real (q − z)·scale, z = −128 − offset/scale (−0.5 for s3m's).
+        self.scales
+            .insert(x.clone(), (scale, -128.0 - offset / scale));
+        Ok(x)
     }
 
     /// The inputs' and outputs' sides [height, width].
@@ -396,7 +491,7 @@ impl<'w> Tracer<'w> {
             padded,
             start,
             end,
-            grids: HashMap::new(),
+            sides: HashMap::new(),
         }
     }
 
@@ -411,6 +506,7 @@ impl<'w> Tracer<'w> {
             norm,
             epsilon,
             relu,
+            factor,
         } = *op
         else {
             return Err("not a conv".into());
@@ -427,12 +523,29 @@ impl<'w> Tracer<'w> {
                 self.g.node("Concat", &xs, vec![("axis", Attr::Int(1))])
             }
         };
-        let mut ins = vec![
-            x,
-            self.weight(&format!("{name}.weight"), &[cout, cin, k, k])?,
-        ];
-        if bias {
-            ins.push(self.weight(&format!("{name}.bias"), &[cout])?);
+        let (wn, bn) = (format!("{name}.weight"), format!("{name}.bias"));
+        let folded = match (&self.quant, self.weights.get(&wn), self.weights.get(&bn)) {
+            (Some(_), Some(w), Some(b)) => Some((w.clone(), b.clone())),
+            (Some(q), _, _) => {
+                let input = xs.first().and_then(|x| self.scales.get(x)).copied();
+                let input = input.ok_or_else(|| format!("{name}: its input is not int8"))?;
+                let dims = [cout, cin, k, k];
+                let (w, b) = qdq::conv(&mut self.g, q, name, &dims, input, factor)?;
+                self.weights.insert(wn, w.clone());
+                self.weights.insert(bn, b.clone());
+                Some((w, b))
+            }
+            (None, _, _) => None,
+        };
+        let mut ins = vec![x];
+        match &folded {
+            Some((w, b)) => ins.extend([w.clone(), b.clone()]),
+            None => {
+                ins.push(self.weight(&format!("{name}.weight"), &[cout, cin, k, k])?);
+                if bias {
+                    ins.push(self.weight(&format!("{name}.bias"), &[cout])?);
+                }
+            }
         }
         let p = (k / 2) as i64;
         let attrs = vec![
@@ -443,6 +556,7 @@ impl<'w> Tracer<'w> {
         let ins: Vec<&str> = ins.iter().map(String::as_str).collect();
         let mut y = self.g.node("Conv", &ins, attrs);
         let eps = vec![("epsilon", Attr::Float(epsilon))];
+        let norm = if folded.is_some() { None } else { norm };
         match norm {
             Some((n, Norm::Batch)) => {
                 let mut ins = vec![y];
@@ -466,7 +580,22 @@ impl<'w> Tracer<'w> {
         if relu {
             y = self.g.node("Relu", &[&y], vec![]);
         }
+        if factor != 1.0 {
+            let f = self.g.scalar(factor);
+            y = self.g.binary("Mul", &y, &f);
+        }
         Ok(y)
+    }
+
+    /// `x` ([1, c, …]) resized to h × w, bilinear with aligned corners.
+    fn resize(&mut self, x: &str, c: usize, (h, w): (usize, usize)) -> R<String> {
+        let hw = self.grid(h, w)?;
+        let sizes = self.g.shape_of(&[1, c as i64], &hw);
+        let attrs = vec![
+            ("mode", Attr::Str("linear")),
+            ("coordinate_transformation_mode", Attr::Str("align_corners")),
+        ];
+        Ok(self.g.node("Resize", &[x, "", "", &sizes], attrs))
     }
 
     fn pool(&mut self, op: &str, x: Value) -> R<String> {
@@ -524,6 +653,16 @@ impl<'w> Tracer<'w> {
     }
 }
 
+/// What an operation came to in the graph.
+enum Lowered {
+    /// A new value of that many channels.
+    New(String, usize),
+    /// The value of this stamp (the float network's requant points).
+    Alias(u32),
+    /// No value (the outputs).
+    Nothing,
+}
+
 fn binary(op: Binary) -> &'static str {
     match op {
         Binary::Add => "Add",
@@ -535,6 +674,32 @@ fn binary(op: Binary) -> &'static str {
 
 impl Observer for Tracer<'_> {
     fn stage(&mut self, _: Stage) {}
+
+    /// A QDQ graph quantises the layers the int8 network holds as int8.
+    fn wants_taps(&self) -> bool {
+        self.quant.is_some()
+    }
+
+    fn tap(&mut self, name: &str, _: [usize; 3], data: TapData<'_>) {
+        let Some(q) = self.quant.as_ref().and_then(|q| q.int8_tap(name)) else {
+            return;
+        };
+        let stamp = match data {
+            TapData::F32(v) => v.first().map_or(0, |&v| v as u32),
+            _ => 0,
+        };
+        match self.values.get(&stamp).cloned() {
+            Some((v, c)) => {
+                let dq = qdq::fake_quant(&mut self.g, &v, q);
+                self.scales.insert(dq.clone(), q);
+                self.values.insert(stamp, (dq, c));
+            }
+            None if self.error.is_none() => {
+                self.error = Some(format!("tap {name}: stamp {stamp} is no layer output"));
+            }
+            None => {}
+        }
+    }
 
     fn traced(&mut self, op: &GraphOp<'_>, shape: [usize; 3]) -> u32 {
         if self.error.is_some() {
@@ -549,7 +714,8 @@ impl Observer for Tracer<'_> {
             return base;
         }
         match self.lower(op, shape) {
-            Ok(Some((name, c))) => {
+            Ok(Lowered::Alias(stamp)) => stamp,
+            Ok(Lowered::New(name, c)) => {
                 let base = self.next;
                 match base.checked_add(c.max(1) as u32) {
                     Some(next) if next <= MAX_STAMP => self.next = next,
@@ -564,7 +730,7 @@ impl Observer for Tracer<'_> {
                 }
                 base
             }
-            Ok(None) => 0,
+            Ok(Lowered::Nothing) => 0,
             Err(e) => {
                 self.error = Some(e);
                 1

@@ -2,7 +2,7 @@
 //! makes the venv): [`Session`] serves one graph from a child process running `run.py`, which
 //! this binary carries; [`OnnxRuntime`] is the `s3m bench` engine over one session per size.
 
-use super::{Size, export};
+use super::{Size, Storage, export};
 use crate::export::Precision;
 use image::RgbImage;
 use s3m::CliError;
@@ -145,20 +145,21 @@ impl Drop for Session {
     }
 }
 
-/// `s3m bench`'s ONNX Runtime row: the float file's graph, exported for each size it meets.
+/// `s3m bench`'s ONNX Runtime rows: the float file's f32 graph, or with its int8 file the QDQ
+/// graph, exported for each size it meets.
 pub struct OnnxRuntime {
     python: PathBuf,
     weights: Vec<u8>,
-    precision: Precision,
+    int8: Option<Vec<u8>>,
     sessions: HashMap<(usize, usize), Session>,
 }
 
 impl OnnxRuntime {
-    pub fn new(python: PathBuf, weights: Vec<u8>, precision: Precision) -> Self {
+    pub fn new(python: PathBuf, weights: Vec<u8>, int8: Option<Vec<u8>>) -> Self {
         Self {
             python,
             weights,
-            precision,
+            int8,
             sessions: HashMap::new(),
         }
     }
@@ -166,7 +167,10 @@ impl OnnxRuntime {
 
 impl Engine for OnnxRuntime {
     fn name(&self) -> String {
-        format!("onnxruntime {}", self.precision)
+        match self.int8 {
+            Some(_) => "onnxruntime int8 QDQ".into(),
+            None => "onnxruntime f32".into(),
+        }
     }
 
     fn run(&mut self, left: &RgbImage, right: &RgbImage) -> Result<Option<Vec<f32>>, CliError> {
@@ -176,8 +180,14 @@ impl Engine for OnnxRuntime {
                 height: h,
                 width: w,
             };
-            let graph = export(&self.weights, size, self.precision)?;
-            let dir = std::env::temp_dir().join(format!("s3m-onnx-{}-{w}x{h}", std::process::id()));
+            let storage = match &self.int8 {
+                Some(q) => Storage::Int8(q),
+                None => Storage::Float(Precision::F32),
+            };
+            let graph = export(&self.weights, size, storage)?;
+            let kind = if self.int8.is_some() { "int8" } else { "f32" };
+            let dir = std::env::temp_dir()
+                .join(format!("s3m-onnx-{}-{kind}-{w}x{h}", std::process::id()));
             let session = Session::start(&self.python, &graph.bytes, (w, h), dir)?;
             self.sessions.insert((w, h), session);
         }
