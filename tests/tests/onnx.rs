@@ -134,7 +134,7 @@ fn onnx_runtime_computes_what_the_core_computes() {
 fn every_preset_exports_to_what_the_core_computes() {
     let Some(python) = python() else { return };
     let pair = s3m_synth::synthetic_pair(100, 70, 4, 3);
-    for preset in [Preset::Paper, Preset::RaftRealtime, Preset::RaftSceneflow] {
+    for preset in [Preset::Paper, Preset::Edge, Preset::RaftRealtime, Preset::RaftSceneflow] {
         let file = random_model(preset, 5, false).expect("a random model");
         let size = Size::Fixed {
             height: 70,

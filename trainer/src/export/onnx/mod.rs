@@ -387,8 +387,8 @@ impl<'w> Tracer<'w> {
                 let (f1, f2) = (self.input(fmap1)?, self.input(fmap2)?);
                 let p = corr::pyramid(&mut self.g, (&f1, &f2), (fmap1.c, fmap1.w), levels);
                 let name = p.levels.first().map(|l| l.0.clone()).unwrap_or_default();
-                let base = self.next;
-                self.pyramids.insert(base, p);
+                // Kept under the stamp `traced` gives this value next (the lookups name it).
+                self.pyramids.insert(self.next, p);
                 return Ok(Lowered::New(name, 1));
             }
             GraphOp::Lookup {
