@@ -4,11 +4,11 @@
 //! installed the test skips and says so, except under CI=true, where it fails.
 
 use image::RgbImage;
+use s3m::onnx::Session;
 use s3m_core::net::Outputs;
 use s3m_core::{Image, Model, TensorTable};
 use s3m_tests::repo_root;
 use s3m_trainer::config::Preset;
-use s3m_trainer::export::onnx::runtime::Session;
 use s3m_trainer::export::onnx::{Size, Storage};
 use s3m_trainer::export::{Precision, onnx, random_model};
 use std::path::{Path, PathBuf};
@@ -134,7 +134,12 @@ fn onnx_runtime_computes_what_the_core_computes() {
 fn every_preset_exports_to_what_the_core_computes() {
     let Some(python) = python() else { return };
     let pair = s3m_synth::synthetic_pair(100, 70, 4, 3);
-    for preset in [Preset::Paper, Preset::Edge, Preset::RaftRealtime, Preset::RaftSceneflow] {
+    for preset in [
+        Preset::Paper,
+        Preset::Edge,
+        Preset::RaftRealtime,
+        Preset::RaftSceneflow,
+    ] {
         let file = random_model(preset, 5, false).expect("a random model");
         let size = Size::Fixed {
             height: 70,

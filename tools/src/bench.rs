@@ -12,6 +12,7 @@
 use crate::CliError;
 use crate::infer::predict;
 use crate::inspect::{self, bytes_and_mib, parse_size};
+use crate::onnx::OnnxGraph;
 use crate::peak::Peak;
 use crate::threads::Threads;
 use clap::Args;
@@ -37,6 +38,13 @@ pub struct BenchArgs {
     /// An int8 file of the same network: one more row, the core's integer path.
     #[arg(long)]
     pub quant: Option<PathBuf>,
+    /// An exported ONNX graph of the same network (docs/onnx.md): one more row, ONNX Runtime
+    /// on one thread; repeat for several (a graph of one --size runs at that size only).
+    #[arg(long)]
+    pub onnx: Vec<PathBuf>,
+    /// --onnx: a python with onnx and onnxruntime (bash scripts/onnxruntime.sh makes it).
+    #[arg(long, default_value_os_t = crate::onnx::default_python())]
+    pub onnx_python: PathBuf,
     /// Workers the core splits each layer over; repeat for a row per count (e.g. --threads 1
     /// --threads 2: the speed-up in one run).
     #[arg(long = "threads", default_values_t = [1], value_parser = crate::args::at_least_one)]
@@ -261,10 +269,15 @@ pub fn run_with<'e>(
         .iter()
         .map(|&n| Threads::new(n))
         .collect::<Result<Vec<_>, _>>()?;
+    let mut extra_engines = extra.engines;
+    for graph in &args.onnx {
+        let python = args.onnx_python.clone();
+        extra_engines.push(Box::new(OnnxGraph::new(python, graph.clone())?));
+    }
     let mut engines = engines(
         (&model, quant.as_ref().map(|q| &q.1)),
         &threads,
-        extra.engines,
+        extra_engines,
     );
     for (p, m, len) in &models {
         outln!(

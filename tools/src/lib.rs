@@ -8,6 +8,7 @@ pub mod eval;
 pub mod infer;
 pub mod inspect;
 pub mod memory;
+pub mod onnx;
 pub mod parity;
 pub mod peak;
 pub mod score;

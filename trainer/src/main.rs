@@ -216,7 +216,7 @@ struct BenchArgs {
     #[arg(long, requires = "forward")]
     onnx: bool,
     /// --onnx: a python with onnx and onnxruntime (bash scripts/onnxruntime.sh makes it).
-    #[arg(long, requires = "onnx", default_value_os_t = s3m_trainer::export::onnx::runtime::default_python())]
+    #[arg(long, requires = "onnx", default_value_os_t = s3m::onnx::default_python())]
     onnx_python: PathBuf,
     #[arg(long, required_unless_present = "forward")]
     preset: Option<Preset>,
@@ -452,6 +452,8 @@ fn run_forward_bench(a: &BenchArgs) -> Result<(), Failure> {
         sizes: a.sizes.clone(),
         runs: a.runs,
         quant: a.quant.clone(),
+        onnx: Vec::new(),
+        onnx_python: a.onnx_python.clone(),
         threads: vec![1],
     };
     s3m::bench::run_with(&args, |bytes, header| {

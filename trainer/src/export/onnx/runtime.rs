@@ -1,149 +1,14 @@
-//! ONNX Runtime on the exported graphs, through its Python package (scripts/onnxruntime.sh
-//! makes the venv): [`Session`] serves one graph from a child process running `run.py`, which
-//! this binary carries; [`OnnxRuntime`] is the `s3m bench` engine over one session per size.
+//! `s3m-train bench --onnx`: the float file's ONNX exports in ONNX Runtime, through the
+//! `s3m` command line's session ([`s3m::onnx::Session`]), one per size the bench meets.
 
 use super::{Size, Storage, export};
 use crate::export::Precision;
 use image::RgbImage;
 use s3m::CliError;
 use s3m::bench::Engine;
+use s3m::onnx::Session;
 use std::collections::HashMap;
-use std::io::{BufRead, BufReader, Write};
-use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
-
-/// The server script (the trainer writes it next to the graphs it serves).
-const SCRIPT: &str = include_str!("run.py");
-
-/// The venv's python where scripts/onnxruntime.sh made it in the working directory.
-pub fn default_python() -> PathBuf {
-    PathBuf::from(".venv-onnx/bin/python")
-}
-
-/// What one run of a graph wrote.
-pub struct Outputs {
-    pub disparity: Option<Vec<f32>>,
-    pub logits: Option<Vec<f32>>,
-    pub labels: Option<Vec<u8>>,
-    /// The session's run alone (without this process's file traffic).
-    pub seconds: f64,
-}
-
-/// One graph in ONNX Runtime (one thread), in a folder of its own.
-pub struct Session {
-    child: Child,
-    stdin: ChildStdin,
-    stdout: BufReader<ChildStdout>,
-    dir: PathBuf,
-    size: (usize, usize),
-}
-
-impl Session {
-    /// Starts `python` on `graph` for `width` × `height` pairs, in the fresh folder `dir`; the
-    /// model is checked in full (onnx.checker) before the first run.
-    pub fn start(
-        python: &Path,
-        graph: &[u8],
-        (width, height): (usize, usize),
-        dir: PathBuf,
-    ) -> Result<Self, CliError> {
-        let io = |e: std::io::Error| format!("{}: {e}", dir.display());
-        std::fs::create_dir_all(&dir).map_err(io)?;
-        std::fs::write(dir.join("m.onnx"), graph).map_err(io)?;
-        std::fs::write(dir.join("run.py"), SCRIPT).map_err(io)?;
-        let mut child = Command::new(python)
-            .arg(dir.join("run.py"))
-            .arg(dir.join("m.onnx"))
-            .args([width.to_string(), height.to_string()])
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .spawn()
-            .map_err(|e| {
-                format!(
-                    "{}: {e} (make it with bash scripts/onnxruntime.sh)",
-                    python.display()
-                )
-            })?;
-        let (Some(stdin), Some(stdout)) = (child.stdin.take(), child.stdout.take()) else {
-            return Err("the ONNX Runtime process has no pipes".into());
-        };
-        let mut s = Self {
-            child,
-            stdin,
-            stdout: BufReader::new(stdout),
-            dir,
-            size: (width, height),
-        };
-        let line = s.answer()?;
-        if !line.starts_with("ready") {
-            return Err(format!("ONNX Runtime did not start: {line}").into());
-        }
-        Ok(s)
-    }
-
-    fn answer(&mut self) -> Result<String, CliError> {
-        let mut line = String::new();
-        self.stdout.read_line(&mut line)?;
-        if line.is_empty() {
-            let status = self.child.wait()?;
-            return Err(format!("ONNX Runtime exited ({status}); its error is above").into());
-        }
-        Ok(line.trim().to_string())
-    }
-
-    /// Runs the graph on a pair of this session's size.
-    pub fn run(&mut self, left: &RgbImage, right: &RgbImage) -> Result<Outputs, CliError> {
-        let size = (left.width() as usize, left.height() as usize);
-        if size != self.size || right.dimensions() != left.dimensions() {
-            return Err(format!(
-                "a pair of {}x{} for a graph of {}x{}",
-                size.0, size.1, self.size.0, self.size.1
-            )
-            .into());
-        }
-        let d = self.dir.clone();
-        std::fs::write(d.join("left.rgb"), left.as_raw())?;
-        std::fs::write(d.join("right.rgb"), right.as_raw())?;
-        for name in ["disparity.f32", "logits.f32", "labels.u8"] {
-            let _ = std::fs::remove_file(d.join(name));
-        }
-        let request = format!(
-            "{} {} {}\n",
-            d.join("left.rgb").display(),
-            d.join("right.rgb").display(),
-            d.display()
-        );
-        self.stdin.write_all(request.as_bytes())?;
-        self.stdin.flush()?;
-        let line = self.answer()?;
-        let seconds = match line.strip_prefix("ok ") {
-            Some(s) => s
-                .parse::<f64>()
-                .map_err(|e| format!("ONNX Runtime answered {line:?}: {e}"))?,
-            None => return Err(format!("ONNX Runtime: {line}").into()),
-        };
-        let read = |name: &str| std::fs::read(d.join(name)).ok();
-        let floats = |b: Vec<u8>| {
-            b.chunks_exact(4)
-                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                .collect()
-        };
-        Ok(Outputs {
-            disparity: read("disparity.f32").map(floats),
-            logits: read("logits.f32").map(floats),
-            labels: read("labels.u8"),
-            seconds,
-        })
-    }
-}
-
-impl Drop for Session {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-        let _ = std::fs::remove_dir_all(&self.dir);
-    }
-}
+use std::path::PathBuf;
 
 /// `s3m bench`'s ONNX Runtime rows: the float file's f32 graph, or with its int8 file the QDQ
 /// graph, exported for each size it meets.
@@ -186,8 +51,7 @@ impl Engine for OnnxRuntime {
             };
             let graph = export(&self.weights, size, storage)?;
             let kind = if self.int8.is_some() { "int8" } else { "f32" };
-            let dir = std::env::temp_dir()
-                .join(format!("s3m-onnx-{}-{kind}-{w}x{h}", std::process::id()));
+            let dir = s3m::onnx::scratch_dir(kind, (w, h));
             let session = Session::start(&self.python, &graph.bytes, (w, h), dir)?;
             self.sessions.insert((w, h), session);
         }

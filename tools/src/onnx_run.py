@@ -1,7 +1,8 @@
-"""ONNX Runtime on an exported s3m graph, one thread, as a small server (the ONNX export's
-tests and `s3m-train bench --onnx` start it; the trainer writes this file out of its binary):
+"""ONNX Runtime on an exported s3m graph, one thread, as a small server (`s3m bench --onnx`,
+`s3m-train bench --onnx` and the ONNX export's tests start it; the binaries carry this file
+and write it next to the graph, tools/src/onnx.rs):
 
-  python run.py MODEL.onnx WIDTH HEIGHT
+  python onnx_run.py MODEL.onnx WIDTH HEIGHT
 
 Checks the model in full (onnx.checker), prints `ready`, then for each line `LEFT RIGHT OUT` on
 standard input (raw RGB files of WIDTH x HEIGHT x 3 bytes, an output folder) runs the graph and
