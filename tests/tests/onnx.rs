@@ -9,7 +9,7 @@ use s3m_core::net::Outputs;
 use s3m_core::{Image, Model, TensorTable};
 use s3m_tests::repo_root;
 use s3m_trainer::config::Preset;
-use s3m_trainer::export::onnx::{Size, Storage};
+use s3m_trainer::export::onnx::{Activations, Size, Storage};
 use s3m_trainer::export::{Precision, onnx, random_model};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -218,7 +218,8 @@ fn the_qdq_graph_follows_the_core_int8_network() {
         height: pair.0.height() as usize,
         width: pair.0.width() as usize,
     };
-    let graph = onnx::export(&float, size, Storage::Int8(&int8)).expect("the QDQ export");
+    let export = |a| onnx::export(&float, size, Storage::Int8(&int8, a)).expect("the QDQ export");
+    let graph = export(Activations::Calibrated);
     let want = core_run(&int8, &pair);
     let n = want.disparity.len() as f64;
     // Shares of disparities within 0.5 px and of equal labels.
@@ -233,6 +234,19 @@ fn the_qdq_graph_follows_the_core_int8_network() {
     };
     let (close, same) = shares(&onnx_run(&python, &graph.bytes, &pair));
     let (f_close, f_same) = shares(&core_run(&float, &pair));
+    // TensorRT's variant halves the resolution of every one-sided map, so it is a coarser
+    // quantisation of its own (measured 87.3 % and 94.4 %; docs/onnx.md).
+    let symmetric = export(Activations::Symmetric);
+    let (s_close, s_same) = shares(&onnx_run(&python, &symmetric.bytes, &pair));
+    eprintln!(
+        "symmetric QDQ: {:.2} %, {:.2} %",
+        100.0 * s_close,
+        100.0 * s_same
+    );
+    assert!(
+        s_close >= 0.85 && s_same >= 0.92,
+        "symmetric QDQ: {s_close}, {s_same}"
+    );
     eprintln!(
         "against the core's int8: QDQ {:.2} % of disparities within 0.5 px, {:.2} % of labels equal; core f16 {:.2} %, {:.2} %",
         100.0 * close,

@@ -5,7 +5,7 @@ use s3m_data::{self as data, Format, Summary};
 use s3m_trainer::config::{ModelConfig, Preset, Task};
 use s3m_trainer::device::DeviceSpec;
 use s3m_trainer::export::onnx::runtime::OnnxRuntime;
-use s3m_trainer::export::onnx::{Size, Storage};
+use s3m_trainer::export::onnx::{Activations, Size, Storage};
 use s3m_trainer::export::{self as weights, Precision};
 use s3m_trainer::loss::LossConfig;
 use s3m_trainer::model::blocks::BatchStatistics;
@@ -106,6 +106,10 @@ struct ExportArgs {
     /// ONNX --precision int8: the int8 file of --float, whose calibration the QDQ graph takes.
     #[arg(long, requires = "float")]
     quant: Option<PathBuf>,
+    /// ONNX --precision int8: activations with zero point 0 (TensorRT takes no other; each
+    /// map's range made symmetric, a bit coarser than the core's for one-sided maps).
+    #[arg(long, requires = "quant")]
+    symmetric: bool,
     /// f32, f16 (rounded to nearest-even) or int8 (s3m-int8/1, needs --calib); ONNX: how the
     /// weights are stored (f32 or f16; the graph computes in f32).
     #[arg(long, default_value = "f32")]
@@ -775,8 +779,12 @@ fn export_onnx(a: &ExportArgs, float: &[u8], from: &str) -> Result<(), Failure> 
         (Some(_), _) => return Err("--quant is for --precision int8".into()),
         (None, _) => None,
     };
+    let activations = match a.symmetric {
+        true => Activations::Symmetric,
+        false => Activations::Calibrated,
+    };
     let storage = match (&int8, a.precision) {
-        (Some(q), _) => Storage::Int8(q),
+        (Some(q), _) => Storage::Int8(q, activations),
         (None, FilePrecision::Float(p)) => Storage::Float(p),
         (None, FilePrecision::Int8) => return Err("no int8 file".into()),
     };
@@ -796,7 +804,8 @@ fn export_onnx(a: &ExportArgs, float: &[u8], from: &str) -> Result<(), Failure> 
         s3m_trainer::export::onnx::OPSET,
         match storage {
             Storage::Float(p) => format!("{p} weights"),
-            Storage::Int8(_) => "int8 QDQ".into(),
+            Storage::Int8(_, Activations::Calibrated) => "int8 QDQ".into(),
+            Storage::Int8(_, Activations::Symmetric) => "int8 QDQ, symmetric activations".into(),
         },
         m.nodes,
         m.initializers,

@@ -77,8 +77,19 @@ pub enum Storage<'q> {
     /// f32 or f16 weights (f16 cast to f32 once): the float network.
     Float(Precision),
     /// The int8 network as a QDQ graph ([`qdq`]), with the scales of this int8 file (the
-    /// float file's, calibrated).
-    Int8(&'q [u8]),
+    /// float file's, calibrated), its activations' zero points as `Activations` says.
+    Int8(&'q [u8], Activations),
+}
+
+/// The zero points of a QDQ graph's activations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Activations {
+    /// The calibration's, as the core's int8 network has them (−128 after a ReLU): ONNX
+    /// Runtime runs it.
+    Calibrated,
+    /// Zero: TensorRT takes no other. Each int8 map's range as the core has it, symmetric
+    /// about 0 (scale max(|lo|, |hi|)/127), so a one-sided map loses a bit of resolution.
+    Symmetric,
 }
 
 /// The network of the f32 or f16 weight file `weights` as an ONNX model for inputs of `size`,
@@ -98,7 +109,7 @@ pub fn export<'a>(
     }
     let quant = match storage {
         Storage::Float(_) => None,
-        Storage::Int8(int8) => {
+        Storage::Int8(int8, _) => {
             let mut qtable = TensorTable::new();
             let q = Model::new(int8, &mut qtable)
                 .map_err(|e| OnnxError::File(format!("the int8 file: {e}")))?;
@@ -113,7 +124,7 @@ pub fn export<'a>(
     };
     let precision = match storage {
         Storage::Float(p) => p,
-        Storage::Int8(_) => Precision::F32,
+        Storage::Int8(..) => Precision::F32,
     };
     let file = SafeTensors::deserialize(weights).map_err(|e| OnnxError::File(e.to_string()))?;
     let (height, width) = match size {
@@ -122,6 +133,7 @@ pub fn export<'a>(
     };
     let mut tracer = Tracer::new(file, precision, size == Size::Dynamic);
     tracer.quant = quant;
+    tracer.symmetric = matches!(storage, Storage::Int8(_, Activations::Symmetric));
     let len = model
         .trace_len(height, width)
         .map_err(|e| OnnxError::Trace(e.to_string()))?;
@@ -179,8 +191,10 @@ struct Tracer<'w> {
     frame: Option<Frame>,
     /// A QDQ graph's quantisation (from the int8 file).
     quant: Option<qdq::Quant<'w>>,
-    /// A QDQ graph's int8 values: scale and zero point by value name.
+    /// A QDQ graph's int8 values: their int8 scale and zero point by value name.
     scales: HashMap<String, (f32, f32)>,
+    /// Whether a QDQ graph's activations are symmetric (zero point 0, what TensorRT takes).
+    symmetric: bool,
     error: Option<String>,
 }
 
@@ -219,6 +233,7 @@ impl<'w> Tracer<'w> {
             frame: None,
             quant: None,
             scales: HashMap::new(),
+            symmetric: false,
             error: None,
         }
     }
@@ -360,11 +375,9 @@ impl<'w> Tracer<'w> {
                     // rounds again, at their scale.
                     Some(q) => {
                         let along_x = self.resize(&x, v.c, (v.h, w))?;
-                        let along_x = qdq::fake_quant(&mut self.g, &along_x, q);
+                        let along_x = self.quantise(&along_x, q);
                         let y = self.resize(&along_x, v.c, (h, w))?;
-                        let dq = qdq::fake_quant(&mut self.g, &y, q);
-                        self.scales.insert(dq.clone(), q);
-                        dq
+                        self.quantise(&y, q)
                     }
                     None => self.resize(&x, v.c, (h, w))?,
                 }
@@ -422,9 +435,7 @@ impl<'w> Tracer<'w> {
                 };
                 let scale = q.point(name)?;
                 let x = self.input(x)?;
-                let dq = qdq::fake_quant(&mut self.g, &x, scale);
-                self.scales.insert(dq.clone(), scale);
-                dq
+                self.quantise(&x, scale)
             }
         };
         Ok(Lowered::New(out, c))
@@ -587,6 +598,22 @@ impl<'w> Tracer<'w> {
         Ok(y)
     }
 
+    /// `x` through Q/DQ as the int8 map of scale and zero point `q` (or, symmetric, of the
+    /// same range with zero point 0), its int8 parameters kept for the convs it feeds.
+    fn quantise(&mut self, x: &str, q: (f32, f32)) -> String {
+        let (s, z) = q;
+        let graph = match self.symmetric {
+            false => q,
+            true => {
+                let (lo, hi) = ((-128.0 - z) * s, (127.0 - z) * s);
+                (lo.abs().max(hi.abs()) / 127.0, 0.0)
+            }
+        };
+        let dq = qdq::fake_quant(&mut self.g, x, graph);
+        self.scales.insert(dq.clone(), q);
+        dq
+    }
+
     /// `x` ([1, c, …]) resized to h × w, bilinear with aligned corners.
     fn resize(&mut self, x: &str, c: usize, (h, w): (usize, usize)) -> R<String> {
         let hw = self.grid(h, w)?;
@@ -690,8 +717,7 @@ impl Observer for Tracer<'_> {
         };
         match self.values.get(&stamp).cloned() {
             Some((v, c)) => {
-                let dq = qdq::fake_quant(&mut self.g, &v, q);
-                self.scales.insert(dq.clone(), q);
+                let dq = self.quantise(&v, q);
                 self.values.insert(stamp, (dq, c));
             }
             None if self.error.is_none() => {

@@ -1,7 +1,7 @@
 //! `s3m-train bench --onnx`: the float file's ONNX exports in ONNX Runtime, through the
 //! `s3m` command line's session ([`s3m::onnx::Session`]), one per size the bench meets.
 
-use super::{Size, Storage, export};
+use super::{Activations, Size, Storage, export};
 use crate::export::Precision;
 use image::RgbImage;
 use s3m::CliError;
@@ -46,7 +46,7 @@ impl Engine for OnnxRuntime {
                 width: w,
             };
             let storage = match &self.int8 {
-                Some(q) => Storage::Int8(q),
+                Some(q) => Storage::Int8(q, Activations::Calibrated),
                 None => Storage::Float(Precision::F32),
             };
             let graph = export(&self.weights, size, storage)?;
