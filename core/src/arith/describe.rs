@@ -9,7 +9,7 @@
 //! ids are read, and the outputs are never written.
 
 use super::int8::SEPARATE_FEATURE_ENCODER;
-use super::{Arith, Conv, F32, Gate, R};
+use super::{Arith, Conv, F32, Gate, R, TaggedPyramid};
 use crate::Error;
 use crate::arena::Map;
 use crate::config::{CorrConfig, Norm};
@@ -17,7 +17,6 @@ use crate::name::Name;
 use crate::net::Outputs;
 use crate::net::blocks::Ctx;
 use crate::net::input::{Image, Padding};
-use crate::ops::corr::Pyramid as F32Pyramid;
 use core::ops::Range;
 
 /// What a quantised conv writes (docs/int8-scheme.md, Conv).
@@ -127,23 +126,12 @@ fn conv_as(
     produce(ctx, y, op)
 }
 
-/// The correlation pyramid and the id of its lookup's output.
-pub struct Pyramid {
-    inner: F32Pyramid,
-    id: u32,
-}
-
-impl super::Pyramid for Pyramid {
-    fn shift_down(&mut self, by: usize) {
-        self.inner.shift_down(by);
-    }
-}
-
 impl Arith for Describe {
     type Feat = f32;
     type State = f32;
     type Disp = f32;
-    type Pyramid = Pyramid;
+    /// Tagged with the id of its lookup's output.
+    type Pyramid = TaggedPyramid;
     /// The id of the level's input tensor.
     type Scale = u32;
     type Gates = ();
@@ -221,20 +209,21 @@ impl Arith for Describe {
         Self::state_conv(ctx, zqr, &[c], cout)
     }
 
-    fn pyramid(ctx: &mut Ctx, fmap1: M, fmap2: M, cfg: &CorrConfig) -> R<Pyramid> {
+    fn pyramid(ctx: &mut Ctx, fmap1: M, fmap2: M, cfg: &CorrConfig) -> R<TaggedPyramid> {
         let op = QuantOp::Corr {
             fmap: id(ctx, fmap1)?,
             levels: cfg.levels,
             channels: fmap1.c,
         };
-        let id = ctx.quantised(&op);
+        let tag = ctx.quantised(&op);
         let inner = F32::pyramid(ctx, fmap1, fmap2, cfg)?;
-        Ok(Pyramid { inner, id })
+        let cfg = *cfg;
+        Ok(TaggedPyramid { inner, tag, cfg })
     }
 
-    fn lookup(ctx: &mut Ctx, pyramid: &Pyramid, flow: M) -> R<M> {
+    fn lookup(ctx: &mut Ctx, pyramid: &TaggedPyramid, flow: M) -> R<M> {
         let y = F32::lookup(ctx, &pyramid.inner, flow)?;
-        stamp(ctx, y, pyramid.id)
+        stamp(ctx, y, pyramid.tag)
     }
 
     fn add_delta(ctx: &mut Ctx, flow: M, delta: M) -> R<()> {

@@ -104,6 +104,20 @@ pub trait Pyramid {
     fn shift_down(&mut self, by: usize);
 }
 
+/// The float pyramid of the exporters' walks ([`Describe`], [`Trace`]) with the number their
+/// observer knows it by, and the lookup's configuration.
+pub struct TaggedPyramid {
+    inner: crate::ops::corr::Pyramid,
+    tag: u32,
+    cfg: CorrConfig,
+}
+
+impl Pyramid for TaggedPyramid {
+    fn shift_down(&mut self, by: usize) {
+        self.inner.shift_down(by);
+    }
+}
+
 /// Which activation a GRU gate applies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Gate {

@@ -14,7 +14,7 @@
 //! Layers are tapped ([`crate::Observer::tap`]) once stamped, so a tap's first value is the
 //! stamp of the layer's output (the int8 ONNX export quantises there).
 
-use super::{Arith, Conv, F32, Gate, R};
+use super::{Arith, Conv, F32, Gate, R, TaggedPyramid};
 use crate::Error;
 use crate::arena::Map;
 use crate::config::{CorrConfig, Norm};
@@ -22,7 +22,6 @@ use crate::name::Name;
 use crate::net::Outputs;
 use crate::net::blocks::Ctx;
 use crate::net::input::{Image, Padding};
-use crate::ops::corr::Pyramid as F32Pyramid;
 use core::ops::Range;
 
 /// Most stamps a walk may use (f32 holds integers exactly up to 2^24).
@@ -240,24 +239,12 @@ fn point(ctx: &mut Ctx, name: &Name, x: M, y: M) -> R<M> {
     produce(ctx, y, op)
 }
 
-/// The correlation pyramid and its stamp.
-pub struct Pyramid {
-    inner: F32Pyramid,
-    stamp: u32,
-    cfg: CorrConfig,
-}
-
-impl super::Pyramid for Pyramid {
-    fn shift_down(&mut self, by: usize) {
-        self.inner.shift_down(by);
-    }
-}
-
 impl Arith for Trace {
     type Feat = f32;
     type State = f32;
     type Disp = f32;
-    type Pyramid = Pyramid;
+    /// Tagged with its stamp.
+    type Pyramid = TaggedPyramid;
     /// The GRU level whose hidden point a state passes.
     type Scale = Name;
     type Gates = ();
@@ -342,24 +329,21 @@ impl Arith for Trace {
         Self::state_conv(ctx, zqr, &[c], cout)
     }
 
-    fn pyramid(ctx: &mut Ctx, fmap1: M, fmap2: M, cfg: &CorrConfig) -> R<Pyramid> {
+    fn pyramid(ctx: &mut Ctx, fmap1: M, fmap2: M, cfg: &CorrConfig) -> R<TaggedPyramid> {
         let op = GraphOp::Pyramid {
             fmap1: value(ctx, fmap1)?,
             fmap2: value(ctx, fmap2)?,
             levels: cfg.levels,
         };
-        let stamp = ctx.traced(&op, [1, fmap1.h * fmap1.w, fmap1.w]);
+        let tag = ctx.traced(&op, [1, fmap1.h * fmap1.w, fmap1.w]);
         let inner = F32::pyramid(ctx, fmap1, fmap2, cfg)?;
-        Ok(Pyramid {
-            inner,
-            stamp,
-            cfg: *cfg,
-        })
+        let cfg = *cfg;
+        Ok(TaggedPyramid { inner, tag, cfg })
     }
 
-    fn lookup(ctx: &mut Ctx, pyramid: &Pyramid, flow: M) -> R<M> {
+    fn lookup(ctx: &mut Ctx, pyramid: &TaggedPyramid, flow: M) -> R<M> {
         let op = GraphOp::Lookup {
-            pyramid: pyramid.stamp,
+            pyramid: pyramid.tag,
             flow: value(ctx, flow)?,
             radius: pyramid.cfg.radius,
             levels: pyramid.cfg.levels,
