@@ -1,7 +1,7 @@
 //! ONNX export: a float weight file's network as an ONNX graph (opset 17) for ONNX Runtime and
 //! TensorRT, written from the core's own tracing walk ([`Model::trace`]), so the graph is the
-//! one the core runs, operation for operation, at one input size, with the file's iteration
-//! count unrolled.
+//! one the core runs, operation for operation, with the file's iteration count unrolled
+//! (docs/onnx.md).
 //!
 //! - Inputs `left` and `right`: the RGB images as the core takes them, uint8 [H, W, 3]. The
 //!   graph normalises (the file's v·scale + offset) and edge-pads to the core's multiple of 32.
@@ -18,12 +18,12 @@
 //! - [`Size::Dynamic`] graphs take any input size: traced at a probe size whose maps' sides
 //!   name their scale, every size in the graph is computed from the inputs' shape (⌈side/2^k⌉
 //!   of the padded input), so the same nodes serve any size.
+//! - [`Storage::Int8`]: the int8 network as a QDQ graph ([`qdq`] says what stays float).
 
 mod corr;
 mod graph;
 mod qdq;
 pub mod runtime;
-
 mod upsample;
 
 use self::graph::{Attr, Dim, Elem, Graph};
