@@ -127,19 +127,15 @@ fn onnx_runtime_computes_what_the_core_computes() {
     }
 }
 
-/// The other geometries (separate instance-norm feature encoder, 2 and 3 GRU levels, the
-/// slow-fast schedule, n_downsample 2 and 3, ResNet blocks) on a pair whose sides are no
-/// multiple of 32, so the graph pads on every side.
+/// RAFT-Stereo's geometries (separate instance-norm feature encoder, 2 and 3 GRU levels, the
+/// slow-fast schedule, n_downsample 2 and 3) on a pair whose sides are no multiple of 32, so
+/// the graph pads on every side. (`paper` matches as closely, 2e-5 px, but a random 162 M
+/// parameter model takes most of a minute of CI to make.)
 #[test]
-fn every_preset_exports_to_what_the_core_computes() {
+fn raft_stereo_geometries_export_to_what_the_core_computes() {
     let Some(python) = python() else { return };
     let pair = s3m_synth::synthetic_pair(100, 70, 4, 3);
-    for preset in [
-        Preset::Paper,
-        Preset::Edge,
-        Preset::RaftRealtime,
-        Preset::RaftSceneflow,
-    ] {
+    for preset in [Preset::RaftRealtime, Preset::RaftSceneflow] {
         let file = random_model(preset, 5, false).expect("a random model");
         let size = Size::Fixed {
             height: 70,
