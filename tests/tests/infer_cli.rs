@@ -4,11 +4,12 @@
 use burn::module::{Module, ModuleMapper, Param};
 use burn::tensor::Tensor;
 use image::RgbImage;
+use s3m_core::Model;
 use s3m_core::classes::{CITYSCAPES_TRAIN, Class, IGNORE, VKITTI2, cityscapes_train_id};
 use s3m_core::net::Outputs;
-use s3m_core::{Image, Model};
 use s3m_data as data;
 use s3m_synth::synthetic_pair;
+use s3m_tests::parity::image;
 use s3m_trainer::config::Preset;
 use s3m_trainer::export::random_net;
 use s3m_trainer::export::{Precision, export, tensor_names};
@@ -56,14 +57,6 @@ fn write_model(dir: &Path, name: &str, net: &S3mNet, classes: &[Class], p: Preci
     path
 }
 
-fn core_image(img: &RgbImage) -> Image<'_> {
-    Image {
-        width: img.width() as usize,
-        height: img.height() as usize,
-        rgb: img.as_raw(),
-    }
-}
-
 /// The core's disparity and labels on a pair, run here.
 fn core_outputs(file: &[u8], left: &RgbImage, right: &RgbImage) -> (Vec<f32>, Vec<u8>) {
     let mut table = s3m_core::TensorTable::new();
@@ -77,13 +70,7 @@ fn core_outputs(file: &[u8], left: &RgbImage, right: &RgbImage) -> (Vec<f32>, Ve
         logits: None,
     };
     model
-        .infer(
-            &core_image(left),
-            &core_image(right),
-            &mut scratch,
-            &mut out,
-            &mut (),
-        )
+        .infer(&image(left), &image(right), &mut scratch, &mut out, &mut ())
         .unwrap();
     (d, l)
 }

@@ -6,7 +6,8 @@
 use image::RgbImage;
 use s3m::onnx::Session;
 use s3m_core::net::Outputs;
-use s3m_core::{Image, Model, TensorTable};
+use s3m_core::{Model, TensorTable};
+use s3m_tests::parity::image;
 use s3m_tests::repo_root;
 use s3m_trainer::config::Preset;
 use s3m_trainer::export::onnx::{Activations, Size, Storage};
@@ -68,14 +69,6 @@ fn core_run(file: &[u8], (l, r): &(RgbImage, RgbImage)) -> Run {
         .infer(&image(l), &image(r), &mut scratch, &mut out, &mut ())
         .expect("the core runs");
     run
-}
-
-fn image(i: &RgbImage) -> Image<'_> {
-    Image {
-        width: i.width() as usize,
-        height: i.height() as usize,
-        rgb: i.as_raw(),
-    }
 }
 
 /// ONNX Runtime's run of `graph` (checked in full first) on `pair`.
