@@ -1,7 +1,8 @@
 //! Training end to end on synthetic scenes: the tiny preset overfits one pair, and a killed
 //! run resumed from its checkpoint continues exactly as the uninterrupted run.
 
-use burn::tensor::Device;
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::tensor::{DType, Device, Tensor};
 use s3m_data::{self as data, Format};
 use s3m_synth::{Layout, Rig, Variation, render_frame, write_frame};
 use s3m_tests::parity::{compare, stereo_pair};
@@ -10,11 +11,15 @@ use s3m_trainer::export::Precision;
 use s3m_trainer::import::{Checkpoint, resnet};
 use s3m_trainer::loss::LossConfig;
 use s3m_trainer::model::blocks::BatchStatistics;
+use s3m_trainer::model::network::S3mNet;
+use s3m_trainer::train::clip::clip_global_norm;
 use s3m_trainer::train::evaluate::evaluate;
 use s3m_trainer::train::loader::LoaderConfig;
+use s3m_trainer::train::precision::TrainPrecision;
 use s3m_trainer::train::run::{
     OptimConfig, RunOptions, Start, StepLog, TrainConfig, load_model, train,
 };
+use s3m_trainer::train::step::passes;
 use std::path::Path;
 use std::sync::Mutex;
 
@@ -50,6 +55,7 @@ fn config(data: &Path, steps: usize, lr: f64) -> TrainConfig {
         steps,
         batch: 1,
         accumulate: 1,
+        precision: TrainPrecision::F32,
         seed: 7,
         data: data.to_path_buf(),
         format: Format::Kitti2015,
@@ -311,6 +317,128 @@ fn two_devices_step_as_one_device_with_the_whole_batch() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("--batch 1 is smaller than the 2 devices"), "{e}");
+}
+
+/// Mixed precision follows f32 (bounds from measurements here, tiny on 64×32 scenes, lr 2e-4):
+/// - one pass from the same weights on the same sample, relative to f32: bf16's loss and
+///   gradient norm (8 significant bits; over 6 initialisations at most 1.9e-3 and 2.0e-2)
+///   and f16's at a loss scale that does not overflow (11 bits; at most 9.4e-5 and 2.5e-3);
+/// - 12 steps: bf16's losses stay within 2e-2 of f32's (measured 4.2e-3). f16 starts at
+///   PyTorch's scale 65 536, whose first steps overflow here: they are skipped and halve it,
+///   as logged, and the run then learns (its 20-step losses are not f32's: the skipped steps
+///   took no update);
+/// - the weights a mixed run saves are f32, and an f16 run killed and resumed logs what the
+///   whole run did.
+#[test]
+fn mixed_precision_follows_f32() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    synth_set(dir.path(), 3, (64, 32));
+    let data = dir.path().join("training");
+    let device = Device::flex();
+    let mut cfg = config(&data, 12, 2e-4);
+    cfg.checkpoint_every = 6;
+    let rel = |x: f64, y: f64| (x - y).abs() / x.abs();
+
+    device.seed(3);
+    let train_device = device.clone().autodiff();
+    let model = S3mNet::new(&cfg.model, &train_device).unwrap();
+    let sample = data::open(Format::Kitti2015, &data)
+        .unwrap()
+        .sample(0)
+        .unwrap();
+    let pass = |precision, scale: f64| {
+        let cfg = TrainConfig {
+            precision,
+            ..cfg.clone()
+        };
+        let batches = std::iter::once(Ok(vec![sample.clone()]));
+        let p = passes(&model, &[train_device.clone()], batches, &cfg, scale).unwrap();
+        let norm = clip_global_norm(&model, &mut p.grads.unwrap(), f64::INFINITY, scale);
+        (p.losses[0], norm)
+    };
+    let (loss, norm) = pass(TrainPrecision::F32, 1.0);
+    for (precision, scale, loss_bound, norm_bound) in [
+        (TrainPrecision::Bf16, 1.0, 5e-3, 5e-2),
+        (TrainPrecision::F16, 1024.0, 5e-4, 1e-2),
+    ] {
+        let (l, n) = pass(precision, scale);
+        eprintln!(
+            "{precision}: one pass's loss {:.2e}, gradient norm {:.2e} relative",
+            rel(loss, l),
+            rel(norm, n)
+        );
+        assert!(rel(loss, l) < loss_bound, "{precision}: loss {l} vs {loss}");
+        assert!(rel(norm, n) < norm_bound, "{precision}: |g| {n} vs {norm}");
+    }
+
+    let f32_run = train(
+        Start::New(&cfg),
+        &dir.path().join("f32"),
+        &RunOptions::default(),
+        &device,
+    )
+    .unwrap();
+    for precision in [TrainPrecision::Bf16, TrainPrecision::F16] {
+        cfg.precision = precision;
+        let out = dir.path().join(precision.to_string());
+        let log = train(Start::New(&cfg), &out, &RunOptions::default(), &device).unwrap();
+        let worst = f32_run
+            .iter()
+            .zip(&log)
+            .map(|(a, b)| rel(a.loss, b.loss))
+            .fold(0.0, f64::max);
+        eprintln!("{precision}: 12 steps' losses within {worst:.2e} of f32's");
+        let (model, _) = load_model(&out, &device).unwrap();
+        let mut dtypes = Vec::new();
+        model.visit(&mut FloatTypes(&mut dtypes));
+        assert!(
+            dtypes.iter().all(|d| *d == DType::F32),
+            "{precision}: {dtypes:?}"
+        );
+        if precision == TrainPrecision::Bf16 {
+            assert!(worst < 2e-2, "bf16: {worst}");
+            assert!(log.iter().all(|l| !l.skipped && l.loss_scale.is_none()));
+            continue;
+        }
+        // Each skipped step halved the scale the next one used; the others kept it.
+        let mut expected = 65536.0;
+        for l in &log {
+            assert_eq!(l.loss_scale, Some(expected), "f16 step {}", l.step);
+            assert_eq!(l.skipped, !l.grad_norm.is_finite(), "f16 step {}", l.step);
+            if l.skipped {
+                expected /= 2.0;
+            }
+        }
+        let skipped = log.iter().filter(|l| l.skipped).count();
+        eprintln!("f16: {skipped} steps skipped, scale {expected} after them");
+        assert!((1..5).contains(&skipped), "f16 skipped {skipped} steps");
+        assert!(log[11].loss < 0.85 * log[0].loss, "f16 learns: {log:?}");
+    }
+    // f16, killed after step 6 and resumed (with its stored scale): the same log.
+    let out = dir.path().join("f16-resumed");
+    let stop = RunOptions {
+        stop_after: Some(6),
+        ..Default::default()
+    };
+    train(Start::New(&cfg), &out, &stop, &device).unwrap();
+    let rest = train(Start::Resume, &out, &RunOptions::default(), &device).unwrap();
+    assert_eq!(rest.len(), 6);
+    let log = |run: &Path| std::fs::read_to_string(run.join("log.jsonl")).unwrap();
+    assert_eq!(
+        log(&out),
+        log(&dir.path().join("f16")),
+        "the resumed f16 run logs what the uninterrupted one did"
+    );
+}
+
+/// Collects the float types of a module's weights.
+struct FloatTypes<'a>(&'a mut Vec<DType>);
+
+impl ModuleVisitor for FloatTypes<'_> {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        self.0.push(param.val().dtype());
+    }
 }
 
 /// The error a new run of `cfg` into `out` ends with.

@@ -13,6 +13,7 @@ use s3m_trainer::quant::calibrate::RangeMethod;
 use s3m_trainer::quant::export::{Options, WeightClip};
 use s3m_trainer::quant::int8_from_float;
 use s3m_trainer::train::loader::LoaderConfig;
+use s3m_trainer::train::precision::TrainPrecision;
 use s3m_trainer::train::run::{
     OptimConfig, RunOptions, Start, TrainConfig, load_model, network_of, train,
 };
@@ -240,6 +241,9 @@ struct BenchArgs {
     /// one device of every backend this build has (GPU backends' first GPU, LibTorch's CPU).
     #[arg(long = "device", conflicts_with = "forward", default_value = "flex")]
     devices: Vec<BenchDevice>,
+    /// Training: the compute precisions to time on each device (repeat the flag).
+    #[arg(long = "precision", conflicts_with = "forward", default_value = "f32")]
+    precisions: Vec<TrainPrecision>,
 }
 
 /// A `bench --device` value.
@@ -296,6 +300,10 @@ struct TrainArgs {
     /// samples.
     #[arg(long, default_value_t = 1)]
     accumulate: usize,
+    /// Activations and their gradients in f32, bf16 or f16 (master weights f32; f16 with
+    /// dynamic loss scaling); README "Mixed precision" says which backend computes which.
+    #[arg(long, default_value = "f32")]
+    precision: TrainPrecision,
     /// Threads decoding and augmenting the samples ahead of the step (any number trains on
     /// the same samples).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u64).range(1..=64))]
@@ -507,27 +515,35 @@ fn run_train_bench(a: &BenchArgs, preset: Preset) -> Result<(), Failure> {
             s3m::outln!("  {spec:<12} does not train (no bilinear backward in burn-ndarray 0.22)");
             continue;
         }
-        let t = s3m_trainer::train::bench::train_throughput(
-            &cfg,
-            a.crop,
-            a.batch,
-            a.steps as usize,
-            &spec.device()?,
-        );
-        let peak = t.peak_bytes.map_or("-".into(), |b| {
-            format!("{:.0} MiB", b as f64 / (1 << 20) as f64)
-        });
-        s3m::outln!(
-            "  {spec:<12} {:.3} s/step, {:.3} steps/s, {:.0} pixels/s; forward {:.3} s, loss {:.3} s, backward+clip {:.3} s, AdamW {:.3} s; peak memory {peak} ({})",
-            t.seconds_per_step,
-            t.steps_per_second,
-            t.pixels_per_second,
-            t.phases[0],
-            t.phases[1],
-            t.phases[2],
-            t.phases[3],
-            t.peak_source,
-        );
+        let device = spec.device()?;
+        for &precision in &a.precisions {
+            if let Err(e) = s3m_trainer::train::precision::check(precision, &device) {
+                s3m::outln!("  {spec:<12} {precision:<4} {e}");
+                continue;
+            }
+            let t = s3m_trainer::train::bench::train_throughput(
+                &cfg,
+                a.crop,
+                a.batch,
+                a.steps as usize,
+                precision,
+                &device,
+            );
+            let peak = t.peak_bytes.map_or("-".into(), |b| {
+                format!("{:.0} MiB", b as f64 / (1 << 20) as f64)
+            });
+            s3m::outln!(
+                "  {spec:<12} {precision:<4} {:.3} s/step, {:.3} steps/s, {:.0} pixels/s; forward {:.3} s, loss {:.3} s, backward+clip {:.3} s, AdamW {:.3} s; peak memory {peak} ({})",
+                t.seconds_per_step,
+                t.steps_per_second,
+                t.pixels_per_second,
+                t.phases[0],
+                t.phases[1],
+                t.phases[2],
+                t.phases[3],
+                t.peak_source,
+            );
+        }
     }
     Ok(())
 }
@@ -603,6 +619,7 @@ fn run_train(a: &TrainArgs) -> Result<(), Failure> {
         steps: a.steps,
         batch: a.batch,
         accumulate: a.accumulate,
+        precision: a.precision,
         seed: a.seed,
         data,
         format,

@@ -20,6 +20,7 @@ use s3m_trainer::config::Preset;
 use s3m_trainer::device::DeviceSpec;
 use s3m_trainer::loss::LossConfig;
 use s3m_trainer::model::blocks::BatchStatistics;
+use s3m_trainer::train::precision::TrainPrecision;
 use s3m_trainer::train::run::{OptimConfig, RunOptions, Start, StepLog, TrainConfig, train};
 use std::path::Path;
 
@@ -39,6 +40,7 @@ fn config(data: &Path, steps: usize) -> TrainConfig {
         steps,
         batch: 2,
         accumulate: 1,
+        precision: TrainPrecision::F32,
         seed: 3,
         data: data.to_path_buf(),
         format: Format::Kitti2015,

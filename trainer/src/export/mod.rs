@@ -457,6 +457,7 @@ mod tests {
     #[test]
     fn a_saved_checkpoint_exports_the_same_file() {
         use crate::train::checkpoint::{self, State};
+        use crate::train::precision::TrainPrecision;
         use crate::train::run::{OptimConfig, TrainConfig, load_model};
         let dir = tempfile::tempdir().unwrap();
         let run = dir.path().join("run");
@@ -472,6 +473,7 @@ mod tests {
             steps: 1,
             batch: 1,
             accumulate: 1,
+            precision: TrainPrecision::F32,
             seed: 0,
             data: dir.path().join("data"),
             format: Format::Kitti2015,
@@ -494,7 +496,16 @@ mod tests {
             .unwrap()
             .map(&mut Shift);
         let optim = burn::optim::AdamWConfig::new().init();
-        let ckpt = checkpoint::save(&run, &model, &optim, &State { step: 1 }).unwrap();
+        let ckpt = checkpoint::save(
+            &run,
+            &model,
+            &optim,
+            &State {
+                step: 1,
+                loss_scale: None,
+            },
+        )
+        .unwrap();
         for path in [&run, &ckpt] {
             let (loaded, cfg) = load_model(path, &Device::flex()).unwrap();
             let classes = class_table(cfg.format, loaded.config()).unwrap();

@@ -7,6 +7,7 @@ use crate::loss::LossConfig;
 use crate::model::blocks::BatchStatistics;
 use crate::model::network::S3mNet;
 use crate::train::checkpoint::{self, State};
+use crate::train::precision::TrainPrecision;
 use crate::train::run::{Imports, OptimConfig, TrainConfig, TrainError, create_run};
 use burn::optim::AdamWConfig;
 use burn::tensor::Device;
@@ -42,6 +43,7 @@ impl Import {
             steps: 0,
             batch: 1,
             accumulate: 1,
+            precision: TrainPrecision::F32,
             seed: self.seed,
             data: PathBuf::new(),
             format: self.format,
@@ -71,5 +73,13 @@ pub fn write(import: &Import, out: &Path, device: &Device) -> Result<PathBuf, Tr
     let model = imports.load(model, &cfg)?;
     create_run(out, &cfg)?;
     let optim = AdamWConfig::new().init();
-    Ok(checkpoint::save(out, &model, &optim, &State { step: 0 })?)
+    Ok(checkpoint::save(
+        out,
+        &model,
+        &optim,
+        &State {
+            step: 0,
+            loss_scale: None,
+        },
+    )?)
 }

@@ -9,7 +9,7 @@ use burn::nn::{BatchNorm, BatchNormConfig, InstanceNorm, InstanceNormConfig, Pad
 use burn::tensor::activation::relu;
 use burn::tensor::module::conv2d;
 use burn::tensor::ops::ConvOptions;
-use burn::tensor::{Device, Distribution, Tensor};
+use burn::tensor::{Device, Distribution, FloatDType, Tensor};
 use serde::{Deserialize, Serialize};
 use std::cell::Cell;
 use std::fmt;
@@ -44,12 +44,20 @@ pub struct Conv {
     pub stride: usize,
 }
 
+/// `x` in the float type of `other` (a no-op where they agree): where a mixed-precision pass
+/// (`train::precision`) hands maps between its f32 parts and its compute-type parts.
+pub fn like<const D: usize, const E: usize>(x: Tensor<D>, other: &Tensor<E>) -> Tensor<D> {
+    x.cast(FloatDType::from(other.dtype()))
+}
+
 impl Conv {
+    /// The input is cast to the weights' type first (see [`like`]).
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
         let [cout, cin, kh, kw] = self.weight.dims();
+        let weight = self.weight.val();
         let y = conv2d(
-            x,
-            self.weight.val(),
+            like(x, &weight),
+            weight,
             self.bias.as_ref().map(|b| b.val()),
             ConvOptions::new([self.stride; 2], [kh / 2, kw / 2], [1, 1], 1),
         );
@@ -168,8 +176,11 @@ impl NormLayer {
         }
     }
 
+    /// Computes in f32 whatever the input's type (`train::precision`), and returns that type.
     pub fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        match (&self.batch, &self.instance) {
+        let dtype = x.dtype();
+        let x = x.cast(FloatDType::F32);
+        let y = match (&self.batch, &self.instance) {
             (Some(bn), _) if self.fixed_statistics => burn::tensor::module::batch_norm(
                 x,
                 bn.gamma.val(),
@@ -181,7 +192,8 @@ impl NormLayer {
             (Some(bn), _) => bn.forward(x),
             (None, Some(inorm)) => inorm.forward(x),
             (None, None) => x,
-        }
+        };
+        y.cast(FloatDType::from(dtype))
     }
 }
 

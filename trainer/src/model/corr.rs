@@ -3,6 +3,7 @@
 //! per-tap zero rule; they differ only in whether the volume is stored.
 
 use crate::config::{CorrConfig, CorrImpl};
+use crate::model::blocks::like;
 use burn::tensor::module::avg_pool2d;
 use burn::tensor::ops::AvgPoolOptions;
 use burn::tensor::{Int, Tensor};
@@ -99,7 +100,7 @@ impl CorrBlock {
                     self.radius,
                     self.store.width(k),
                 );
-                taps.blend(self.store.read(k, &taps))
+                taps.blend(like(self.store.read(k, &taps), &taps.frac))
             })
             .collect();
         if built < self.levels {

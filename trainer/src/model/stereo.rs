@@ -6,6 +6,7 @@
 //! module (decision 5).
 
 use crate::config::{CorrConfig, ModelConfig};
+use crate::model::blocks::like;
 use crate::model::corr::CorrBlock;
 use crate::model::encoder::JointEncoder;
 use crate::model::update::UpdateBlock;
@@ -83,7 +84,7 @@ impl StereoBranch {
             let (delta, mask) =
                 self.update
                     .forward(&mut hidden, &context, features, flow.clone(), upsample);
-            flow = flow + delta;
+            flow = flow.clone() + like(delta, &flow);
             if let Some(mask) = mask {
                 disparities.push(convex_upsample(flow.clone(), mask, self.factor).neg());
             }

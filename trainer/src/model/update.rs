@@ -8,8 +8,7 @@
 //! and the flow head predicts one channel.
 
 use crate::config::ModelConfig;
-use crate::model::blocks::Conv;
-use crate::model::blocks::conv;
+use crate::model::blocks::{Conv, conv, like};
 use burn::module::Module;
 use burn::tensor::activation::{relu, sigmoid, tanh};
 use burn::tensor::module::{avg_pool2d, interpolate};
@@ -55,6 +54,7 @@ impl MotionEncoder {
         let c = relu(self.corr2.forward(relu(self.corr1.forward(corr))));
         let f = relu(self.flow2.forward(relu(self.flow1.forward(flow.clone()))));
         let fused = relu(self.fuse.forward(Tensor::cat(vec![c, f], 1)));
+        let flow = like(flow, &fused);
         Tensor::cat(vec![fused, flow], 1)
     }
 }

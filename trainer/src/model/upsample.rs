@@ -1,6 +1,7 @@
 //! RAFT's convex upsampling (architecture §3.5): every full-resolution pixel is a learned
 //! convex combination of the 3×3 low-resolution neighbourhood around its parent pixel.
 
+use crate::model::blocks::like;
 use burn::tensor::Tensor;
 use burn::tensor::activation::softmax;
 use burn::tensor::module::unfold4d;
@@ -13,6 +14,7 @@ use burn::tensor::ops::UnfoldOptions;
 /// with RAFT-Stereo).
 pub fn convex_upsample(flow: Tensor<4>, mask: Tensor<4>, f: usize) -> Tensor<4> {
     let [b, _, h, w] = flow.dims();
+    let mask = like(mask, &flow);
     let weights = softmax(mask.reshape([b, 9, f * f, h * w]), 1);
     // unfold4d is channel-major (c·9 + ky·3 + kx); with one channel that is the window index.
     let neighbours = unfold4d(

@@ -2,6 +2,7 @@
 //! AdamW) on random inputs of the crop size; content does not change the work done.
 
 use super::clip::clip_global_norm;
+use super::precision::{self, LossScale, TrainPrecision};
 use crate::config::ModelConfig;
 use crate::loss::{LossConfig, StereoTarget, Targets, scg_loss};
 use crate::model::network::{Mode, S3mNet};
@@ -73,12 +74,14 @@ impl Lap {
     }
 }
 
-/// Times `steps` (≥ 1) training steps of `cfg` at `crop` with batch `batch`.
+/// Times `steps` (≥ 1) training steps of `cfg` at `crop` with batch `batch`, computing in
+/// `precision` (f16 with a fixed loss scale: overflow handling is not timed).
 pub fn train_throughput(
     cfg: &ModelConfig,
     crop: [usize; 2],
     batch: usize,
     steps: usize,
+    precision: TrainPrecision,
     device: &Device,
 ) -> Throughput {
     let device = device.clone().autodiff();
@@ -106,7 +109,7 @@ pub fn train_throughput(
         }
         let (left, right, targets) = (image(), image(), targets());
         let mut lap = Lap(Instant::now(), [0.0; 4]);
-        let out = model.forward(left, right, Mode::Train);
+        let out = precision::forward(&model, precision, left, right, Mode::Train);
         // Reading a value forces the lazily scheduled work, so each phase is timed on its own.
         let _ = out
             .disparities
@@ -123,8 +126,10 @@ pub fn train_throughput(
         );
         let _ = parts.total.clone().into_scalar::<f32>();
         lap.mark(1, &mut peak, &device);
-        let mut grads = GradientsParams::from_grads(parts.total.backward(), &model);
-        clip_global_norm(&model, &mut grads, 1.0);
+        let scale = LossScale::new(precision).scale;
+        let loss = parts.total.mul_scalar(scale);
+        let mut grads = GradientsParams::from_grads(loss.backward(), &model);
+        clip_global_norm(&model, &mut grads, 1.0, scale);
         lap.mark(2, &mut peak, &device);
         model = optim.step(1e-4, model, grads);
         lap.mark(3, &mut peak, &device);

@@ -2,6 +2,7 @@
 //! renamed into place, and only then named by the `latest` file (itself replaced by rename).
 //! A run killed mid-write resumes from the previous complete checkpoint.
 
+use super::precision::LossScale;
 use burn::module::Module;
 use burn::optim::ModuleOptimizer;
 use serde::{Deserialize, Serialize};
@@ -16,6 +17,10 @@ const KEEP: usize = 2;
 pub struct State {
     /// Steps completed.
     pub step: usize,
+    /// f16 training's loss scale after that step (checkpoints of other runs, and those
+    /// written before mixed precision, have none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loss_scale: Option<LossScale>,
 }
 
 #[derive(Debug, thiserror::Error)]

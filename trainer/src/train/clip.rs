@@ -28,18 +28,29 @@ impl ModuleVisitor for Grads<'_> {
     }
 }
 
-/// Scales all gradients so that their joint L2 norm is at most `max_norm`; returns the norm
-/// before clipping (logged: a diverging run shows here first).
-pub fn clip_global_norm<M: Module>(model: &M, grads: &mut GradientsParams, max_norm: f64) -> f64 {
+/// Divides all gradients by `loss_scale` (the factor the loss was multiplied by before
+/// backward, 1 outside f16 training: `train::precision`) and scales them so that their joint
+/// L2 norm is at most `max_norm`; returns the norm before clipping (logged: a diverging run
+/// shows here first; not finite where a gradient overflowed).
+pub fn clip_global_norm<M: Module>(
+    model: &M,
+    grads: &mut GradientsParams,
+    max_norm: f64,
+    loss_scale: f64,
+) -> f64 {
     let mut v = Grads {
         grads,
         scale: None,
         squared: 0.0,
     };
     model.visit(&mut v);
-    let norm = v.squared.sqrt();
-    if norm > max_norm {
-        v.scale = Some(max_norm / (norm + 1e-6));
+    let norm = v.squared.sqrt() / loss_scale;
+    let clip = match norm > max_norm {
+        true => max_norm / (norm + 1e-6),
+        false => 1.0,
+    };
+    if clip != 1.0 || loss_scale != 1.0 {
+        v.scale = Some(clip / loss_scale);
         model.visit(&mut v);
     }
     norm

@@ -8,6 +8,7 @@ pub mod checkpoint;
 pub mod clip;
 pub mod evaluate;
 pub mod loader;
+pub mod precision;
 pub mod run;
 pub mod schedule;
 pub mod step;

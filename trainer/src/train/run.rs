@@ -6,6 +6,7 @@ use super::checkpoint::{self, State};
 use super::clip::clip_global_norm;
 use super::evaluate::evaluate;
 use super::loader::{LoaderConfig, Prefetch};
+use super::precision::{self, LossScale, TrainPrecision};
 use super::schedule::OneCycle;
 use super::step::passes;
 use crate::augment::{AugmentConfig, augment};
@@ -90,6 +91,10 @@ pub struct TrainConfig {
     /// existed took one.
     #[serde(default = "one")]
     pub accumulate: usize,
+    /// The type of activations and their gradients (`train::precision`); master weights stay
+    /// f32. Runs stored before this field existed trained in f32.
+    #[serde(default)]
+    pub precision: TrainPrecision,
     pub seed: u64,
     pub data: PathBuf,
     pub format: Format,
@@ -135,6 +140,13 @@ pub struct StepLog {
     /// EPE (px) and mIoU (%) of this step's batch, where it has that ground truth.
     pub epe: Option<f64>,
     pub miou: Option<f64>,
+    /// f16 training: the loss scale this step's backward used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loss_scale: Option<f64>,
+    /// The step's gradients were not finite and the optimiser skipped it (f16: an overflow,
+    /// and the loss scale halves; otherwise a diverged step, which would poison every weight).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub skipped: bool,
 }
 
 /// A new run with its configuration, or the continuation of the run in the output folder
@@ -299,6 +311,7 @@ pub fn train(
     if !resume {
         create_run(out, &cfg)?;
     }
+    precision::check(cfg.precision, device).map_err(TrainError::Config)?;
     device.seed(cfg.seed);
     let train_device = device.clone().autodiff();
     let devices: Vec<Device> = std::iter::once(train_device.clone())
@@ -318,11 +331,12 @@ pub fn train(
         .with_epsilon(cfg.optim.epsilon)
         .with_weight_decay(cfg.optim.weight_decay)
         .init();
-    let mut start = 0;
+    let (mut start, mut scale) = (0, LossScale::new(cfg.precision));
     match (checkpoint::latest(out)?.filter(|_| resume), imports) {
         (Some(dir), _) => {
             let (m, o, state) = checkpoint::load(&dir, model, optim)?;
             (model, optim, start) = (m, o, state.step);
+            scale = state.loss_scale.unwrap_or(scale);
         }
         (None, Some(imports)) => model = imports.load(model, &cfg)?,
         (None, None) => {}
@@ -354,7 +368,7 @@ pub fn train(
                     .ok_or_else(|| TrainError::Config("the data loader stopped".into()))?
                     .map_err(TrainError::from)
             });
-            let p = passes(&model, &devices, micro_batches, &cfg)?;
+            let p = passes(&model, &devices, micro_batches, &cfg, scale.scale)?;
             let mut entry = StepLog {
                 step: step + 1,
                 loss: p.losses[0],
@@ -364,10 +378,15 @@ pub fn train(
                 lr,
                 epe: p.epe,
                 miou: p.miou,
+                loss_scale: (cfg.precision == TrainPrecision::F16).then_some(scale.scale),
+                skipped: false,
             };
             if let Some(mut grads) = p.grads {
-                entry.grad_norm = clip_global_norm(&model, &mut grads, cfg.optim.clip);
-                model = optim.step(lr, model, grads);
+                entry.grad_norm = clip_global_norm(&model, &mut grads, cfg.optim.clip, scale.scale);
+                entry.skipped = !scale.update(cfg.precision, entry.grad_norm.is_finite());
+                if !entry.skipped {
+                    model = optim.step(lr, model, grads);
+                }
             }
             writeln!(log, "{}", serde_json::to_string(&entry).unwrap_or_default())
                 .map_err(io(&log_path))?;
@@ -409,7 +428,16 @@ pub fn train(
             if finished == cfg.steps
                 || (cfg.checkpoint_every > 0 && finished % cfg.checkpoint_every == 0)
             {
-                checkpoint::save(out, &model, &optim, &State { step: finished })?;
+                let loss_scale = (cfg.precision == TrainPrecision::F16).then_some(scale);
+                checkpoint::save(
+                    out,
+                    &model,
+                    &optim,
+                    &State {
+                        step: finished,
+                        loss_scale,
+                    },
+                )?;
             }
         }
         Ok(())

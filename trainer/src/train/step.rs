@@ -10,6 +10,7 @@
 
 use super::batch::Batch;
 use super::evaluate::accumulate;
+use super::precision;
 use super::run::{TrainConfig, TrainError};
 use crate::config::ModelConfig;
 use crate::loss::{loss_pixels, scg_loss};
@@ -40,12 +41,14 @@ struct Shard {
 }
 
 /// The passes of one step of `model` (on `devices[0]`, autodiff devices, the first the main one)
-/// over its micro-batches.
+/// over its micro-batches, in `cfg.precision`; the gradients are those of the loss times
+/// `loss_scale` (f16's, `train::precision`; 1 otherwise), the losses unscaled.
 pub fn passes(
     model: &S3mNet,
     devices: &[Device],
     micro_batches: impl ExactSizeIterator<Item = Result<Vec<Sample>, TrainError>>,
     cfg: &TrainConfig,
+    loss_scale: f64,
 ) -> Result<Passes, TrainError> {
     let Some(main) = devices.first() else {
         return Err(TrainError::Config("no training device".into()));
@@ -72,10 +75,10 @@ pub fn passes(
             let others: Vec<_> = (1..shards.len())
                 .map(|k| {
                     let (m, d, shard) = (models[k], &devices[k], shards[k]);
-                    s.spawn(move || shard_pass(m, shard, weight(shard), cfg, d))
+                    s.spawn(move || shard_pass(m, shard, weight(shard), loss_scale, cfg, d))
                 })
                 .collect();
-            let first = shard_pass(model, shards[0], weight(shards[0]), cfg, main);
+            let first = shard_pass(model, shards[0], weight(shards[0]), loss_scale, cfg, main);
             std::iter::once(first)
                 .chain(
                     others
@@ -118,16 +121,17 @@ fn split<T>(samples: &[T], parts: usize) -> Vec<&[T]> {
 }
 
 /// Forward, SCG loss (its segmentation and stereo terms times `weight`) and backward of one
-/// shard on its device.
+/// shard on its device; backward takes the loss times `loss_scale`.
 fn shard_pass(
     model: &S3mNet,
     samples: &[Sample],
     weight: [f64; 2],
+    loss_scale: f64,
     cfg: &TrainConfig,
     device: &Device,
 ) -> Shard {
     let batch = Batch::new(samples, device);
-    let output = model.forward(batch.left, batch.right, Mode::Train);
+    let output = precision::forward(model, cfg.precision, batch.left, batch.right, Mode::Train);
     let metrics = batch_metrics(&output, samples, &cfg.model);
     let parts = scg_loss(
         output.logits,
@@ -145,6 +149,7 @@ fn shard_pass(
     ];
     let grads = parts.total.is_tracked().then(|| {
         // A whole batch on one device is weighted 1: its gradients are the plain loss's.
+        let weight = weight.map(|w| w * loss_scale);
         let loss = if weight == [1.0, 1.0] {
             parts.total
         } else {
