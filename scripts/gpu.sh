@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # On a machine with an NVIDIA GPU: the trainer built with CubeCL CUDA (and LibTorch CUDA with
 # TCH=1, scripts/libtorch.sh), `edge` training timed at batch 1 and 8 next to flex, the `paper`
-# preset timed at the paper's crop, and a short `paper` run (320x1024 crops, batch 3, the paper's
+# preset timed at the paper's crop in f32, bf16 and f16 (mixed precision), and a short `paper` run (320x1024 crops, batch 3, the paper's
 # AdamW and one-cycle schedule) on synthetic KITTI-size scenes. Everything it prints goes to
 # OUT/gpu.txt, for docs/results.md. Resumable (the run continues from its checkpoint).
 # Env: GPU (index, default 0), OUT (default out/gpu), PAPER_STEPS (default 100), TCH (0).
@@ -26,7 +26,8 @@ for batch in 1 8; do
     $bin/s3m-train bench --preset edge --crop 128x320 --batch "$batch" --steps 10 "${devices[@]}" | tee -a "$log"
 done
 gpus=("${devices[@]:2}")
-$bin/s3m-train bench --preset paper --crop 320x1024 --batch 3 --steps 5 "${gpus[@]}" | tee -a "$log"
+$bin/s3m-train bench --preset paper --crop 320x1024 --batch 3 --steps 5 "${gpus[@]}" \
+    --precision f32 --precision bf16 --precision f16 | tee -a "$log"
 data="$OUT/data"
 [ -d "$data/training" ] || $bin/s3m synth --out "$data" --frames 200 --seed 1 --size 1242x375 --variation all >/dev/null
 run="$OUT/paper-run"

@@ -10,7 +10,8 @@
 # out, the paper's 70/30). The held-out frames' figures are the `"split":"val"` lines of each
 # run's log.jsonl (every VAL_EVERY steps); eval.txt is `s3m-train eval` over the whole set. Resumable: rerun it and each run continues from its last checkpoint.
 # Env: DEVICE (default cuda:0), OUT (default out/paper), VKITTI2_STEPS, KITTI_STEPS, PRESET,
-# CROP, VAL_EVERY (shorten them for a dry run).
+# CROP, VAL_EVERY (shorten them for a dry run), PRECISION (f32, the default, as the paper does
+# not say otherwise; bf16 or f16 for mixed precision on a GPU with tensor cores: README).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 [ $# -eq 2 ] || { echo "usage: DEVICE=cuda:0 bash scripts/paper-recipe.sh VKITTI2_ROOT KITTI2015_ROOT" >&2; exit 2; }
@@ -19,6 +20,7 @@ OUT=${OUT:-out/paper}
 PRESET=${PRESET:-paper}
 CROP=${CROP:-320x1024}
 VAL_EVERY=${VAL_EVERY:-5000}
+PRECISION=${PRECISION:-f32}
 . scripts/trainer-device.sh
 cargo build -q --release -p s3m-trainer "${TRAINER_FEATURES[@]}"
 bin=target/release
@@ -29,7 +31,7 @@ run() { # name data format steps val_fraction
   else
     $bin/s3m-train train "${DEVICE_ARGS[@]}" --preset "$PRESET" --data "$2" --format "$3" --steps "$4" \
       --crop "$CROP" --batch 1 --lr 2e-4 --alpha 0.1 --val-fraction "$5" --val-every "$VAL_EVERY" \
-      --val-frames 200 --checkpoint-every 1000 --out "$dir"
+      --val-frames 200 --checkpoint-every 1000 --precision "$PRECISION" --out "$dir"
   fi
   $bin/s3m-train eval "${DEVICE_ARGS[@]}" --checkpoint "$dir" --data "$2" --format "$3" | tee "$dir/eval.txt"
 }

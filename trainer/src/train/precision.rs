@@ -21,11 +21,11 @@
 //! ([`LossScale`], PyTorch's `GradScaler` rule). bf16 has f32's exponent range and runs with a
 //! scale of 1.
 //!
-//! Per backend (Burn 0.22.1): burn-flex computes both types on the CPU (converting to f32 inside
-//! its kernels, so it saves memory, not time); LibTorch has both on CUDA and both on the CPU;
-//! CubeCL CUDA has f16 on every GPU it runs and bf16 from compute capability 8.0 (Ampere); wgpu
-//! has f16 where the adapter offers `shader-f16` and no bf16. A device without the type is
-//! refused before the first step ([`check`]).
+//! Which device computes in which type is the backend's answer to `supports_dtype` (Burn
+//! 0.22.1), which [`check`] asks before the first step: burn-flex and LibTorch report both types
+//! on every device (burn-flex's convs run bf16 through f32 and f16 through a half-precision
+//! gemm, so on a CPU without half arithmetic they save memory, not time); the CubeCL backends report what the GPU at hand computes. README "Training
+//! devices" has the measurements.
 
 use crate::model::network::{Mode, Output, S3mNet};
 use burn::module::{Module, ModuleMapper, Param};
