@@ -353,7 +353,14 @@ fn mixed_precision_follows_f32() {
             ..cfg.clone()
         };
         let batches = std::iter::once(Ok(vec![sample.clone()]));
-        let p = passes(&model, &[train_device.clone()], batches, &cfg, scale).unwrap();
+        let p = passes(
+            &model,
+            std::slice::from_ref(&train_device),
+            batches,
+            &cfg,
+            scale,
+        )
+        .unwrap();
         let norm = clip_global_norm(&model, &mut p.grads.unwrap(), f64::INFINITY, scale);
         (p.losses[0], norm)
     };
