@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # The core's whole test suite on aarch64 Linux under qemu-user (issue 21): the NEON kernels
-# against their portable twins, and everything else as on the host; three times: the ARMv8.0
-# build on a Cortex-A53 (the smlal int8 kernel) and on QEMU's `max` CPU (the sdot kernel,
-# chosen at run time from the ID register), and a build with dotprod enabled (what an ECU
-# image for a Cortex-A55/A76 compiles: sdot fixed at build time; target/aarch64-dotprod,
-# on `max`). Installs Debian's
+# against their portable twins, and everything else as on the host: the ARMv8.0 build on a
+# Cortex-A53 (the smlal int8 kernel), and a build with dotprod enabled (what an ECU image for a
+# Cortex-A55/A76 compiles: sdot fixed at build time; target/aarch64-dotprod, on QEMU's `max`
+# CPU). Between them, the ARMv8.0 build's kernel tests (`ops::`) on `max`, where it chooses the
+# sdot kernel at run time from the ID register (its networks' tests would repeat the dotprod
+# build's under emulation). Installs Debian's
 # qemu-user and the aarch64 cross toolchain, and the Rust target, when they are missing.
 # Under CI=true a machine that cannot install them fails; elsewhere it says so and skips.
 set -euo pipefail
@@ -24,9 +25,9 @@ fi
 export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_LINKER=aarch64-linux-gnu-gcc
 # The aarch64-only code (the NEON kernels) under the same lints as the host's.
 cargo clippy -p s3m-core --locked --target aarch64-unknown-linux-gnu --all-targets -- -D warnings
-for cpu in cortex-a53 max; do
-  CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_RUNNER="qemu-aarch64 -cpu $cpu -L /usr/aarch64-linux-gnu" \
-    cargo test -p s3m-core --locked --target aarch64-unknown-linux-gnu --lib
+for run in cortex-a53: max:ops::; do
+  CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_RUNNER="qemu-aarch64 -cpu ${run%%:*} -L /usr/aarch64-linux-gnu" \
+    cargo test -p s3m-core --locked --target aarch64-unknown-linux-gnu --lib -- ${run#*:}
 done
 export CARGO_TARGET_DIR=target/aarch64-dotprod RUSTFLAGS="-C target-feature=+dotprod"
 export CARGO_TARGET_AARCH64_UNKNOWN_LINUX_GNU_RUNNER="qemu-aarch64 -cpu max -L /usr/aarch64-linux-gnu"
