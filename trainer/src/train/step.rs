@@ -6,7 +6,8 @@
 //! samples: the step one device makes with the whole batch, up to float rounding, where no batch
 //! norm learns statistics (those that do see each device's shard, as PyTorch's DDP does without
 //! SyncBatchNorm). This is burn-train's multi-device strategy (optimiser on the main device);
-//! Burn's collective all-reduce (`burn::tensor::distributed`) runs on CubeCL devices only.
+//! Burn's collective all-reduce (`burn::tensor::distributed`) runs on CubeCL CUDA and
+//! burn-remote devices only (README, "Training devices").
 
 use super::batch::Batch;
 use super::evaluate::accumulate;
