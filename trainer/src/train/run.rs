@@ -308,10 +308,10 @@ pub fn train(
         false => Some(Imports::open(&mut cfg)?),
         true => None,
     };
+    precision::check(cfg.precision, device).map_err(TrainError::Config)?;
     if !resume {
         create_run(out, &cfg)?;
     }
-    precision::check(cfg.precision, device).map_err(TrainError::Config)?;
     device.seed(cfg.seed);
     let train_device = device.clone().autodiff();
     let devices: Vec<Device> = std::iter::once(train_device.clone())
