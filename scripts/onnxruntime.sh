@@ -11,6 +11,11 @@ pins=(onnx==1.24.0 onnxruntime==1.32.0 numpy==2.4.6)
 have() {
     "$venv/bin/python" -c "import onnx, onnxruntime, numpy, sys; sys.exit(onnx.__version__ != '1.24.0' or onnxruntime.__version__ != '1.32.0')" 2>/dev/null
 }
+# One install at a time: the ONNX tests call this in parallel, and two `venv` runs into one
+# folder fail ("File exists"). The others wait here, then find the venv made.
+mkdir -p "$(dirname "$venv")"
+exec 9>"$venv.lock"
+flock 9
 if ! have; then
     echo "onnxruntime.sh: installing ${pins[*]} from PyPI into $venv" >&2
     python3 -m venv "$venv"
