@@ -155,6 +155,9 @@ pub struct LossScale {
     pub scale: f64,
     /// Finite steps since the scale last changed.
     pub finite_steps: usize,
+    /// Whether the scale moves (f16); otherwise it stays 1.
+    #[serde(default)]
+    pub dynamic: bool,
 }
 
 impl LossScale {
@@ -164,18 +167,22 @@ impl LossScale {
 
     /// The start of a run in `precision` (a scale of 1 except for f16).
     pub fn new(precision: TrainPrecision) -> Self {
+        let dynamic = precision == TrainPrecision::F16;
         Self {
-            scale: match precision {
-                TrainPrecision::F16 => Self::INITIAL,
-                _ => 1.0,
-            },
+            scale: if dynamic { Self::INITIAL } else { 1.0 },
             finite_steps: 0,
+            dynamic,
         }
     }
 
-    /// Records a step's outcome; `false`: its gradients overflowed and it must be skipped.
-    pub fn update(&mut self, precision: TrainPrecision, finite: bool) -> bool {
-        if precision != TrainPrecision::F16 {
+    /// The scale, where it is dynamic (what the log and the checkpoint record).
+    pub fn recorded(self) -> Option<Self> {
+        self.dynamic.then_some(self)
+    }
+
+    /// Records a step's outcome; `false`: its gradients were not finite and it must be skipped.
+    pub fn update(&mut self, finite: bool) -> bool {
+        if !self.dynamic {
             return finite;
         }
         if !finite {
@@ -201,19 +208,16 @@ mod tests {
         let p = TrainPrecision::F16;
         let mut s = LossScale::new(p);
         assert_eq!(s.scale, 65536.0);
-        assert!(!s.update(p, false));
+        assert!(!s.update(false));
         assert_eq!(s.scale, 32768.0);
         for _ in 0..LossScale::GROWTH_INTERVAL - 1 {
-            assert!(s.update(p, true));
+            assert!(s.update(true));
         }
         assert_eq!(s.scale, 32768.0);
-        assert!(s.update(p, true));
+        assert!(s.update(true));
         assert_eq!((s.scale, s.finite_steps), (65536.0, 0));
         let mut b = LossScale::new(TrainPrecision::Bf16);
-        assert!(
-            !b.update(TrainPrecision::Bf16, false),
-            "non-finite is skipped"
-        );
+        assert!(!b.update(false), "non-finite is skipped");
         assert_eq!(b.scale, 1.0, "bf16 is never scaled");
     }
 

@@ -378,12 +378,12 @@ pub fn train(
                 lr,
                 epe: p.epe,
                 miou: p.miou,
-                loss_scale: (cfg.precision == TrainPrecision::F16).then_some(scale.scale),
+                loss_scale: scale.recorded().map(|s| s.scale),
                 skipped: false,
             };
             if let Some(mut grads) = p.grads {
                 entry.grad_norm = clip_global_norm(&model, &mut grads, cfg.optim.clip, scale.scale);
-                entry.skipped = !scale.update(cfg.precision, entry.grad_norm.is_finite());
+                entry.skipped = !scale.update(entry.grad_norm.is_finite());
                 if !entry.skipped {
                     model = optim.step(lr, model, grads);
                 }
@@ -428,7 +428,7 @@ pub fn train(
             if finished == cfg.steps
                 || (cfg.checkpoint_every > 0 && finished % cfg.checkpoint_every == 0)
             {
-                let loss_scale = (cfg.precision == TrainPrecision::F16).then_some(scale);
+                let loss_scale = scale.recorded();
                 checkpoint::save(
                     out,
                     &model,
