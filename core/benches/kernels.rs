@@ -12,6 +12,7 @@ use s3m_core::arena::{Arena, Map};
 use s3m_core::config::{CorrConfig, CorrImpl};
 use s3m_core::file::{DType, Tensor};
 use s3m_core::int8::ops::conv::{ConvParams, conv};
+use s3m_core::int8::ops::requant::Output;
 use s3m_core::ops::conv::conv2d;
 use s3m_core::ops::corr;
 use s3m_core::ops::norm::instance_norm;
@@ -103,7 +104,7 @@ fn int8_conv(c: &mut Criterion) {
     };
     let input = bytes(C * H * W, 3);
     let mut scratch = vec![0.0f32; 2 * C * H * W];
-    let rule = |v: i64| (v - 128).clamp(-128, 127) as i8;
+    let rule = Output::of::<i8>(-128, false);
     let mut g = c.benchmark_group("conv3x3 int8");
     g.throughput(Throughput::Elements(MACS));
     for (name, portable) in [
@@ -117,7 +118,7 @@ fn int8_conv(c: &mut Criterion) {
                 for (d, &s) in arena.get_mut(x).unwrap().iter_mut().zip(&input) {
                     *d = s as i8;
                 }
-                black_box(conv(&mut arena, &[x], &params, 1, rule, !portable).unwrap());
+                black_box(conv::<i8>(&mut arena, &[x], &params, 1, rule, !portable).unwrap());
             })
         });
     }

@@ -15,6 +15,7 @@ use crate::int8::ops::conv::{ConvParams, conv};
 use crate::int8::ops::corr::{self, Pyramid};
 use crate::int8::ops::eltwise::{self, AddParams, Point, gru_blend, q15_mul, sat_add16};
 use crate::int8::ops::pool::{max_pool_3x3s2, sum_pool_3x3s2};
+use crate::int8::ops::requant::Output;
 use crate::int8::ops::resize::{bilinear, bilinear_rows};
 use crate::int8::ops::table::{self, ExpTable, Table};
 use crate::int8::ops::{Int, Requant, io, upsample, zero_point};
@@ -51,13 +52,6 @@ enum Kind {
     Int8,
     Q12,
     Q16,
-}
-
-/// The int8 output rule: `clamp(v + z_out, lo, 127)`, lo = z_out after a ReLU, else −128.
-fn int8(v: i64, z_out: i32, relu: bool) -> i8 {
-    let lo = if relu { z_out } else { -128 };
-    // max/min, not clamp: clamp panics for lo > 127 (the scheme's checks exclude it).
-    v.saturating_add(z_out.into()).max(lo.into()).min(127) as i8
 }
 
 /// Conv `name`'s integers over `cin` input channels, every value checked (also when
@@ -103,7 +97,7 @@ fn conv_of<T: Int>(
     inputs: &[Map<i8>],
     (cout, k, stride): (usize, usize, usize),
     (kind, tap): (Kind, bool),
-    out: impl Fn(i64, i32) -> T + Sync,
+    relu: bool,
 ) -> R<Map<T>> {
     let cin = inputs.iter().map(|m| m.c).sum();
     let (p, z_out) = conv_params(ctx, name, (cin, cout, k))?;
@@ -112,7 +106,8 @@ fn conv_of<T: Int>(
             name: name.join("zero"),
         });
     }
-    let y = conv(&mut ctx.arena, inputs, &p, stride, |v| out(v, z_out), true)?;
+    let out = Output::of::<T>(z_out, relu);
+    let y = conv(&mut ctx.arena, inputs, &p, stride, out, true)?;
     if tap {
         ctx.tap(name, y)?;
     }
@@ -186,14 +181,7 @@ impl Arith for Int8 {
     fn conv(ctx: &mut Ctx, name: &Name, inputs: &[F], c: Conv) -> R<F> {
         let relu = c.relu;
         let shape = (c.cout, c.k, c.stride);
-        conv_of(
-            ctx,
-            name,
-            inputs,
-            shape,
-            (Kind::Int8, c.tap),
-            move |v, z| int8(v, z, relu),
-        )
+        conv_of(ctx, name, inputs, shape, (Kind::Int8, c.tap), relu)
     }
 
     fn add(ctx: &mut Ctx, name: &Name, (x, y): (F, F), into_x: bool, relu: bool) -> R<F> {
@@ -214,9 +202,7 @@ impl Arith for Int8 {
     /// A Q3.12 conv (3×3, stride 1): `sat16(requant)`.
     fn state_conv(ctx: &mut Ctx, name: &Name, inputs: &[F], cout: usize) -> R<S> {
         let shape = (cout, 3, 1);
-        conv_of(ctx, name, inputs, shape, (Kind::Q12, true), |v, _| {
-            i16::sat(v)
-        })
+        conv_of(ctx, name, inputs, shape, (Kind::Q12, true), false)
     }
 
     /// Q3.12 → tanh table → Q0.15.
@@ -318,7 +304,7 @@ impl Arith for Int8 {
     /// A Q16.16 conv (3×3 to one channel): `sat32(requant)`.
     fn flow_delta(ctx: &mut Ctx, name: &Name, y: F) -> R<D> {
         let kind = (Kind::Q16, true);
-        conv_of(ctx, name, &[y], (1, 3, 1), kind, |v, _| i32::sat(v))
+        conv_of(ctx, name, &[y], (1, 3, 1), kind, false)
     }
 
     fn mask_logits(ctx: &mut Ctx, name: &Name, y: F, cout: usize) -> R<F> {
@@ -337,19 +323,5 @@ impl Arith for Int8 {
             name: name.join("zero"),
         })?;
         Ok((logits, zero))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A zero point above 127 (refused when a file loads) saturates instead of panicking
-    /// in `clamp`, which asserts lo ≤ hi.
-    #[test]
-    fn the_output_rule_never_panics() {
-        assert_eq!(int8(0, 200, true), 127);
-        assert_eq!(int8(-500, 3, false), -128);
-        assert_eq!(int8(-500, 3, true), 3);
     }
 }

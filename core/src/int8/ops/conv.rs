@@ -1,7 +1,7 @@
 //! The scheme's Conv (docs/int8-scheme.md, "Operators"): acc[o] = bias[o] + Σ x·w over the
 //! channel concatenation of the inputs, where the padding reads the fill `zero[0]`, in i32;
-//! then (m, t) per output channel and the caller's output rule (int8 with zero point and
-//! optional ReLU, Q3.12 or Q16.16).
+//! then (m, t) per output channel and the layer's output rule ([`Output`]: int8 with zero
+//! point and optional ReLU, Q3.12 or Q16.16), by [`super::requant`].
 //!
 //! Each input row is copied once per pass of output channels into the window of padded rows
 //! ([`crate::ops::window`]: the fill on both sides, as the definition reads it), so the kernel
@@ -16,6 +16,7 @@
 //! i32), NEON with `smlal`, or four rows at once with `sdot` where the CPU has dotprod.
 
 use super::Requant;
+use super::requant::{self, Output};
 use crate::Error;
 use crate::arena::{Arena, Map, split, take_front, total_of};
 use crate::exec::{MAX_WORKERS, for_each, groups_of, share};
@@ -146,7 +147,7 @@ pub fn rows_portable<const R: usize>(acc: &mut [i32], rows: &Rows, w: &[i32], g:
 }
 
 /// `p` over the concatenation of `inputs` (equal sizes, Σc = cin) with `stride`; each
-/// output value is `out(requant(acc, m[o], t[o]))`, by the SIMD kernel where `simd` allows
+/// output value is `out.apply(requant(acc, m[o], t[o]))`, by the SIMD kernels where `simd` allows
 /// and the CPU has it (x86 with AVX2, aarch64), else the portable one. The accumulator
 /// rows, the packed weights, the row table and the window of padded input rows live
 /// above the output.
@@ -155,7 +156,7 @@ pub fn conv<T: Int>(
     inputs: &[Map<i8>],
     p: &ConvParams,
     stride: usize,
-    out: impl Fn(i64) -> T + Sync,
+    out: Output,
     simd: bool,
 ) -> Result<Map<T>, Error> {
     match rows_per_word() {
@@ -170,7 +171,7 @@ fn conv_in<T: Int, const R: usize>(
     inputs: &[Map<i8>],
     p: &ConvParams,
     stride: usize,
-    out: impl Fn(i64) -> T + Sync,
+    out: Output,
     simd: bool,
 ) -> Result<Map<T>, Error> {
     let first = inputs.first().ok_or(Error::LAYOUT)?;
@@ -284,12 +285,14 @@ fn conv_in<T: Int, const R: usize>(
                     if !(simd && super::simd::rows::<R>(part.acc, &rows, words, &g)) {
                         rows_portable::<R>(part.acc, &rows, words, &g);
                     }
-                    for (j, a) in part.acc.chunks_exact(rw.max(1)).take(n).enumerate() {
-                        let q = p.requant(o0 + j)?;
+                    for (j, a) in part.acc.chunks_exact_mut(rw.max(1)).take(n).enumerate() {
+                        let a = a.get_mut(..wo).ok_or(Error::LAYOUT)?;
+                        requant::row(a, p.requant(o0 + j)?, out, simd);
                         let at = (b0 - first + j) * plane + oy * wo;
                         let row = part.dst.get_mut(at..at + wo).ok_or(Error::LAYOUT)?;
-                        for (d, &a) in row.iter_mut().zip(a) {
-                            *d = out(q.apply(a));
+                        // In the type's range already: the clamp only tells the compiler.
+                        for (d, &a) in row.iter_mut().zip(&*a) {
+                            *d = T::sat(a.into());
                         }
                     }
                 }
@@ -491,21 +494,21 @@ mod tests {
                 fill,
             };
             let mark = arena.mark();
-            let rule = |v: i64| v.saturating_add(z_out.into()).clamp(lo.into(), 127) as i8;
+            let rule = Output::of::<i8>(z_out, relu);
             // Both weight layouts, whichever this CPU's kernels take.
-            let portable = conv_in::<_, 2>(&mut arena, &maps, &params, s, rule, false).unwrap();
+            let portable = conv_in::<i8, 2>(&mut arena, &maps, &params, s, rule, false).unwrap();
             let portable = arena.get(portable).unwrap().to_vec();
             arena.release(mark);
-            let quads = conv_in::<_, 4>(&mut arena, &maps, &params, s, rule, false).unwrap();
+            let quads = conv_in::<i8, 4>(&mut arena, &maps, &params, s, rule, false).unwrap();
             assert_eq!(arena.get(quads).unwrap(), &portable[..], "four rows a word");
             arena.release(mark);
-            let out = conv(&mut arena, &maps, &params, s, rule, true).unwrap();
+            let out = conv::<i8>(&mut arena, &maps, &params, s, rule, true).unwrap();
             assert_eq!(arena.high_water(), {
                 let mut plan = Arena::planner(ALIGN);
                 for &pc in &parts {
                     plan.alloc::<i8>(pc, h, w).unwrap();
                 }
-                conv(&mut plan, &maps, &params, s, |_| 0i8, true).unwrap();
+                conv::<i8>(&mut plan, &maps, &params, s, rule, true).unwrap();
                 plan.high_water()
             });
             assert_eq!(out.off, mark);
@@ -552,8 +555,15 @@ mod tests {
         let mut buf = std::vec![0.0f32; 1 << 18];
         let mut arena = Arena::new(&mut buf, ALIGN);
         let m = arena.put::<i8>((cin, h, w), &x);
-        let rule = |v: i64| v.clamp(-128, 127) as i8;
-        let out = conv(&mut arena, &[m], &params, 1, rule, true).unwrap();
+        let out = conv::<i8>(
+            &mut arena,
+            &[m],
+            &params,
+            1,
+            Output::of::<i8>(0, false),
+            true,
+        );
+        let out = out.unwrap();
         let want = naive(&x, [cin, h, w], &wt, &bias, &mt, (cout, k, 1, 5), (0, -128));
         assert_eq!(arena.get(out).unwrap(), &want[..]);
     }
@@ -595,7 +605,7 @@ mod tests {
             k: 1,
             fill: 0,
         };
-        let e = conv(&mut arena, &[x], &p, 1, |v| v as i32, true);
+        let e = conv::<i32>(&mut arena, &[x], &p, 1, Output::of::<i32>(0, false), true);
         assert_eq!(
             e,
             Err(Error::QuantParam {
@@ -604,7 +614,7 @@ mod tests {
         );
         p.cin = 3;
         assert_eq!(
-            conv(&mut arena, &[x], &p, 1, |v| v as i32, true),
+            conv::<i32>(&mut arena, &[x], &p, 1, Output::of::<i32>(0, false), true),
             Err(Error::LAYOUT)
         );
     }

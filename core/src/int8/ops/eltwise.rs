@@ -54,12 +54,30 @@ impl AddParams {
     /// `clamp(requant(x' + y', m_o, t_o) + z_o, lo, 127)` with
     /// x' = requant((x − z_x) << 20, m_x, t_x), y' likewise.
     pub fn apply(&self, x: i8, y: i8, lo: i32) -> i8 {
-        let xs = self.x.apply((i32::from(x) - self.zx) << 20);
-        let ys = self.y.apply((i32::from(y) - self.zy) << 20);
+        self.join(
+            rescaled(self.x, self.zx, x),
+            rescaled(self.y, self.zy, y),
+            lo,
+        )
+    }
+
+    /// The output of the rescaled inputs x', y'.
+    fn join(&self, xs: i64, ys: i64, lo: i32) -> i8 {
         let o = self.o.apply_wide(xs.saturating_add(ys));
         // max/min, not clamp: clamp panics for lo > 127.
         o.saturating_add(self.zo.into()).max(lo.into()).min(127) as i8
     }
+}
+
+/// requant((v − z) << 20, q): an input of the Add in the sum's scale.
+fn rescaled(q: Requant, z: i32, v: i8) -> i64 {
+    q.apply((i32::from(v) - z) << 20)
+}
+
+/// [`rescaled`] of every int8 code, indexed by `v as u8` (the two requants per element cost
+/// more than the sum's).
+fn rescale_table(q: Requant, z: i32) -> [i64; 256] {
+    core::array::from_fn(|i| rescaled(q, z, i as u8 as i8))
 }
 
 /// x ⊕ y written over `x` (`into_x`) or `y`; with `relu` the output is clamped at z_o.
@@ -84,10 +102,14 @@ pub fn add(
     };
     let exec = arena.executor();
     let (d, s) = arena.pair(dst, other)?;
+    let (tx, ty) = (rescale_table(p.x, p.zx), rescale_table(p.y, p.zy));
+    let (td, ts) = if into_x { (&tx, &ty) } else { (&ty, &tx) };
     in_parts(exec, (d, s), (1, 1), &|_, d, s| {
         for (d, &s) in d.iter_mut().zip(s) {
-            let (xv, yv) = if into_x { (*d, s) } else { (s, *d) };
-            *d = p.apply(xv, yv, lo);
+            let at = |t: &[i64; 256], v: i8| t.get(usize::from(v as u8)).copied().unwrap_or(0);
+            let (dv, sv) = (at(td, *d), at(ts, s));
+            let (xs, ys) = if into_x { (dv, sv) } else { (sv, dv) };
+            *d = p.join(xs, ys, lo);
         }
         Ok(())
     })?;

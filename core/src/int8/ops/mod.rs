@@ -9,6 +9,7 @@ pub mod corr;
 pub mod eltwise;
 pub mod io;
 pub mod pool;
+pub mod requant;
 pub mod resize;
 pub mod simd;
 pub mod table;
@@ -88,15 +89,25 @@ impl Requant {
         }
     }
 
+    /// The pair (m, t).
+    pub const fn parts(self) -> (i64, u32) {
+        (self.m, self.t)
+    }
+
     /// `rshr(acc · m, t)` of an i32 accumulator (|acc · m| < 2^62: exact in i64).
     pub const fn apply(self, acc: i32) -> i64 {
         rshr(acc as i64 * self.m, self.t)
     }
 
     /// `rshr(v · m, t)` of a wide value (the lookup's interpolation, the add's sum): the
-    /// product in i128, the result saturated to i64 (every caller saturates further).
+    /// product in i128, the result saturated to i64 (every caller saturates further). A
+    /// product that fits i64 (every one a calibrated network makes) is shifted there: the
+    /// same value, without the i128 multiply.
     pub const fn apply_wide(self, v: i64) -> i64 {
-        sat64(rshr128(v as i128 * self.m as i128, self.t))
+        match v.checked_mul(self.m) {
+            Some(p) => rshr(p, self.t),
+            None => sat64(rshr128(v as i128 * self.m as i128, self.t)),
+        }
     }
 }
 
@@ -185,9 +196,13 @@ mod tests {
                 _ => rng.i64() as i32,
             };
             assert_eq!(q.apply(acc) as i128, rshr_def(acc as i128 * m as i128, t));
-            let v = rng.i64() >> rng.below(40);
-            let want = rshr_def(v as i128 * m as i128, t).clamp(i64::MIN as i128, i64::MAX as i128);
-            assert_eq!(q.apply_wide(v) as i128, want, "{v} {m} {t}");
+            // Products on both sides of i64's edge, where apply_wide leaves i64 for i128.
+            let edge = [i64::MAX / m as i64, i64::MIN / m as i64][rng.below(2) as usize];
+            for v in [rng.i64() >> rng.below(40), edge, edge + 1, edge - 1] {
+                let want =
+                    rshr_def(v as i128 * m as i128, t).clamp(i64::MIN as i128, i64::MAX as i128);
+                assert_eq!(q.apply_wide(v) as i128, want, "{v} {m} {t}");
+            }
             assert_eq!(q.apply_wide(acc as i64), q.apply(acc));
         }
     }
