@@ -528,87 +528,121 @@ fn loading_names_what_is_missing_unused_or_out_of_range() {
     ));
 }
 
+fn joint() -> String {
+    variant(r#""task":"stereoonly""#, r#""task":"joint""#)
+}
+
+// Every task and knob as a test of its own: the harness runs them side by side (under QEMU in
+// CI, one loop over them was most of the core suite's wall time).
 #[test]
-fn every_task_and_knob_runs_with_the_planned_scratch() {
-    let joint = variant(r#""task":"stereoonly""#, r#""task":"joint""#);
-    let configs = [
-        joint.clone(),
-        joint.replace(r#""fusion":"add""#, r#""fusion":"concat""#),
-        joint.replace(r#""task":"joint""#, r#""task":"segmentationonly""#),
-        variant(r#""gru_levels":2"#, r#""gru_levels":3"#),
-        variant(r#""slow_fast":false"#, r#""slow_fast":true"#),
-        variant(r#""gru_levels":2"#, r#""gru_levels":1"#)
-            .replace(r#""n_downsample":2"#, r#""n_downsample":3"#),
-        joint.replace(r#""block":"basic""#, r#""block":"bottleneck""#),
-    ];
-    for (i, config) in configs.iter().enumerate() {
-        let tensors = tensors_for(config, 10 + i as u64);
-        let file = build(config, &tensors, INTEGER_SCHEME);
-        let mut table = TensorTable::new();
-        let model = Int8Model::new(&file, &mut table).unwrap();
-        let (h, w) = (33, 64);
-        let r = run(&model, h, w);
+fn joint_runs_with_the_planned_scratch() {
+    runs_with_the_planned_scratch(&joint(), 10);
+}
+
+#[test]
+fn concat_fusion_runs_with_the_planned_scratch() {
+    let config = joint().replace(r#""fusion":"add""#, r#""fusion":"concat""#);
+    runs_with_the_planned_scratch(&config, 11);
+}
+
+#[test]
+fn segmentation_only_runs_with_the_planned_scratch() {
+    let config = joint().replace(r#""task":"joint""#, r#""task":"segmentationonly""#);
+    runs_with_the_planned_scratch(&config, 12);
+}
+
+#[test]
+fn three_gru_levels_run_with_the_planned_scratch() {
+    runs_with_the_planned_scratch(&variant(r#""gru_levels":2"#, r#""gru_levels":3"#), 13);
+}
+
+#[test]
+fn slow_fast_runs_with_the_planned_scratch() {
+    runs_with_the_planned_scratch(&variant(r#""slow_fast":false"#, r#""slow_fast":true"#), 14);
+}
+
+#[test]
+fn one_gru_level_at_one_eighth_runs_with_the_planned_scratch() {
+    let config = variant(r#""gru_levels":2"#, r#""gru_levels":1"#)
+        .replace(r#""n_downsample":2"#, r#""n_downsample":3"#);
+    runs_with_the_planned_scratch(&config, 15);
+}
+
+#[test]
+fn bottleneck_blocks_run_with_the_planned_scratch() {
+    let config = joint().replace(r#""block":"basic""#, r#""block":"bottleneck""#);
+    runs_with_the_planned_scratch(&config, 16);
+}
+
+/// `config` (tensors from `seed`) runs in exactly the scratch it plans, gives the same bits on
+/// any number of workers, taps every conv, and its outputs have the task's form.
+fn runs_with_the_planned_scratch(config: &str, seed: u64) {
+    let tensors = tensors_for(config, seed);
+    let file = build(config, &tensors, INTEGER_SCHEME);
+    let mut table = TensorTable::new();
+    let model = Int8Model::new(&file, &mut table).unwrap();
+    let (h, w) = (33, 64);
+    let r = run(&model, h, w);
+    assert_eq!(
+        r.stats.scratch_high_water,
+        model.scratch_bytes(h, w).unwrap(),
+        "{config}"
+    );
+    // Any number of workers: the same bits (each worker's rows in scratch of their own);
+    // at twice the size the resizes and element-wise work are split too.
+    for (workers, (h, w)) in [(2, (h, w)), (3, (h, w)), (2, (2 * h, 4 * w))] {
+        let r = match h {
+            33 => &r,
+            _ => &run(&model, h, w),
+        };
+        let t = run_on(&model, h, w, &Threads(workers));
+        let bits = |v: &[f32]| v.iter().map(|d| d.to_bits()).collect::<Vec<_>>();
         assert_eq!(
-            r.stats.scratch_high_water,
-            model.scratch_bytes(h, w).unwrap(),
-            "{config}"
+            bits(&t.disparity),
+            bits(&r.disparity),
+            "{workers} workers {config}"
         );
-        // Any number of workers: the same bits (each worker's rows in scratch of their own);
-        // at twice the size the resizes and element-wise work are split too.
-        for (workers, (h, w)) in [(2, (h, w)), (3, (h, w)), (2, (2 * h, 4 * w))] {
-            let r = match h {
-                33 => &r,
-                _ => &run(&model, h, w),
-            };
-            let t = run_on(&model, h, w, &Threads(workers));
-            let bits = |v: &[f32]| v.iter().map(|d| d.to_bits()).collect::<Vec<_>>();
-            assert_eq!(
-                bits(&t.disparity),
-                bits(&r.disparity),
-                "{workers} workers {config}"
-            );
-            assert_eq!(
-                bits(&t.logits),
-                bits(&r.logits),
-                "{workers} workers {config}"
-            );
-            assert_eq!(t.labels, r.labels, "{workers} workers {config}");
-            assert!(t.stats.scratch_high_water >= r.stats.scratch_high_water);
-            assert_eq!(t.stats.conv_macs, r.stats.conv_macs);
+        assert_eq!(
+            bits(&t.logits),
+            bits(&r.logits),
+            "{workers} workers {config}"
+        );
+        assert_eq!(t.labels, r.labels, "{workers} workers {config}");
+        assert!(t.stats.scratch_high_water >= r.stats.scratch_high_water);
+        assert_eq!(t.stats.conv_macs, r.stats.conv_macs);
+    }
+    let cfg = model.config();
+    let names: Vec<&str> = r.rec.taps.iter().map(|t| t.0.as_str()).collect();
+    for name in tensors.keys() {
+        if let Some(conv) = name.strip_suffix(".weight") {
+            assert!(names.contains(&conv), "{conv} not tapped ({config})");
         }
-        let cfg = model.config();
-        let names: Vec<&str> = r.rec.taps.iter().map(|t| t.0.as_str()).collect();
-        for name in tensors.keys() {
-            if let Some(conv) = name.strip_suffix(".weight") {
-                assert!(names.contains(&conv), "{conv} not tapped ({config})");
-            }
+    }
+    if cfg.task.has_semantics() {
+        assert_eq!(names.last(), Some(&"decoder.classifier"));
+        assert!(r.labels.iter().all(|&l| usize::from(l) < cfg.classes));
+        // The logits are integers (q − z), and the labels their first arg-max.
+        for p in 0..h * w {
+            let l: Vec<f32> = (0..cfg.classes).map(|c| r.logits[c * h * w + p]).collect();
+            assert!(l.iter().all(|v| v.fract() == 0.0 && v.abs() <= 255.0));
+            let best = l.iter().cloned().fold(f32::MIN, f32::max);
+            assert_eq!(
+                l.iter().position(|&v| v == best),
+                Some(usize::from(r.labels[p]))
+            );
         }
+    }
+    if cfg.task.has_stereo() {
+        assert!(r.disparity.iter().all(|d| d.is_finite()));
         if cfg.task.has_semantics() {
-            assert_eq!(names.last(), Some(&"decoder.classifier"));
-            assert!(r.labels.iter().all(|&l| usize::from(l) < cfg.classes));
-            // The logits are integers (q − z), and the labels their first arg-max.
-            for p in 0..h * w {
-                let l: Vec<f32> = (0..cfg.classes).map(|c| r.logits[c * h * w + p]).collect();
-                assert!(l.iter().all(|v| v.fract() == 0.0 && v.abs() <= 255.0));
-                let best = l.iter().cloned().fold(f32::MIN, f32::max);
-                assert_eq!(
-                    l.iter().position(|&v| v == best),
-                    Some(usize::from(r.labels[p]))
-                );
-            }
+            let d = names.iter().position(|&t| t == "ffa.disparity").unwrap();
+            assert!(names[..d].contains(&"stereo.upsample"));
         }
-        if cfg.task.has_stereo() {
-            assert!(r.disparity.iter().all(|d| d.is_finite()));
-            if cfg.task.has_semantics() {
-                let d = names.iter().position(|&t| t == "ffa.disparity").unwrap();
-                assert!(names[..d].contains(&"stereo.upsample"));
-            }
-        } else {
-            assert!(r.disparity.iter().all(|d| d.is_nan()));
-        }
-        if cfg.task == crate::config::Task::Joint && cfg.ffa.fusion == crate::config::Fusion::Add {
-            assert!(names.contains(&"ffa.add.4"));
-        }
+    } else {
+        assert!(r.disparity.iter().all(|d| d.is_nan()));
+    }
+    if cfg.task == crate::config::Task::Joint && cfg.ffa.fusion == crate::config::Fusion::Add {
+        assert!(names.contains(&"ffa.add.4"));
     }
 }
 
