@@ -50,7 +50,7 @@ pub fn bilinear_rows(
             (dst, src),
             (x.plane(), rows.clone(), w),
             sources,
-            |i, (y0, y1, wy), cols, out| {
+            |i, ((y0, y1, wy), _), cols, out| {
                 let row = |y: usize| i.get(y * x.w..(y + 1) * x.w).ok_or(Error::LAYOUT);
                 let (row0, row1) = (row(y0)?, row(y1)?);
                 for (o, &(x0, x1, wx)) in out.iter_mut().zip(cols) {
@@ -73,12 +73,14 @@ pub fn bilinear_rows(
 /// up to [`COLUMN_BLOCK`] output columns the columns' sources (`sources.0`, computed once for
 /// every plane and row: an f64 floor or two divisions cost more per output than the
 /// interpolation), then for every plane of `src` and output row `oy` of `rows`:
-/// `f(plane, sources.1(oy), the block's column sources, the block of dst's row)`.
+/// `f(plane, (sources.1(oy), fresh), the block's column sources, the block of dst's row)`,
+/// `fresh` on the first row of each block and plane (what `f` kept from the row before is
+/// of another plane or block).
 pub fn by_column_blocks<S: Copy + Default, T, U>(
     (dst, src): (&mut [T], &[U]),
     (plane, rows, w): (usize, core::ops::Range<usize>, usize),
     sources: (impl Fn(usize) -> S, impl Fn(usize) -> S),
-    f: impl Fn(&[U], S, &[S], &mut [T]) -> Result<(), Error>,
+    mut f: impl FnMut(&[U], (S, bool), &[S], &mut [T]) -> Result<(), Error>,
 ) -> Result<(), Error> {
     let out_plane = rows.len() * w;
     let mut table = [S::default(); COLUMN_BLOCK];
@@ -94,7 +96,7 @@ pub fn by_column_blocks<S: Copy + Default, T, U>(
             for (r, oy) in rows.clone().enumerate() {
                 let at = p * out_plane + r * w;
                 let out = dst.get_mut(at + first..at + last).ok_or(Error::LAYOUT)?;
-                f(i, sources.1(oy), cols, out)?;
+                f(i, (sources.1(oy), r == 0), cols, out)?;
             }
         }
         first = last;

@@ -1,13 +1,17 @@
 //! Bilinear resizing with aligned corners in integers (int8 decoder maps, i16 GRU states):
 //! per axis the source pair and a Q15 weight from [`axis`], the value
 //! `rshr(a·(2^15 − w) + b·w, 15)`, along x first, then along y. Same type and scale out.
+//!
+//! The values are int8 or i16, so every sum lies within ±2^30 and the arithmetic is i32's
+//! (vector lanes on every target). Each source row's x pass is computed once per block of
+//! columns and kept while the output rows that read it follow one another ([`XRows`]): an
+//! upsampling by 2 reads each twice.
 
-use super::rshr;
 use crate::Error;
 use crate::arena::{Arena, Map, view};
 use crate::exec::in_parts;
 use crate::int8::ops::Int;
-use crate::ops::resize::by_column_blocks;
+use crate::ops::resize::{COLUMN_BLOCK, by_column_blocks};
 
 /// Fraction bits of the interpolation weight.
 pub const F: u32 = 15;
@@ -30,20 +34,71 @@ pub const fn axis(d: usize, n_in: usize, n_out: usize) -> (usize, usize, i64) {
     (i0, i1, w as i64)
 }
 
-/// `rshr(a·(2^15 − w) + b·w, 15)`.
-fn lerp(a: i64, b: i64, w: i64) -> i64 {
-    rshr(a * ((1 << F) - w) + b * w, F)
+/// `rshr(a·(2^15 − w) + b·w, 15)` for a, b in i16's range and 0 ≤ w < 2^15: |sum| ≤ 2^30,
+/// so i32 holds it exactly (wrapping ops: no overflow check to pay for, none possible).
+fn lerp(a: i32, b: i32, w: i32) -> i32 {
+    let v = a.wrapping_mul((1 << F) - w).wrapping_add(b.wrapping_mul(w));
+    (v >> F) + ((v >> (F - 1)) & 1)
+}
+
+/// The x pass of the (at most) two source rows the current output row reads, for one block
+/// of columns: each slot holds the row whose index it is keyed with.
+struct XRows {
+    key: [Option<usize>; 2],
+    row: [[i32; COLUMN_BLOCK]; 2],
+}
+
+impl XRows {
+    const fn new() -> Self {
+        Self {
+            key: [None; 2],
+            row: [[0; COLUMN_BLOCK]; 2],
+        }
+    }
+
+    /// The slot of source row `y`, computed into the slot `keep` does not hold if absent.
+    fn slot<T: Int + Into<i16>>(
+        &mut self,
+        (plane, w_in): (&[T], usize),
+        y: usize,
+        keep: Option<usize>,
+        cols: &[(usize, usize, i64)],
+    ) -> Result<usize, Error> {
+        if let Some(s) = self.key.iter().position(|&k| k == Some(y)) {
+            return Ok(s);
+        }
+        let s = usize::from(keep.is_some() && self.key[0] == keep);
+        let src = plane.get(y * w_in..(y + 1) * w_in).ok_or(Error::LAYOUT)?;
+        let cell = |x: usize| {
+            src.get(x)
+                .map(|&v| i32::from(Into::<i16>::into(v)))
+                .ok_or(Error::LAYOUT)
+        };
+        let dst = self.row.get_mut(s).ok_or(Error::LAYOUT)?;
+        for (d, &(x0, x1, wx)) in dst.iter_mut().zip(cols) {
+            *d = lerp(cell(x0)?, cell(x1)?, wx as i32);
+        }
+        if let Some(k) = self.key.get_mut(s) {
+            *k = Some(y);
+        }
+        Ok(s)
+    }
 }
 
 /// `x` resized to h × w.
-pub fn bilinear<T: Int>(arena: &mut Arena, x: Map<T>, h: usize, w: usize) -> Result<Map<T>, Error> {
+pub fn bilinear<T: Int + Into<i16>>(
+    arena: &mut Arena,
+    x: Map<T>,
+    h: usize,
+    w: usize,
+) -> Result<Map<T>, Error> {
     bilinear_rows(arena, x, h, w, 0..h)
 }
 
 /// Rows `rows` of `x` resized to h × w, as a map of `rows.len()` rows. Each output value is
 /// the y-interpolation of two x-interpolated (and rounded) input rows, which is what the
 /// full x pass followed by the y pass gives.
-pub fn bilinear_rows<T: Int>(
+pub fn bilinear_rows<T: Int + Into<i16>>(
     arena: &mut Arena,
     x: Map<T>,
     h: usize,
@@ -61,21 +116,26 @@ pub fn bilinear_rows<T: Int>(
     let exec = arena.executor();
     let (lo, dst) = arena.io(out)?;
     let src = view(lo, x)?;
-    let cell = |p: &[T], y: usize, x0: usize| -> Result<i64, Error> {
-        p.get(y * x.w + x0).map(|&v| v.into()).ok_or(Error::LAYOUT)
-    };
     // Channels shared between the workers, each plane resized on its own.
     in_parts(exec, (dst, src), (n * w, x.plane()), &|_, dst, src| {
         let sources = (|ox| axis(ox, x.w, w), |oy| axis(oy, x.h, h));
+        let mut xrows = XRows::new();
         by_column_blocks(
             (dst, src),
             (x.plane(), rows.clone(), w),
             sources,
-            |i, (y0, y1, wy), cols, out| {
-                for (o, &(x0, x1, wx)) in out.iter_mut().zip(cols) {
-                    let top = lerp(cell(i, y0, x0)?, cell(i, y0, x1)?, wx);
-                    let bottom = lerp(cell(i, y1, x0)?, cell(i, y1, x1)?, wx);
-                    *o = T::sat(lerp(top, bottom, wy));
+            |i, ((y0, y1, wy), fresh), cols, out| {
+                if fresh {
+                    xrows.key = [None; 2];
+                }
+                let s0 = xrows.slot((i, x.w), y0, None, cols)?;
+                let s1 = xrows.slot((i, x.w), y1, Some(y0), cols)?;
+                let [top, bottom] = [s0, s1].map(|s| xrows.row.get(s));
+                let (Some(top), Some(bottom)) = (top, bottom) else {
+                    return Err(Error::LAYOUT);
+                };
+                for ((o, &t), &b) in out.iter_mut().zip(top).zip(bottom) {
+                    *o = T::sat(lerp(t, b, wy as i32).into());
                 }
                 Ok(())
             },
@@ -123,7 +183,7 @@ mod tests {
         out
     }
 
-    fn check<T: Int>(rng: &mut Rng, draw: impl Fn(&mut Rng) -> T) {
+    fn check<T: Int + Into<i16>>(rng: &mut Rng, draw: impl Fn(&mut Rng) -> T) {
         for _ in 0..150 {
             let (c, h, w) = rng.dims([1, 2], [1, 7], [1, 7]);
             // A quarter of the outputs wider than one or two column blocks.
