@@ -91,10 +91,13 @@ pub fn label_space(command: &str, format: Format) -> Result<&'static [Class], Cl
 }
 
 /// The metric accumulators of (a part of) a set; `None` where the modality is not scored.
+/// The confusion matrix (33 KiB) lives on the heap: rayon's fold inlines the per-frame work
+/// into every level of its split tree, and a copy or two of the matrix per level made those
+/// frames 229 KiB each, so `--jobs 2` overflowed a worker's 2 MiB stack now and then.
 #[derive(Clone)]
 pub struct Accumulators {
     pub stereo: Option<StereoAccumulator>,
-    pub seg: Option<ConfusionMatrix>,
+    pub seg: Option<Box<ConfusionMatrix>>,
     /// Each frame's own stereo metrics by frame index, where kept, and their disparity limit.
     frames: Option<(f32, Vec<(usize, StereoMetrics)>)>,
 }
@@ -109,7 +112,7 @@ impl Accumulators {
     ) -> Result<Self, CliError> {
         Ok(Accumulators {
             stereo: max_disparity.map(StereoAccumulator::new),
-            seg: classes.map(ConfusionMatrix::new).transpose()?,
+            seg: classes.map(ConfusionMatrix::new).transpose()?.map(Box::new),
             frames: max_disparity
                 .filter(|_| per_frame)
                 .map(|max| (max, Vec::new())),
@@ -145,7 +148,9 @@ impl Accumulators {
         pred: &[u8],
         gt: &Labels,
     ) -> Result<(), CliError> {
-        add_to(self.seg.as_mut(), what, |m| Ok(m.add_frame(&gt.ids, pred)?))
+        add_to(self.seg.as_deref_mut(), what, |m| {
+            Ok(m.add_frame(&gt.ids, pred)?)
+        })
     }
 
     /// Pools `other` (of the same modalities and label space) into these.
@@ -186,7 +191,10 @@ impl Accumulators {
         Scores {
             frames,
             stereo: stereo.filter(|m| m.pixels > 0),
-            segmentation: self.seg.filter(|m| m.total() > 0).map(|m| (m.metrics(), m)),
+            segmentation: self
+                .seg
+                .filter(|m| m.total() > 0)
+                .map(|m| (m.metrics(), *m)),
             classes,
             per_frame,
         }

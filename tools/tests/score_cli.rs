@@ -218,3 +218,42 @@ fn vkitti2_labels_scored_against_themselves() {
     assert_eq!(j["miou"], 100.0);
     assert!(j.get("epe").is_none(), "no disp_0/, no stereo scores");
 }
+
+/// `s3m eval --jobs 2` on worker stacks of 256 KiB (std's default is 2 MiB): rayon's fold
+/// inlines the per-frame work into each level of its split tree, and when the accumulators
+/// held the confusion matrix by value those frames were 229 KiB each, so a run of 40 frames
+/// aborted with a stack overflow now and then (a transfer-ablation evaluation did).
+#[test]
+fn evaluation_runs_on_small_worker_stacks() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = dir.path().join("set");
+    let (ok, _, err) = s3m(&[
+        "synth",
+        "--out",
+        set.to_str().unwrap(),
+        "--frames",
+        "12",
+        "--size",
+        "96x64",
+        "--seed",
+        "9",
+    ]);
+    assert!(ok, "synth failed: {err}");
+    let model =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/edge-synthetic-int8.safetensors");
+    let out = Command::new(env!("CARGO_BIN_EXE_s3m"))
+        .env("RUST_MIN_STACK", (256 * 1024).to_string())
+        .args(["eval", "--model", model.to_str().unwrap(), "--data"])
+        .arg(set.join("training"))
+        .args(["--jobs", "2"])
+        .output()
+        .expect("run s3m");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "eval failed: {}{}",
+        stdout,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.starts_with("12 frames"), "{stdout}");
+}
