@@ -7,6 +7,8 @@ pub mod act;
 pub mod conv;
 pub mod corr;
 pub mod io;
+#[cfg(target_arch = "aarch64")]
+pub mod neon;
 pub mod norm;
 pub mod pool;
 pub mod resize;

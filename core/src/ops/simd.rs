@@ -184,6 +184,7 @@ use neon as arch;
 #[cfg(target_arch = "aarch64")]
 mod neon {
     use crate::ops::conv::TILE;
+    use crate::ops::neon::{load_f32x4, store_f32x4};
     use core::arch::aarch64::*;
 
     /// The tiles' sums, as the AVX2 kernel computes them: 4 × 4 lanes of 16 columns per
@@ -219,10 +220,10 @@ mod neon {
                     // SAFETY: x + 16 ≤ rw, so p .. p + 16 lies in the row (see above).
                     let v = unsafe {
                         [
-                            vld1q_f32(p),
-                            vld1q_f32(p.wrapping_add(4)),
-                            vld1q_f32(p.wrapping_add(8)),
-                            vld1q_f32(p.wrapping_add(12)),
+                            load_f32x4(p),
+                            load_f32x4(p.wrapping_add(4)),
+                            load_f32x4(p.wrapping_add(8)),
+                            load_f32x4(p.wrapping_add(12)),
                         ]
                     };
                     for (s, &wj) in sum.iter_mut().zip(wv) {
@@ -237,7 +238,7 @@ mod neon {
                 let at = acc.wrapping_add(j.wrapping_mul(rw).wrapping_add(x));
                 for (q, &s) in s.iter().enumerate() {
                     // SAFETY: j·rw + x + 16 ≤ N·rw.
-                    unsafe { vst1q_f32(at.wrapping_add(4 * q), s) };
+                    unsafe { store_f32x4(at.wrapping_add(4 * q), s) };
                 }
             }
         }

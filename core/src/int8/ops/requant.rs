@@ -132,6 +132,7 @@ use neon as arch;
 #[cfg(target_arch = "aarch64")]
 mod neon {
     use super::Output;
+    use crate::ops::neon::{load_i32x4, store_i32x4};
     use core::arch::aarch64::*;
 
     pub const LANES: usize = 4;
@@ -156,11 +157,11 @@ mod neon {
         for i in (0..n).step_by(LANES) {
             let p = row.wrapping_add(i);
             // SAFETY: i + 4 ≤ n.
-            let a = unsafe { vld1q_s32(p) };
+            let a = unsafe { load_i32x4(p) };
             let low = rule(vmull_s32(vget_low_s32(a), m));
             let high = rule(vmull_s32(vget_high_s32(a), m));
             // SAFETY: as for the load.
-            unsafe { vst1q_s32(p, vcombine_s32(vmovn_s64(low), vmovn_s64(high))) };
+            unsafe { store_i32x4(p, vcombine_s32(vmovn_s64(low), vmovn_s64(high))) };
         }
     }
 }

@@ -178,6 +178,7 @@ use neon as arch;
 #[cfg(target_arch = "aarch64")]
 mod neon {
     use crate::int8::ops::conv::TILE;
+    use crate::ops::neon::{load_i8x8, load_i32x4, store_i32x4};
     use core::arch::aarch64::*;
 
     /// Row pairs (ARMv8.0: Cortex-A53/A72): see [`tiles`].
@@ -242,7 +243,7 @@ mod neon {
         offs: &[[u32; R]],
         w: &[[i32; N]],
         taps: &[usize],
-        step: impl Fn(&mut [[int32x4_t; 2]; N], [int8x8_t; R], &[i32; N]),
+        step: impl Fn(&mut [[int32x4_t; 2]; N], [int8x8_t; R], [int32x4_t; 2]),
     ) {
         for t in 0..tiles {
             let x = t * TILE;
@@ -250,7 +251,7 @@ mod neon {
             let mut sum = [[vdupq_n_s32(0); 2]; N];
             for (j, s) in sum.iter_mut().enumerate() {
                 // SAFETY: j·rw + x + 8 ≤ (N − 1)·rw + 8·tiles.
-                *s = unsafe { [vld1q_s32(at(j)), vld1q_s32(at(j).wrapping_add(4))] };
+                *s = unsafe { [load_i32x4(at(j)), load_i32x4(at(j).wrapping_add(4))] };
             }
             let mut wk = w.iter();
             for group in offs {
@@ -260,41 +261,79 @@ mod neon {
                         break;
                     };
                     // SAFETY: tap + x + 8 bytes past each row's offset lie in the row.
-                    let r = rows.map(|r| unsafe { vld1_s8(r.wrapping_add(tap)) });
-                    step(&mut sum, r, wv);
+                    let r = rows.map(|r| unsafe { load_i8x8(r.wrapping_add(tap)) });
+                    step(&mut sum, r, words(wv));
                 }
             }
             for (j, s) in sum.iter().enumerate() {
                 // SAFETY: as for the loads.
                 unsafe {
-                    vst1q_s32(at(j), s[0]);
-                    vst1q_s32(at(j).wrapping_add(4), s[1]);
+                    store_i32x4(at(j), s[0]);
+                    store_i32x4(at(j).wrapping_add(4), s[1]);
                 }
             }
         }
     }
 
-    /// A pair's bytes widened to i16 once (`sxtl`), then per channel four `smlal`/`smlal2` by
-    /// the pair's weights (16-bit products, exact; sums wrap as the portable kernel's do).
+    /// A tap's N weight words in two vectors, word j at lane j % 4 of vector j / 4: whole
+    /// groups of four by one load each, the rest a lane at a time, so nothing beyond the N
+    /// words is read; lanes past N are zero and never used.
     #[inline]
     #[target_feature(enable = "neon")]
-    fn pair<const N: usize>(sum: &mut [[int32x4_t; 2]; N], r: [int8x8_t; 2], wv: &[i32; N]) {
+    fn words<const N: usize>(wv: &[i32; N]) -> [int32x4_t; 2] {
+        let mut v = [vdupq_n_s32(0); 2];
+        for (g, v) in v.iter_mut().enumerate().take(N / 4) {
+            // SAFETY: words 4g .. 4g + 4 lie in `wv` (4g + 4 ≤ N).
+            *v = unsafe { load_i32x4(wv.as_ptr().wrapping_add(4 * g)) };
+        }
+        for (j, &word) in wv.iter().enumerate().skip(N / 4 * 4) {
+            let (g, lane) = (j / 4, j % 4);
+            if let Some(v) = v.get_mut(g) {
+                *v = match lane {
+                    0 => vsetq_lane_s32::<0>(word, *v),
+                    1 => vsetq_lane_s32::<1>(word, *v),
+                    2 => vsetq_lane_s32::<2>(word, *v),
+                    _ => vsetq_lane_s32::<3>(word, *v),
+                };
+            }
+        }
+        v
+    }
+
+    /// A pair's bytes widened to i16 once (`sxtl`), then per channel four `smlal`/`smlal2`
+    /// by the pair's two weights, taken as lanes of the weight vectors (16-bit products,
+    /// exact; sums wrap as the portable kernel's do).
+    #[inline]
+    #[target_feature(enable = "neon")]
+    fn pair<const N: usize>(sum: &mut [[int32x4_t; 2]; N], r: [int8x8_t; 2], w: [int32x4_t; 2]) {
         let (va, vb) = (vmovl_s8(r[0]), vmovl_s8(r[1]));
         let (la, lb) = (vget_low_s16(va), vget_low_s16(vb));
-        for (s, &word) in sum.iter_mut().zip(wv) {
-            let (wa, wb) = (word as i16, (word >> 16) as i16);
-            s[0] = vmlal_n_s16(s[0], la, wa);
-            s[1] = vmlal_high_n_s16(s[1], va, wa);
-            s[0] = vmlal_n_s16(s[0], lb, wb);
-            s[1] = vmlal_high_n_s16(s[1], vb, wb);
+        let w = w.map(|w| vreinterpretq_s16_s32(w));
+        macro_rules! channel {
+            ($s:expr, $w:expr, $a:literal, $b:literal) => {{
+                $s[0] = vmlal_laneq_s16::<$a>($s[0], la, $w);
+                $s[1] = vmlal_high_laneq_s16::<$a>($s[1], va, $w);
+                $s[0] = vmlal_laneq_s16::<$b>($s[0], lb, $w);
+                $s[1] = vmlal_high_laneq_s16::<$b>($s[1], vb, $w);
+            }};
+        }
+        for (j, s) in sum.iter_mut().enumerate() {
+            let w = if j < 4 { w[0] } else { w[1] };
+            // Word j's low half (row a) is lane 2·(j % 4), its high half (row b) the next.
+            match j % 4 {
+                0 => channel!(s, w, 0, 1),
+                1 => channel!(s, w, 2, 3),
+                2 => channel!(s, w, 4, 5),
+                _ => channel!(s, w, 6, 7),
+            }
         }
     }
 
     /// A quad's four rows interleaved once into (r0, r1, r2, r3) byte groups per column, then
-    /// per channel two `sdot`s by its four weights for 32 MACs.
+    /// per channel two `sdot`s by its four weights (a lane of the weight vectors) for 32 MACs.
     #[inline]
     #[target_feature(enable = "neon,dotprod")]
-    fn quad<const N: usize>(sum: &mut [[int32x4_t; 2]; N], r: [int8x8_t; 4], wv: &[i32; N]) {
+    fn quad<const N: usize>(sum: &mut [[int32x4_t; 2]; N], r: [int8x8_t; 4], w: [int32x4_t; 2]) {
         let (ab, cd) = (vzip_s8(r[0], r[1]), vzip_s8(r[2], r[3]));
         let quads = |x: int8x8_t, y: int8x8_t| {
             let z = vzip_s16(vreinterpret_s16_s8(x), vreinterpret_s16_s8(y));
@@ -302,25 +341,31 @@ mod neon {
         };
         // Columns 0–3, then 4–7.
         let (lo, hi) = (quads(ab.0, cd.0), quads(ab.1, cd.1));
-        for (s, &word) in sum.iter_mut().zip(wv) {
-            let word = vreinterpretq_s8_s32(vdupq_n_s32(word));
-            s[0] = dot(s[0], lo, word);
-            s[1] = dot(s[1], hi, word);
+        for (j, s) in sum.iter_mut().enumerate() {
+            let w = vreinterpretq_s8_s32(if j < 4 { w[0] } else { w[1] });
+            match j % 4 {
+                0 => [s[0], s[1]] = [dot::<0>(s[0], lo, w), dot::<0>(s[1], hi, w)],
+                1 => [s[0], s[1]] = [dot::<1>(s[0], lo, w), dot::<1>(s[1], hi, w)],
+                2 => [s[0], s[1]] = [dot::<2>(s[0], lo, w), dot::<2>(s[1], hi, w)],
+                _ => [s[0], s[1]] = [dot::<3>(s[0], lo, w), dot::<3>(s[1], hi, w)],
+            }
         }
     }
 
-    /// acc += the dot products of a's and b's 4-byte groups, lane by lane (`sdot`; its
-    /// intrinsic is not stable yet). Exact in i32, wrapping as the portable sums do.
+    /// acc += each 4-byte group of `a` dotted with word LANE of `b`, lane by lane (`sdot` by
+    /// element; its intrinsic is not stable yet). Exact in i32, wrapping as the portable sums
+    /// do.
     #[inline]
     #[target_feature(enable = "neon,dotprod")]
-    fn dot(mut acc: int32x4_t, a: int8x16_t, b: int8x16_t) -> int32x4_t {
+    fn dot<const LANE: usize>(mut acc: int32x4_t, a: int8x16_t, b: int8x16_t) -> int32x4_t {
         // SAFETY: this function has dotprod; registers only.
         unsafe {
             core::arch::asm!(
-                "sdot {acc:v}.4s, {a:v}.16b, {b:v}.16b",
+                "sdot {acc:v}.4s, {a:v}.16b, {b:v}.4b[{lane}]",
                 acc = inout(vreg) acc,
                 a = in(vreg) a,
                 b = in(vreg) b,
+                lane = const LANE,
                 options(pure, nomem, nostack),
             );
         }

@@ -1,0 +1,76 @@
+//! The NEON kernels' loads and stores, as `ld1`/`st1` of their element size. The intrinsics
+//! (`vld1q_f32`, `vst1q_s32`, …) are unaligned reads and writes to LLVM, which under
+//! +strict-align (the ECU's `aarch64-unknown-none`) become byte loads, shifts, ors and a trip
+//! through the stack: in the int8 and f32 conv kernels that cost more instructions than the
+//! multiply-adds. `ld1`/`st1` need only their element's alignment, which every pointer of
+//! that type has; on aarch64 Linux they are as fast as the plain loads.
+#![allow(unsafe_code)]
+
+use core::arch::aarch64::{float32x4_t, int8x8_t, int32x4_t};
+
+macro_rules! load {
+    ($(#[$doc:meta])* $name:ident, $elem:ty, $vector:ty, $arrangement:literal) => {
+        $(#[$doc])*
+        ///
+        /// # Safety
+        /// The vector's bytes at `p` are readable and `p` is aligned to its element.
+        #[inline]
+        #[target_feature(enable = "neon")]
+        pub unsafe fn $name(p: *const $elem) -> $vector {
+            let v: $vector;
+            // SAFETY: the caller's contract; reads the vector's bytes at p.
+            unsafe {
+                core::arch::asm!(
+                    concat!("ld1 {{{v:v}.", $arrangement, "}}, [{p}]"),
+                    v = out(vreg) v,
+                    p = in(reg) p,
+                    options(pure, readonly, nostack, preserves_flags),
+                );
+            }
+            v
+        }
+    };
+}
+
+macro_rules! store {
+    ($(#[$doc:meta])* $name:ident, $elem:ty, $vector:ty, $arrangement:literal) => {
+        $(#[$doc])*
+        ///
+        /// # Safety
+        /// The vector's bytes at `p` are writable and `p` is aligned to its element.
+        #[inline]
+        #[target_feature(enable = "neon")]
+        pub unsafe fn $name(p: *mut $elem, v: $vector) {
+            // SAFETY: the caller's contract; writes the vector's bytes at p.
+            unsafe {
+                core::arch::asm!(
+                    concat!("st1 {{{v:v}.", $arrangement, "}}, [{p}]"),
+                    v = in(vreg) v,
+                    p = in(reg) p,
+                    options(nostack, preserves_flags),
+                );
+            }
+        }
+    };
+}
+
+load!(
+    /// 8 bytes.
+    load_i8x8, i8, int8x8_t, "8b"
+);
+load!(
+    /// 4 i32.
+    load_i32x4, i32, int32x4_t, "4s"
+);
+load!(
+    /// 4 f32.
+    load_f32x4, f32, float32x4_t, "4s"
+);
+store!(
+    /// 4 i32.
+    store_i32x4, i32, int32x4_t, "4s"
+);
+store!(
+    /// 4 f32.
+    store_f32x4, f32, float32x4_t, "4s"
+);
