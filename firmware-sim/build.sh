@@ -8,7 +8,8 @@
 # error or a panic path left.
 # S3M_ECU_NO_QEMU=1 skips the QEMU install (the image still builds). S3M_ECU_CPU (default
 # cortex-a53, ARMv8.0) picks the core the image is for: cortex-a55 or cortex-a76 build it with
-# dotprod (the int8 conv's sdot kernel), in target/ecu-dotprod.
+# dotprod (the int8 conv's sdot kernel), in target/ecu-dotprod. S3M_ECU_PROFILE=1 builds it
+# with the per-layer instruction log (src/profile.rs), in a target folder of its own.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 [ $# -eq 3 ] || { echo "usage: $0 MODEL WIDTH HEIGHT" >&2; exit 2; }
@@ -39,8 +40,13 @@ case ${S3M_ECU_CPU:-cortex-a53} in
     export RUSTFLAGS="${RUSTFLAGS:-} -C target-feature=+dotprod" CARGO_TARGET_DIR=target/ecu-dotprod ;;
   *) echo "build.sh: S3M_ECU_CPU=$S3M_ECU_CPU: not one of cortex-a53, cortex-a72, cortex-a55, cortex-a76" >&2; exit 2 ;;
 esac
+features=image
+if [ "${S3M_ECU_PROFILE:-0}" = 1 ]; then
+  features=image,profile
+  export CARGO_TARGET_DIR=${CARGO_TARGET_DIR:-target/ecu}-profile
+fi
 S3M_ECU_MODEL="$model" S3M_ECU_WIDTH="$width" S3M_ECU_HEIGHT="$height" \
-  cargo build -q --release --locked --target "$target" -p s3m-firmware-sim --bin s3m-ecu --features image >&2
+  cargo build -q --release --locked --target "$target" -p s3m-firmware-sim --bin s3m-ecu --features $features >&2
 elf="${CARGO_TARGET_DIR:-target}/$target/release/s3m-ecu"
 if ! command -v llvm-objdump >/dev/null && ! find "$(rustc --print sysroot)" -name llvm-objdump | grep -q .; then
   echo "build.sh: installing llvm-objdump for the panic-path check (rustup component add llvm-tools)" >&2

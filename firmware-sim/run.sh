@@ -10,6 +10,8 @@
 #    can), runs it under qemu-system-aarch64 (virt, cortex-a53 or $S3M_ECU_CPU, semihosting, -icount shift=0:
 #    the cycle count is the instruction count), and compares the same way; then a copy of the
 #    image with one bit of its linked weights flipped must refuse to boot.
+# S3M_ECU_PROFILE=1: the image logs every layer's instruction count (src/profile.rs), and this
+# prints each stage's share and the 25 costliest layers (summed over the GRU iterations).
 # The model defaults to a random tiny int8 one. int8 results must be identical; f32 ones
 # within decision 18's tolerances of the host's. Exit 0 when everything that ran passed; a
 # failed image build fails, and so (under CI=true) does an image that cannot be built or run.
@@ -56,6 +58,16 @@ for left in "$work"/frames/*_left.png; do
   "$s3m" infer --model "$model" --left "$left" --right "${left%_left.png}_right.png" --out "$work/infer/$id" >/dev/null
 done
 
+profile_summary() { # profile_summary LOG: the profile lines (`profile STAGE LAYER COUNT`) summed
+  awk '$2 == "profile" { s[$3] += $5; l[$3 " " $4] += $5; t += $5 }
+    END {
+      printf "  profile: %.3f G instructions in the forward pass\n", t / 1e9
+      for (k in s) printf "  stage %-12s %8.3f G %5.1f %%\n", k, s[k] / 1e9, 100 * s[k] / t | "sort -k3 -rn"
+      close("sort -k3 -rn")
+      for (k in l) { split(k, p, " "); printf "  layer %-12s %-40s %8.3f G %5.1f %%\n", p[1], p[2], l[k] / 1e9, 100 * l[k] / t | "sort -k4 -rn | head -25" }
+    }' "$1"
+}
+
 verdict=0
 compare() { # compare NAME DIR: every frame's files against s3m infer's
   local name=$1 dir=$2 all=1
@@ -100,7 +112,9 @@ if [ "$decision" = run ]; then
   end=$(date +%s.%N)
   mv "$work/frames/defmt.bin" "$work/frames/results.bin" "$work/qemu/" 2>/dev/null || true
   echo "  QEMU exit status $status, wall time $(awk "BEGIN {printf \"%.1f\", $end - $start}") s"
-  "$ecu_log" "$elf" "$work/qemu/defmt.bin" | sed 's/^/  /'
+  "$ecu_log" "$elf" "$work/qemu/defmt.bin" >"$work/qemu/log.txt"
+  grep -v ' profile ' "$work/qemu/log.txt" | sed 's/^/  /'
+  [ "${S3M_ECU_PROFILE:-0}" != 1 ] || profile_summary "$work/qemu/log.txt"
   "$tool" render --results "$work/qemu/results.bin" --model "$model" --frames "$work/frames" --out "$work/qemu" >/dev/null
   if [ "$precision" = int8 ]; then
     compare qemu "$work/qemu" || verdict=1

@@ -16,6 +16,8 @@ mod fmt;
 pub mod frame;
 #[cfg(feature = "logger")]
 pub mod logger;
+#[cfg(feature = "profile")]
+mod profile;
 pub mod singleton;
 
 #[cfg(target_endian = "big")]
@@ -310,13 +312,19 @@ pub fn run<P: Platform>(
             logits: None,
         };
         let start = platform.counters();
+        #[cfg(feature = "profile")]
+        let mut observer = profile::Profile::new(&mut *platform);
+        #[cfg(not(feature = "profile"))]
+        let mut observer = ();
         let ran = model.infer(
             &image(left),
             &image(right),
             buffers.scratch,
             &mut outputs,
-            &mut (),
+            &mut observer,
         );
+        #[cfg(feature = "profile")]
+        observer.finish();
         let took = platform.counters().since(&start);
         if s.ok + s.failed == 0 {
             platform.first_inference_done();
