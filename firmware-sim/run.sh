@@ -12,6 +12,8 @@
 #    image with one bit of its linked weights flipped must refuse to boot.
 # S3M_ECU_PROFILE=1: the image logs every layer's instruction count (src/profile.rs), and this
 # prints each stage's share and the 25 costliest layers (summed over the GRU iterations).
+# S3M_ECU_PCPROF=1: QEMU runs with firmware-sim/pcprof's plugin (built with cc), and this
+# prints the 30 functions that ran the most instructions (kernels and their overheads).
 # The model defaults to a random tiny int8 one. int8 results must be identical; f32 ones
 # within decision 18's tolerances of the host's. Exit 0 when everything that ran passed; a
 # failed image build fails, and so (under CI=true) does an image that cannot be built or run.
@@ -104,8 +106,13 @@ esac
 if [ "$decision" = run ]; then
   size -A "$elf" | awk '$1 ~ /^\.(text|rodata|data|bss|stack)$/ {printf "  %-8s %10d B\n", $1, $2}'
   mem=${S3M_ECU_QEMU_MEM:-2G}
+  plugin=()
+  if [ "${S3M_ECU_PCPROF:-0}" = 1 ]; then
+    cc -shared -fPIC -O2 -o "$work/pcprof.so" firmware-sim/pcprof/pcprof.c
+    plugin=(-plugin "$work/pcprof.so,out=$work/qemu/pcprof.txt")
+  fi
   qemu() { qemu-system-aarch64 -machine virt -cpu "${S3M_ECU_CPU:-cortex-a53}" -m "$mem" -nographic -nic none \
-             -semihosting -icount shift=0 -kernel "$1"; }
+             -semihosting -icount shift=0 "${plugin[@]}" -kernel "$1"; }
   mkdir -p "$work/qemu"
   start=$(date +%s.%N)
   status=0; (cd "$work/frames" && qemu "$root/$elf") || status=$?
@@ -115,6 +122,7 @@ if [ "$decision" = run ]; then
   "$ecu_log" "$elf" "$work/qemu/defmt.bin" >"$work/qemu/log.txt"
   grep -v ' profile ' "$work/qemu/log.txt" | sed 's/^/  /'
   [ "${S3M_ECU_PROFILE:-0}" != 1 ] || profile_summary "$work/qemu/log.txt"
+  [ "${S3M_ECU_PCPROF:-0}" != 1 ] || python3 firmware-sim/pcprof/symbols.py "$elf" "$work/qemu/pcprof.txt" 30
   "$tool" render --results "$work/qemu/results.bin" --model "$model" --frames "$work/frames" --out "$work/qemu" >/dev/null
   if [ "$precision" = int8 ]; then
     compare qemu "$work/qemu" || verdict=1
@@ -128,7 +136,7 @@ if [ "$decision" = run ]; then
   echo "== fault: one bit of the linked weights flipped"
   "$tool" flip --elf "$elf" --model "$model" --out "$work/s3m-ecu-flipped" | sed 's/^/  /'
   mkdir -p "$work/flip"; status=0
-  (cd "$work/flip" && cp "$work/frames/frames.txt" . && qemu "$work/s3m-ecu-flipped") || status=$?
+  (cd "$work/flip" && cp "$work/frames/frames.txt" . && plugin=() && qemu "$work/s3m-ecu-flipped") || status=$?
   "$ecu_log" "$elf" "$work/flip/defmt.bin" | sed 's/^/  /'
   if [ $status = 2 ] && [ ! -s "$work/flip/results.bin" ]; then
     echo "  refused to boot (exit status 2): as it must"
