@@ -8,6 +8,48 @@
 
 use core::arch::aarch64::{float32x4_t, int8x8_t, int32x4_t};
 
+/// 8 bytes at `*p`, then `*p` moved on by `step` bytes (`ld1` post-indexed: no separate add
+/// for a kernel that walks a row).
+///
+/// # Safety
+/// The 8 bytes at `*p` are readable.
+#[inline]
+#[target_feature(enable = "neon")]
+pub unsafe fn load_i8x8_then(p: &mut *const i8, step: usize) -> int8x8_t {
+    let v: int8x8_t;
+    // SAFETY: the caller's contract; reads the 8 bytes at *p and moves the pointer.
+    unsafe {
+        core::arch::asm!(
+            "ld1 {{{v:v}.8b}}, [{p}], {step}",
+            v = out(vreg) v,
+            p = inout(reg) *p,
+            step = in(reg) step,
+            options(pure, readonly, nostack, preserves_flags),
+        );
+    }
+    v
+}
+
+/// 4 i32 at `*p`, then `*p` moved past them (`ld1` post-indexed).
+///
+/// # Safety
+/// The 4 i32 at `*p` are readable and `*p` is aligned to i32.
+#[inline]
+#[target_feature(enable = "neon")]
+pub unsafe fn load_i32x4_then(p: &mut *const i32) -> int32x4_t {
+    let v: int32x4_t;
+    // SAFETY: the caller's contract; reads the 16 bytes at *p and moves the pointer.
+    unsafe {
+        core::arch::asm!(
+            "ld1 {{{v:v}.4s}}, [{p}], #16",
+            v = out(vreg) v,
+            p = inout(reg) *p,
+            options(pure, readonly, nostack, preserves_flags),
+        );
+    }
+    v
+}
+
 macro_rules! load {
     ($(#[$doc:meta])* $name:ident, $elem:ty, $vector:ty, $arrangement:literal) => {
         $(#[$doc])*

@@ -331,22 +331,20 @@ fn pack<const R: usize>(
     o0: usize,
     n: usize,
 ) -> Result<(), Error> {
-    let (k, cin) = (p.k, p.cin);
-    let wlen = cin * k * k;
+    let k = p.k;
+    let wlen = p.cin * k * k;
     for j in 0..n {
         let at = (o0 + j) * wlen;
         let wrow = p.weight.get(at..at + wlen).ok_or(Error::LAYOUT)?;
-        // Row r's k taps are weights r·k … of the channel's [cin, k, k].
-        let taps = |r: usize| -> &[i8] {
-            match r < k * cin {
-                true => wrow.get(r * k..r * k + k).unwrap_or(&[]),
-                false => &[],
-            }
-        };
-        for (i, chunk) in wbuf.chunks_exact_mut((k * n).max(1)).enumerate() {
-            let rows: [&[i8]; R] = core::array::from_fn(|r| taps(R * i + r));
+        // Group i's rows are the weights R·i·k … of the channel's [cin, k, k], row by row;
+        // only the last group may be short (its missing rows weigh 0).
+        for (chunk, rows) in wbuf
+            .chunks_exact_mut((k * n).max(1))
+            .zip(wrow.chunks(R * k))
+        {
             for (kx, word) in chunk.iter_mut().skip(j).step_by(n.max(1)).enumerate() {
-                *word = weight_word(rows.map(|t| t.get(kx).copied().unwrap_or(0)));
+                let at = |r: usize| rows.get(r * k + kx).copied().unwrap_or(0);
+                *word = weight_word::<R>(core::array::from_fn(at));
             }
         }
     }

@@ -100,7 +100,9 @@ fn accepts<const R: usize>(
         && acc.len() >= n.saturating_sub(1).checked_mul(rw)? + tiles * TILE
         && rows.offs.len().is_multiple_of(R)
         && w.len() >= (rows.offs.len() / R.max(1)).checked_mul(k * n)?
-        && rows.offs.iter().all(|&o| {
+        // The furthest row (a max over the table vectorises; a check per row cost more than
+        // a tenth of some kernel calls).
+        && rows.offs.iter().max().is_none_or(|&o| {
             (o as usize)
                 .checked_add(len)
                 .is_some_and(|end| end <= rows.bytes.len())
@@ -178,7 +180,7 @@ use neon as arch;
 #[cfg(target_arch = "aarch64")]
 mod neon {
     use crate::int8::ops::conv::TILE;
-    use crate::ops::neon::{load_i8x8, load_i32x4, store_i32x4};
+    use crate::ops::neon::{load_i8x8, load_i8x8_then, load_i32x4, load_i32x4_then, store_i32x4};
     use core::arch::aarch64::*;
 
     /// Row pairs (ARMv8.0: Cortex-A53/A72): see [`tiles`].
@@ -228,6 +230,7 @@ mod neon {
 
     /// The tiles' sums on NEON: per tile of 8 columns each channel's two i32x4 accumulators
     /// stay in registers across every row group and tap; `step` adds one tap of one group.
+    /// One and three taps (the 1×1 and 3×3 convs, nearly all of a frame) are unrolled.
     ///
     /// # Safety
     /// `acc` holds `(N − 1)·rw + 8·tiles` i32; for every row offset o and tap t, bytes o + t
@@ -253,16 +256,32 @@ mod neon {
                 // SAFETY: j·rw + x + 8 ≤ (N − 1)·rw + 8·tiles.
                 *s = unsafe { [load_i32x4(at(j)), load_i32x4(at(j).wrapping_add(4))] };
             }
-            let mut wk = w.iter();
-            for group in offs {
+            for (group, ws) in offs.iter().zip(w.chunks_exact(taps.len().max(1))) {
                 let rows = group.map(|o| bytes.wrapping_add((o as usize).wrapping_add(x)));
-                for &tap in taps {
-                    let Some(wv) = wk.next() else {
-                        break;
-                    };
-                    // SAFETY: tap + x + 8 bytes past each row's offset lie in the row.
-                    let r = rows.map(|r| unsafe { load_i8x8(r.wrapping_add(tap)) });
-                    step(&mut sum, r, words(wv));
+                // Taps FIRST, then each one the step after the last: the rows and the group's
+                // words walked by post-indexed loads.
+                macro_rules! walk {
+                    ($first:expr $(, $to_next:expr)*) => {{
+                        let mut r = rows.map(|r| r.wrapping_add($first));
+                        let mut wp = ws.as_ptr().cast::<i32>();
+                        $(
+                            // SAFETY: each tap's 8 bytes past each row's offset lie in the
+                            // row; the group's N words a tap lie in `ws`.
+                            let v = r.each_mut().map(|p| unsafe { load_i8x8_then(p, $to_next) });
+                            step(&mut sum, v, unsafe { words::<N>(&mut wp) });
+                        )*
+                    }};
+                }
+                match (taps, ws) {
+                    (&[a, b, c], [_, _, _]) => walk!(a, b.wrapping_sub(a), c.wrapping_sub(b), 0),
+                    (&[a], [_]) => walk!(a, 0),
+                    _ => {
+                        for (&t, wv) in taps.iter().zip(ws) {
+                            // SAFETY: t + x + 8 bytes past each row's offset lie in the row.
+                            let v = rows.map(|r| unsafe { load_i8x8(r.wrapping_add(t)) });
+                            step(&mut sum, v, unsafe { words::<N>(&mut wv.as_ptr()) });
+                        }
+                    }
                 }
             }
             for (j, s) in sum.iter().enumerate() {
@@ -275,21 +294,26 @@ mod neon {
         }
     }
 
-    /// A tap's N weight words in two vectors, word j at lane j % 4 of vector j / 4: whole
-    /// groups of four by one load each, the rest a lane at a time, so nothing beyond the N
-    /// words is read; lanes past N are zero and never used.
+    /// A tap's N weight words at `*p` in two vectors, word j at lane j % 4 of vector j / 4
+    /// (whole groups of four by one load each, the rest a lane at a time, so nothing beyond
+    /// the N words is read; lanes past N are zero and never used), `*p` moved past them.
+    ///
+    /// # Safety
+    /// The N words at `*p` are readable.
     #[inline]
     #[target_feature(enable = "neon")]
-    fn words<const N: usize>(wv: &[i32; N]) -> [int32x4_t; 2] {
+    unsafe fn words<const N: usize>(p: &mut *const i32) -> [int32x4_t; 2] {
         let mut v = [vdupq_n_s32(0); 2];
-        for (g, v) in v.iter_mut().enumerate().take(N / 4) {
-            // SAFETY: words 4g .. 4g + 4 lie in `wv` (4g + 4 ≤ N).
-            *v = unsafe { load_i32x4(wv.as_ptr().wrapping_add(4 * g)) };
+        for v in v.iter_mut().take(N / 4) {
+            // SAFETY: 4 of the N words (the caller's contract).
+            *v = unsafe { load_i32x4_then(p) };
         }
-        for (j, &word) in wv.iter().enumerate().skip(N / 4 * 4) {
-            let (g, lane) = (j / 4, j % 4);
-            if let Some(v) = v.get_mut(g) {
-                *v = match lane {
+        for j in N / 4 * 4..N {
+            // SAFETY: word j of the N, taken one at a time.
+            let word = unsafe { p.read() };
+            *p = p.wrapping_add(1);
+            if let Some(v) = v.get_mut(j / 4) {
+                *v = match j % 4 {
                     0 => vsetq_lane_s32::<0>(word, *v),
                     1 => vsetq_lane_s32::<1>(word, *v),
                     2 => vsetq_lane_s32::<2>(word, *v),
