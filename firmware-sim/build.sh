@@ -34,6 +34,10 @@ if [ "${S3M_ECU_NO_QEMU:-0}" != 1 ] && ! command -v qemu-system-aarch64 >/dev/nu
   fi
 fi
 
+# The image's boot maps its memory as Normal (src/bin/ecu/main.rs), where unaligned accesses
+# are legal: without the target's conservative +strict-align, LLVM's vector code needs no
+# byte-wise splitting (5 % of an int8 frame's instructions).
+export RUSTFLAGS="${RUSTFLAGS:-} -C target-feature=-strict-align"
 case ${S3M_ECU_CPU:-cortex-a53} in
   cortex-a53|cortex-a72) ;;
   cortex-a55|cortex-a76)

@@ -1,9 +1,11 @@
 //! The NEON kernels' loads and stores, as `ld1`/`st1` of their element size. The intrinsics
 //! (`vld1q_f32`, `vst1q_s32`, …) are unaligned reads and writes to LLVM, which under
-//! +strict-align (the ECU's `aarch64-unknown-none`) become byte loads, shifts, ors and a trip
-//! through the stack: in the int8 and f32 conv kernels that cost more instructions than the
-//! multiply-adds. `ld1`/`st1` need only their element's alignment, which every pointer of
-//! that type has; on aarch64 Linux they are as fast as the plain loads.
+//! +strict-align (`aarch64-unknown-none` as Rust ships it: code that runs with the MMU off)
+//! become byte loads, shifts, ors and a trip through the stack: in the int8 and f32 conv
+//! kernels that cost more instructions than the multiply-adds. `ld1`/`st1` need only their
+//! element's alignment, which every pointer of that type has; on aarch64 Linux, and in s3m's
+//! ECU image (its memory mapped Normal, built without +strict-align), they are as fast as the
+//! plain loads.
 #![allow(unsafe_code)]
 
 use core::arch::aarch64::{float32x4_t, int8x8_t, int32x4_t};

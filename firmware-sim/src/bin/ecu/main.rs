@@ -3,7 +3,8 @@
 //! (16-byte aligned), every buffer static and sized at build time (build.rs), no heap, defmt
 //! logging to the host through semihosting.
 //!
-//! Boot: `_start` enables FP/SIMD, zeroes `.bss`, paints the stack and calls `ecu_main`, which
+//! Boot: `_start` enables FP/SIMD and the MMU with the caches (an identity map), zeroes `.bss`,
+//! paints the stack and calls `ecu_main`, which
 //! opens `defmt.bin`, runs the self-check of `s3m_firmware_sim::boot` on the linked weights
 //! and the frame loop over `frames.txt` (paths of frame files), appending results to
 //! `results.bin`; logs the stack high-water mark after `Model::new`, after the first inference
@@ -83,6 +84,27 @@ _start:
     mov     x0, #(3 << 20)
     msr     cpacr_el1, x0
     isb
+    // The MMU on, identity-mapped by 1 GiB blocks: the first GiB (flash, UART, GIC) as
+    // Device-nGnRnE and never executed, the second (all of the image: link.x) as Normal
+    // write-back memory, the rest unmapped. Normal memory takes unaligned accesses, which
+    // with the MMU off (everything Device) fault: so the image is built without
+    // +strict-align (build.sh), and a real core runs it with its caches on.
+    ldr     x0, ={mair}
+    msr     mair_el1, x0
+    ldr     x0, ={tcr}
+    msr     tcr_el1, x0
+    adrp    x0, ecu_translation_table
+    msr     ttbr0_el1, x0
+    isb
+    tlbi    vmalle1
+    dsb     nsh
+    isb
+    mrs     x0, sctlr_el1
+    ldr     x1, ={sctlr_on}
+    orr     x0, x0, x1
+    bic     x0, x0, #(1 << 1)
+    msr     sctlr_el1, x0
+    isb
     // Zero .bss.
     ldr     x0, =__bss_start
     ldr     x1, =__bss_end
@@ -102,9 +124,38 @@ _start:
     bl      ecu_main
 9:  wfe
     b       9b
+
+    .section .rodata.ecu_translation_table, "a"
+    .balign 4096
+ecu_translation_table:
+    .quad   {device_block}
+    .quad   0x40000000 | {normal_block}
+    .fill   510, 8, 0
     "#,
     paint = const STACK_PAINT,
+    mair = const MAIR,
+    tcr = const TCR,
+    sctlr_on = const SCTLR_ON,
+    device_block = const DEVICE_BLOCK,
+    normal_block = const NORMAL_BLOCK,
 );
+
+/// MAIR_EL1: attribute 0 Device-nGnRnE, attribute 1 Normal, inner and outer write-back,
+/// read- and write-allocate.
+const MAIR: u64 = 0xFF << 8;
+/// TCR_EL1: 39-bit addresses from TTBR0 (T0SZ 25: the walk starts at level 1, 1 GiB a
+/// block), 4 KiB granule, table walks cacheable and inner shareable, TTBR1 walks off
+/// (EPD1), 4 GiB of physical addresses (IPS 0).
+const TCR: u64 = 25 | (1 << 8) | (1 << 10) | (3 << 12) | (1 << 23);
+/// SCTLR_EL1's MMU (M), data cache (C) and instruction cache (I) enables; the alignment
+/// check (A) is cleared beside them.
+const SCTLR_ON: u64 = (1 << 0) | (1 << 2) | (1 << 12);
+/// A level-1 block descriptor's low bits: valid block (0b01), access flag (AF).
+const BLOCK: u64 = 0b01 | (1 << 10);
+/// Device-nGnRnE (attribute 0), never executable (PXN, UXN).
+const DEVICE_BLOCK: u64 = BLOCK | (1 << 53) | (1 << 54);
+/// Normal (attribute 1), inner shareable.
+const NORMAL_BLOCK: u64 = BLOCK | (1 << 2) | (3 << 8);
 
 /// The stack's size in link.x.
 const STACK_SIZE: usize = 0x40_0000;
