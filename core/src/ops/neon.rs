@@ -32,6 +32,27 @@ pub unsafe fn load_i8x8_then(p: &mut *const i8, step: usize) -> int8x8_t {
     v
 }
 
+/// 4 f32 at `*p`, then `*p` moved on by `step` elements (`ld1` post-indexed).
+///
+/// # Safety
+/// The 4 f32 at `*p` are readable and `*p` is aligned to f32.
+#[inline]
+#[target_feature(enable = "neon")]
+pub unsafe fn load_f32x4_then(p: &mut *const f32, step: usize) -> float32x4_t {
+    let v: float32x4_t;
+    // SAFETY: the caller's contract; reads the 16 bytes at *p and moves the pointer.
+    unsafe {
+        core::arch::asm!(
+            "ld1 {{{v:v}.4s}}, [{p}], {step}",
+            v = out(vreg) v,
+            p = inout(reg) *p,
+            step = in(reg) step.wrapping_mul(4),
+            options(readonly, nostack, preserves_flags),
+        );
+    }
+    v
+}
+
 /// 4 i32 at `*p`, then `*p` moved past them (`ld1` post-indexed).
 ///
 /// # Safety
@@ -105,10 +126,6 @@ load!(
 load!(
     /// 4 i32.
     load_i32x4, i32, int32x4_t, "4s"
-);
-load!(
-    /// 4 f32.
-    load_f32x4, f32, float32x4_t, "4s"
 );
 store!(
     /// 4 i32.

@@ -184,12 +184,13 @@ use neon as arch;
 #[cfg(target_arch = "aarch64")]
 mod neon {
     use crate::ops::conv::TILE;
-    use crate::ops::neon::{load_f32x4, store_f32x4};
+    use crate::ops::neon::{load_f32x4_then, store_f32x4};
     use core::arch::aarch64::*;
 
     /// The tiles' sums, as the AVX2 kernel computes them: 4 × 4 lanes of 16 columns per
-    /// channel (24 of the 32 vector registers for 6 channels), `fmla` by a weight
-    /// broadcast once per tap and channel.
+    /// channel (24 of the 32 vector registers for 6 channels), `fmla` by a weight taken as a
+    /// lane of the tap's weight vectors. One and three taps (the 1×1 and 3×3 convs) are
+    /// unrolled, each row and the weights walked by post-indexed `ld1`.
     ///
     /// # Safety
     /// `acc` holds N·rw f32 (rw a multiple of 16); for every row offset o and tap t,
@@ -209,27 +210,28 @@ mod neon {
             for (s, &b) in sum.iter_mut().zip(bias) {
                 *s = [vdupq_n_f32(b); 4];
             }
-            let mut wk = w.iter();
-            for &off in offs {
+            for (&off, ws) in offs.iter().zip(w.chunks_exact(taps.len().max(1))) {
                 let row = data.wrapping_add((off as usize).wrapping_add(x));
-                for &t in taps {
-                    let Some(wv) = wk.next() else {
-                        break;
-                    };
-                    let p = row.wrapping_add(t);
-                    // SAFETY: x + 16 ≤ rw, so p .. p + 16 lies in the row (see above).
-                    let v = unsafe {
-                        [
-                            load_f32x4(p),
-                            load_f32x4(p.wrapping_add(4)),
-                            load_f32x4(p.wrapping_add(8)),
-                            load_f32x4(p.wrapping_add(12)),
-                        ]
-                    };
-                    for (s, &wj) in sum.iter_mut().zip(wv) {
-                        let b = vdupq_n_f32(wj);
-                        for (s, &v) in s.iter_mut().zip(&v) {
-                            *s = vfmaq_f32(*s, v, b);
+                // Taps FIRST, then each one the step after the last (in elements).
+                macro_rules! walk {
+                    ($first:expr $(, $to_next:expr)*) => {{
+                        let mut p = row.wrapping_add($first);
+                        let mut wp = ws.as_ptr().cast::<f32>();
+                        $(
+                            // SAFETY: x + 16 ≤ rw, so each tap's 16 inputs lie in the row (see
+                            // above); the row's N weights a tap lie in `ws`.
+                            unsafe { fma(&mut sum, &mut p, $to_next, weights::<N>(&mut wp)) };
+                        )*
+                    }};
+                }
+                match (taps, ws) {
+                    (&[a, b, c], [_, _, _]) => walk!(a, b.wrapping_sub(a), c.wrapping_sub(b), 0),
+                    (&[a], [_]) => walk!(a, 0),
+                    _ => {
+                        for (&t, wv) in taps.iter().zip(ws) {
+                            let mut p = row.wrapping_add(t);
+                            // SAFETY: as in `walk`.
+                            unsafe { fma(&mut sum, &mut p, 0, weights::<N>(&mut wv.as_ptr())) };
                         }
                     }
                 }
@@ -242,6 +244,67 @@ mod neon {
                 }
             }
         }
+    }
+
+    /// One tap: channel j's sums += the 16 inputs at `*p` × weight j (lane j % 4 of vector
+    /// j / 4), a quarter of the inputs at a time (one input register live: the 24
+    /// accumulators of 6 channels leave few), then `*p` moved on by `step` elements.
+    ///
+    /// # Safety
+    /// The 16 f32 at `*p` are readable.
+    #[inline]
+    #[target_feature(enable = "neon")]
+    unsafe fn fma<const N: usize>(
+        sum: &mut [[float32x4_t; 4]; N],
+        p: &mut *const f32,
+        step: usize,
+        w: [float32x4_t; 2],
+    ) {
+        for q in 0..4 {
+            let to_next = if q < 3 { 4 } else { step.wrapping_sub(12) };
+            // SAFETY: the caller's contract, 4 at a time.
+            let v = unsafe { load_f32x4_then(p, to_next) };
+            for (j, s) in sum.iter_mut().enumerate() {
+                let w = if j < 4 { w[0] } else { w[1] };
+                let Some(s) = s.get_mut(q) else { continue };
+                *s = match j % 4 {
+                    0 => vfmaq_laneq_f32::<0>(*s, v, w),
+                    1 => vfmaq_laneq_f32::<1>(*s, v, w),
+                    2 => vfmaq_laneq_f32::<2>(*s, v, w),
+                    _ => vfmaq_laneq_f32::<3>(*s, v, w),
+                };
+            }
+        }
+    }
+
+    /// A tap's N weights at `*p` in two vectors, weight j at lane j % 4 of vector j / 4
+    /// (whole groups of four by one load each, the rest a lane at a time, so nothing beyond
+    /// the N weights is read), `*p` moved past them.
+    ///
+    /// # Safety
+    /// The N weights at `*p` are readable.
+    #[inline]
+    #[target_feature(enable = "neon")]
+    unsafe fn weights<const N: usize>(p: &mut *const f32) -> [float32x4_t; 2] {
+        let mut v = [vdupq_n_f32(0.0); 2];
+        for v in v.iter_mut().take(N / 4) {
+            // SAFETY: 4 of the N weights (the caller's contract).
+            *v = unsafe { load_f32x4_then(p, 4) };
+        }
+        for j in N / 4 * 4..N {
+            // SAFETY: weight j of the N, taken one at a time.
+            let weight = unsafe { p.read() };
+            *p = p.wrapping_add(1);
+            if let Some(v) = v.get_mut(j / 4) {
+                *v = match j % 4 {
+                    0 => vsetq_lane_f32::<0>(weight, *v),
+                    1 => vsetq_lane_f32::<1>(weight, *v),
+                    2 => vsetq_lane_f32::<2>(weight, *v),
+                    _ => vsetq_lane_f32::<3>(weight, *v),
+                };
+            }
+        }
+        v
     }
 }
 
