@@ -8,7 +8,7 @@
 //! plain loads.
 #![allow(unsafe_code)]
 
-use core::arch::aarch64::{float32x4_t, int8x8_t, int32x4_t};
+use core::arch::aarch64::{float32x4_t, int8x8_t, int32x4_t, vdupq_n_f32, vsetq_lane_f32};
 
 /// 8 bytes at `*p`, then `*p` moved on by `step` bytes (`ld1` post-indexed: no separate add
 /// for a kernel that walks a row).
@@ -53,22 +53,33 @@ pub unsafe fn load_f32x4_then(p: &mut *const f32, step: usize) -> float32x4_t {
     v
 }
 
-/// 4 i32 at `*p`, then `*p` moved past them (`ld1` post-indexed).
+/// A tap's N weights at `*p` (N ≤ 8) in two vectors, weight j at lane j % 4 of vector j / 4
+/// (the kernels multiply by lanes): whole groups of four by one load each, the rest a lane at
+/// a time, so nothing beyond the N is read; `*p` moved past them. The int8 kernels' weight
+/// words go through it as bits (loads and lane moves only, no arithmetic).
 ///
 /// # Safety
-/// The 4 i32 at `*p` are readable and `*p` is aligned to i32.
+/// The N f32 at `*p` are readable and `*p` is aligned to f32.
 #[inline]
 #[target_feature(enable = "neon")]
-pub unsafe fn load_i32x4_then(p: &mut *const i32) -> int32x4_t {
-    let v: int32x4_t;
-    // SAFETY: the caller's contract; reads the 16 bytes at *p and moves the pointer.
-    unsafe {
-        core::arch::asm!(
-            "ld1 {{{v:v}.4s}}, [{p}], #16",
-            v = out(vreg) v,
-            p = inout(reg) *p,
-            options(pure, readonly, nostack, preserves_flags),
-        );
+pub unsafe fn lanes_then<const N: usize>(p: &mut *const f32) -> [float32x4_t; 2] {
+    let mut v = [vdupq_n_f32(0.0); 2];
+    for v in v.iter_mut().take(N / 4) {
+        // SAFETY: 4 of the N (the caller's contract).
+        *v = unsafe { load_f32x4_then(p, 4) };
+    }
+    for j in N / 4 * 4..N {
+        // SAFETY: the j-th of the N, taken one at a time.
+        let weight = unsafe { p.read() };
+        *p = p.wrapping_add(1);
+        if let Some(v) = v.get_mut(j / 4) {
+            *v = match j % 4 {
+                0 => vsetq_lane_f32::<0>(weight, *v),
+                1 => vsetq_lane_f32::<1>(weight, *v),
+                2 => vsetq_lane_f32::<2>(weight, *v),
+                _ => vsetq_lane_f32::<3>(weight, *v),
+            };
+        }
     }
     v
 }

@@ -184,7 +184,7 @@ use neon as arch;
 #[cfg(target_arch = "aarch64")]
 mod neon {
     use crate::ops::conv::TILE;
-    use crate::ops::neon::{load_f32x4_then, store_f32x4};
+    use crate::ops::neon::{lanes_then, load_f32x4_then, store_f32x4};
     use core::arch::aarch64::*;
 
     /// The tiles' sums, as the AVX2 kernel computes them: 4 × 4 lanes of 16 columns per
@@ -220,7 +220,7 @@ mod neon {
                         $(
                             // SAFETY: x + 16 ≤ rw, so each tap's 16 inputs lie in the row (see
                             // above); the row's N weights a tap lie in `ws`.
-                            unsafe { fma(&mut sum, &mut p, $to_next, weights::<N>(&mut wp)) };
+                            unsafe { fma(&mut sum, &mut p, $to_next, lanes_then::<N>(&mut wp)) };
                         )*
                     }};
                 }
@@ -231,7 +231,7 @@ mod neon {
                         for (&t, wv) in taps.iter().zip(ws) {
                             let mut p = row.wrapping_add(t);
                             // SAFETY: as in `walk`.
-                            unsafe { fma(&mut sum, &mut p, 0, weights::<N>(&mut wv.as_ptr())) };
+                            unsafe { fma(&mut sum, &mut p, 0, lanes_then::<N>(&mut wv.as_ptr())) };
                         }
                     }
                 }
@@ -275,36 +275,6 @@ mod neon {
                 };
             }
         }
-    }
-
-    /// A tap's N weights at `*p` in two vectors, weight j at lane j % 4 of vector j / 4
-    /// (whole groups of four by one load each, the rest a lane at a time, so nothing beyond
-    /// the N weights is read), `*p` moved past them.
-    ///
-    /// # Safety
-    /// The N weights at `*p` are readable.
-    #[inline]
-    #[target_feature(enable = "neon")]
-    unsafe fn weights<const N: usize>(p: &mut *const f32) -> [float32x4_t; 2] {
-        let mut v = [vdupq_n_f32(0.0); 2];
-        for v in v.iter_mut().take(N / 4) {
-            // SAFETY: 4 of the N weights (the caller's contract).
-            *v = unsafe { load_f32x4_then(p, 4) };
-        }
-        for j in N / 4 * 4..N {
-            // SAFETY: weight j of the N, taken one at a time.
-            let weight = unsafe { p.read() };
-            *p = p.wrapping_add(1);
-            if let Some(v) = v.get_mut(j / 4) {
-                *v = match j % 4 {
-                    0 => vsetq_lane_f32::<0>(weight, *v),
-                    1 => vsetq_lane_f32::<1>(weight, *v),
-                    2 => vsetq_lane_f32::<2>(weight, *v),
-                    _ => vsetq_lane_f32::<3>(weight, *v),
-                };
-            }
-        }
-        v
     }
 }
 

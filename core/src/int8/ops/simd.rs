@@ -180,7 +180,7 @@ use neon as arch;
 #[cfg(target_arch = "aarch64")]
 mod neon {
     use crate::int8::ops::conv::TILE;
-    use crate::ops::neon::{load_i8x8, load_i8x8_then, load_i32x4, load_i32x4_then, store_i32x4};
+    use crate::ops::neon::{lanes_then, load_i8x8, load_i8x8_then, load_i32x4, store_i32x4};
     use core::arch::aarch64::*;
 
     /// Row pairs (ARMv8.0: Cortex-A53/A72): see [`tiles`].
@@ -294,34 +294,18 @@ mod neon {
         }
     }
 
-    /// A tap's N weight words at `*p` in two vectors, word j at lane j % 4 of vector j / 4
-    /// (whole groups of four by one load each, the rest a lane at a time, so nothing beyond
-    /// the N words is read; lanes past N are zero and never used), `*p` moved past them.
+    /// A tap's N weight words at `*p` as lanes of two vectors ([`lanes_then`]).
     ///
     /// # Safety
     /// The N words at `*p` are readable.
     #[inline]
     #[target_feature(enable = "neon")]
     unsafe fn words<const N: usize>(p: &mut *const i32) -> [int32x4_t; 2] {
-        let mut v = [vdupq_n_s32(0); 2];
-        for v in v.iter_mut().take(N / 4) {
-            // SAFETY: 4 of the N words (the caller's contract).
-            *v = unsafe { load_i32x4_then(p) };
-        }
-        for j in N / 4 * 4..N {
-            // SAFETY: word j of the N, taken one at a time.
-            let word = unsafe { p.read() };
-            *p = p.wrapping_add(1);
-            if let Some(v) = v.get_mut(j / 4) {
-                *v = match j % 4 {
-                    0 => vsetq_lane_s32::<0>(word, *v),
-                    1 => vsetq_lane_s32::<1>(word, *v),
-                    2 => vsetq_lane_s32::<2>(word, *v),
-                    _ => vsetq_lane_s32::<3>(word, *v),
-                };
-            }
-        }
-        v
+        let mut f = p.cast::<f32>();
+        // SAFETY: the caller's contract (the words' bits read as f32).
+        let v = unsafe { lanes_then::<N>(&mut f) };
+        *p = f.cast();
+        v.map(|v| vreinterpretq_s32_f32(v))
     }
 
     /// A pair's bytes widened to i16 once (`sxtl`), then per channel four `smlal`/`smlal2`
