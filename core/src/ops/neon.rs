@@ -10,48 +10,42 @@
 
 use core::arch::aarch64::{float32x4_t, int8x8_t, int32x4_t, vdupq_n_f32, vsetq_lane_f32};
 
-/// 8 bytes at `*p`, then `*p` moved on by `step` bytes (`ld1` post-indexed: no separate add
-/// for a kernel that walks a row).
-///
-/// # Safety
-/// The 8 bytes at `*p` are readable.
-#[inline]
-#[target_feature(enable = "neon")]
-pub unsafe fn load_i8x8_then(p: &mut *const i8, step: usize) -> int8x8_t {
-    let v: int8x8_t;
-    // SAFETY: the caller's contract; reads the 8 bytes at *p and moves the pointer.
-    unsafe {
-        core::arch::asm!(
-            "ld1 {{{v:v}.8b}}, [{p}], {step}",
-            v = out(vreg) v,
-            p = inout(reg) *p,
-            step = in(reg) step,
-            options(pure, readonly, nostack, preserves_flags),
-        );
-    }
-    v
+macro_rules! load_then {
+    ($(#[$doc:meta])* $name:ident, $elem:ty, $vector:ty, $arrangement:literal) => {
+        $(#[$doc])*
+        /// Then `*p` moved on by `step` elements (`ld1` post-indexed: no separate add for a
+        /// kernel that walks a row).
+        ///
+        /// # Safety
+        /// The vector's bytes at `*p` are readable and `*p` is aligned to its element.
+        #[inline]
+        #[target_feature(enable = "neon")]
+        pub unsafe fn $name(p: &mut *const $elem, step: usize) -> $vector {
+            let v: $vector;
+            // SAFETY: the caller's contract; reads the vector's bytes at *p and moves the
+            // pointer.
+            unsafe {
+                core::arch::asm!(
+                    concat!("ld1 {{{v:v}.", $arrangement, "}}, [{p}], {step}"),
+                    v = out(vreg) v,
+                    p = inout(reg) *p,
+                    step = in(reg) step.wrapping_mul(size_of::<$elem>()),
+                    options(pure, readonly, nostack, preserves_flags),
+                );
+            }
+            v
+        }
+    };
 }
 
-/// 4 f32 at `*p`, then `*p` moved on by `step` elements (`ld1` post-indexed).
-///
-/// # Safety
-/// The 4 f32 at `*p` are readable and `*p` is aligned to f32.
-#[inline]
-#[target_feature(enable = "neon")]
-pub unsafe fn load_f32x4_then(p: &mut *const f32, step: usize) -> float32x4_t {
-    let v: float32x4_t;
-    // SAFETY: the caller's contract; reads the 16 bytes at *p and moves the pointer.
-    unsafe {
-        core::arch::asm!(
-            "ld1 {{{v:v}.4s}}, [{p}], {step}",
-            v = out(vreg) v,
-            p = inout(reg) *p,
-            step = in(reg) step.wrapping_mul(4),
-            options(readonly, nostack, preserves_flags),
-        );
-    }
-    v
-}
+load_then!(
+    /// 8 bytes at `*p`.
+    load_i8x8_then, i8, int8x8_t, "8b"
+);
+load_then!(
+    /// 4 f32 at `*p`.
+    load_f32x4_then, f32, float32x4_t, "4s"
+);
 
 /// A tap's N weights at `*p` (N ≤ 8) in two vectors, weight j at lane j % 4 of vector j / 4
 /// (the kernels multiply by lanes): whole groups of four by one load each, the rest a lane at
