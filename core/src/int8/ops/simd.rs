@@ -100,9 +100,9 @@ fn accepts<const R: usize>(
         && acc.len() >= n.saturating_sub(1).checked_mul(rw)? + tiles * TILE
         && rows.offs.len().is_multiple_of(R)
         && w.len() >= (rows.offs.len() / R.max(1)).checked_mul(k * n)?
-        // The furthest row (a max over the table vectorises; a check per row cost more than
-        // a tenth of some kernel calls).
-        && rows.offs.iter().max().is_none_or(|&o| {
+        // The furthest row (a max over the table's values vectorises, one over its elements
+        // tracks their addresses; a check per row cost more than a tenth of some calls).
+        && rows.offs.iter().copied().max().is_none_or(|o| {
             (o as usize)
                 .checked_add(len)
                 .is_some_and(|end| end <= rows.bytes.len())
