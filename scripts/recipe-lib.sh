@@ -10,7 +10,8 @@ synth() {
 }
 
 # train RUN STEPS DATA ARGS…: `edge` joint on the KITTI-layout set DATA/training for STEPS steps
-# into RUN, lr 2e-4, a checkpoint every 100 steps; a run that has one continues from it.
+# into RUN, lr LR (default 2e-4), a checkpoint every 100 steps; a run that has one continues
+# from it.
 train() {
   local run=$1 steps=$2 data=$3
   shift 3
@@ -18,7 +19,7 @@ train() {
     RAYON_NUM_THREADS=$THREADS $bin/s3m-train train "${DEVICE_ARGS[@]}" --resume "$run"
   else
     RAYON_NUM_THREADS=$THREADS $bin/s3m-train train "${DEVICE_ARGS[@]}" --preset edge --task joint \
-      --data "$data/training" --format kitti2015 --steps "$steps" --crop "$CROP" --lr 2e-4 \
+      --data "$data/training" --format kitti2015 --steps "$steps" --crop "$CROP" --lr "${LR:-2e-4}" \
       --out "$run" --checkpoint-every 100 "$@"
   fi
 }

@@ -18,6 +18,7 @@
 # where $OUT holds no stage-1 run of its own. RETRAIN_THINGS=1 trains stages 0 and 1 again.
 # Env: DEVICE (any s3m-train --device; default tch-cpu, the fastest trainer on a CPU:
 # scripts/trainer-device.sh), OUT (out/things-street), THINGS_STEPS (2000), STREET_STEPS (4000),
+# FINE_STEPS (stage 3's, 2500; 0 leaves it out),
 # CROP (192x448: on tch-cpu 1.41 s a step against 0.94 at 128x320, for 2.1 times the pixels and
 # the context that disparities to 240 px need), THREADS (2), CARGO_TARGET_DIR (target).
 set -euo pipefail
@@ -25,6 +26,7 @@ cd "$(dirname "$0")/.."
 OUT=${OUT:-out/things-street}
 THINGS_STEPS=${THINGS_STEPS:-2000}
 STREET_STEPS=${STREET_STEPS:-4000}
+FINE_STEPS=${FINE_STEPS:-2500}
 CROP=${CROP:-192x448}
 THREADS=${THREADS:-2}
 DEVICE=${DEVICE:-tch-cpu}
@@ -48,6 +50,13 @@ synth "$OUT/streets" --frames 1000 --seed 1 --size $SIZE --variation all --camer
 train "$OUT/street-run" "$STREET_STEPS" "$OUT/streets" --alpha 0.1 --init "$things_run" \
   --val-fraction 0.02 --val-every 1000 --val-frames 10
 run="$OUT/street-run"
+# Stage 3: the same streets again from stage 2's weights, a fresh schedule at half the rate: at
+# the end of stage 2 both the EPE and the mIoU were still falling and rising (docs/results.md §9).
+if [ "$FINE_STEPS" -gt 0 ]; then
+  LR=1e-4 train "$OUT/fine-run" "$FINE_STEPS" "$OUT/streets" --alpha 0.1 --init "$run" \
+    --val-fraction 0.02 --val-every 500 --val-frames 10
+  run="$OUT/fine-run"
+fi
 $bin/s3m-train export --checkpoint "$run" --precision f32 --out "$OUT/edge-f32.safetensors"
 $bin/s3m-train export --checkpoint "$run" --precision f16 --out "$OUT/edge-f16.safetensors"
 $bin/s3m-train export --checkpoint "$run" --precision int8 --calib "$OUT/streets/training" \
