@@ -54,6 +54,7 @@ fn results_md_quotes_what_eval_prints_for_the_bundled_model() {
         limit: None,
         jobs: Some(2),
         per_frame: false,
+        error_maps: None,
     })
     .unwrap();
     // The README's pair is frame 6 of these scenes (samples/README.md).

@@ -33,6 +33,7 @@ fn scaled_ground_truth_on_the_real_frame() {
         max_disparity: 192.0,
         json: true,
         per_frame: false,
+        error_maps: None,
     };
     let s = score(&args).unwrap();
     let m = s.stereo.unwrap();

@@ -5,11 +5,12 @@
 
 use s3m::eval::{EvalArgs, evaluate};
 use s3m::infer::{InferArgs, run};
-use s3m::score::{ScoreArgs, score};
+use s3m::score::{ScoreArgs, result_name, score};
 use s3m_data::Format;
 use s3m_tests::repo_root;
+use std::path::Path;
 
-fn eval(format: Format, data: &std::path::Path) -> s3m::score::Scores {
+fn eval(format: Format, data: &Path, error_maps: &Path) -> s3m::score::Scores {
     let (scores, _) = evaluate(&EvalArgs {
         model: repo_root().join("models/edge-synthetic-int8.safetensors"),
         data: data.to_path_buf(),
@@ -19,9 +20,32 @@ fn eval(format: Format, data: &std::path::Path) -> s3m::score::Scores {
         limit: None,
         jobs: Some(2),
         per_frame: true,
+        error_maps: Some(error_maps.to_path_buf()),
     })
     .unwrap();
     scores
+}
+
+/// A frame's error picture: its (coloured, warm) pixel counts, checked to be the ground
+/// truth's size; warm is KITTI's devkit colours from the D1 threshold up.
+fn error_pixels(path: &Path, size: (u32, u32)) -> (u64, u64) {
+    let img = image::open(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .to_rgb8();
+    assert_eq!(img.dimensions(), size, "{}", path.display());
+    let warm = [
+        [254, 224, 144],
+        [253, 174, 97],
+        [244, 109, 67],
+        [215, 48, 39],
+        [165, 0, 38],
+    ];
+    img.pixels().fold((0, 0), |(c, w), p| {
+        (
+            c + u64::from(p.0 != [0, 0, 0]),
+            w + u64::from(warm.contains(&p.0)),
+        )
+    })
 }
 
 #[test]
@@ -33,7 +57,8 @@ fn stereo_only_sets_are_scored_on_disparity_through_eval_and_score_alike() {
         (Format::Kitti2012, shared.join("kitti2012/training"), 1),
         (Format::FlyingThings3d, shared.join("flyingthings3d"), 2),
     ] {
-        let direct = eval(format, &root);
+        let maps = tempfile::tempdir().unwrap();
+        let direct = eval(format, &root, maps.path());
         assert_eq!(direct.frames, frames, "{format}");
         assert!(
             direct.segmentation.is_none(),
@@ -60,8 +85,22 @@ fn stereo_only_sets_are_scored_on_disparity_through_eval_and_score_alike() {
         );
         let (mean_epe, _) = direct.frame_mean().unwrap();
         assert!((mean_epe - epes.iter().sum::<f64>() / frames as f64).abs() < 1e-12);
-        for (name, m) in &direct.per_frame {
+        let set = s3m_data::open(format, &root).unwrap();
+        for (i, (name, m)) in direct.per_frame.iter().enumerate() {
             eprintln!("{format} {name}: EPE {:.3} px, D1 {:.2} %", m.epe, m.d1);
+            // The error picture colours exactly the scored pixels, its warm ones are D1's
+            // outliers (up to pixels on the threshold itself).
+            let gt = set.ground_truth(i).unwrap().disparity.unwrap();
+            let file = maps
+                .path()
+                .join(format!("{}.png", result_name(format, set.as_ref(), i)));
+            let (coloured, warm) = error_pixels(&file, (gt.width, gt.height));
+            assert_eq!(coloured, m.pixels, "{format} {name}");
+            let outliers = m.d1 / 100.0 * m.pixels as f64;
+            assert!(
+                (warm as f64 - outliers).abs() <= 2.0,
+                "{format} {name}: {warm} warm pixels, {outliers} outliers"
+            );
         }
         let out = tempfile::tempdir().unwrap();
         run(&InferArgs {
@@ -87,8 +126,21 @@ fn stereo_only_sets_are_scored_on_disparity_through_eval_and_score_alike() {
             max_disparity: 192.0,
             json: false,
             per_frame: true,
+            error_maps: Some(out.path().join("errors")),
         })
         .unwrap();
+        // Through the files, the same pictures of the same sizes.
+        for i in 0..frames {
+            let name = result_name(format, set.as_ref(), i);
+            let gt = set.ground_truth(i).unwrap().disparity.unwrap();
+            let files =
+                |d: &Path| error_pixels(&d.join(format!("{name}.png")), (gt.width, gt.height));
+            assert_eq!(
+                files(&out.path().join("errors")).0,
+                files(maps.path()).0,
+                "{format} {name}"
+            );
+        }
         // Frame for frame the same rows, to KITTI's 1/256 px.
         assert_eq!(scored.per_frame.len(), direct.per_frame.len(), "{format}");
         for ((a, x), (b, y)) in scored.per_frame.iter().zip(&direct.per_frame) {

@@ -12,11 +12,12 @@
 use crate::CliError;
 use crate::infer::{SetTiming, over_set, semantic_mapping};
 use crate::inspect;
-use crate::score::{Accumulators, Scores, label_space, print_scores};
+use crate::score::{Accumulators, Scores, error_map, label_space, print_scores, result_name};
 use clap::Args;
 use s3m_core::classes::Class;
 use s3m_core::exec::Serial;
 use s3m_core::metrics::MAX_DISPARITY;
+use s3m_data::output::output_folder;
 use s3m_data::weights::Header;
 use s3m_data::{self as data, Format};
 use std::path::{Path, PathBuf};
@@ -49,6 +50,9 @@ pub struct EvalArgs {
     /// weighs the same, however many ground-truth pixels it has).
     #[arg(long)]
     pub per_frame: bool,
+    /// Also draw each frame's disparity errors, DIR/<name>.png (`s3m score --error-maps`).
+    #[arg(long, value_name = "DIR")]
+    pub error_maps: Option<PathBuf>,
 }
 
 /// The class table of a semantic model's label space: its own names and colours (the set's
@@ -107,6 +111,9 @@ pub fn evaluate(args: &EvalArgs) -> Result<(Scores, SetTiming), CliError> {
         false => Vec::new(),
     };
     let set = data::open(args.format, &args.data)?;
+    if let Some(dir) = &args.error_maps {
+        output_folder(dir, &[&args.data])?;
+    }
     let frames = args.limit.map_or(set.len(), |n| n.min(set.len()));
     let empty = Accumulators::new(
         task.has_stereo().then_some(args.max_disparity),
@@ -123,6 +130,8 @@ pub fn evaluate(args: &EvalArgs) -> Result<(Scores, SetTiming), CliError> {
             let frame = || format!("{}: frame {}", set.root().display(), set.id(i));
             if let (Some(d), Some(gt)) = (&pred.disparity, &sample.gt.disparity) {
                 acc.add_disparity(&frame(), i, d, gt)?;
+                let name = result_name(args.format, set.as_ref(), i);
+                error_map(args.error_maps.as_deref(), &name, d, gt, args.max_disparity)?;
             }
             if let (Some(ids), Some(gt)) = (&pred.labels, &sample.gt.labels) {
                 acc.add_labels(&frame(), ids, gt)?;

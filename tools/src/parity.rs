@@ -275,6 +275,7 @@ fn metrics(args: &ParityArgs, model: &std::path::Path) -> Result<Scores, CliErro
         limit: args.limit,
         jobs: args.jobs,
         per_frame: false,
+        error_maps: None,
     };
     Ok(evaluate(&eval)?.0)
 }

@@ -15,6 +15,8 @@ use s3m_core::classes::{Class, cityscapes_train_id};
 use s3m_core::metrics::{
     ClassIou, ConfusionMatrix, MAX_DISPARITY, SegmentationMetrics, StereoAccumulator, StereoMetrics,
 };
+use s3m_data::output::{output_folder, save_png};
+use s3m_data::pictures::error_picture;
 use s3m_data::{self as data, Disparity, Format, Labels, StereoDataset};
 use std::fmt::Display;
 use std::path::{Path, PathBuf};
@@ -41,6 +43,11 @@ pub struct ScoreArgs {
     /// weighs the same, however many ground-truth pixels it has).
     #[arg(long)]
     pub per_frame: bool,
+    /// Also draw each frame's disparity errors, DIR/<name>.png, as KITTI's devkit does: blue
+    /// well inside D1's outlier threshold (3 px and 5 %), yellow to red from it up, black
+    /// without ground truth.
+    #[arg(long, value_name = "DIR")]
+    pub error_maps: Option<PathBuf>,
 }
 
 /// The pooled scores of a set; `None` where the modality was not scored.
@@ -75,6 +82,20 @@ pub fn result_name(format: Format, set: &dyn StereoDataset, i: usize) -> String 
         Format::Kitti2015 | Format::Kitti2012 => set.id(i).to_string(),
         _ => format!("{i:06}_10"),
     }
+}
+
+/// Frame `name`'s error picture into `dir` (`--error-maps`; nothing without it).
+pub fn error_map(
+    dir: Option<&Path>,
+    name: &str,
+    pred: &[f32],
+    gt: &Disparity,
+    max: f32,
+) -> Result<(), CliError> {
+    let Some(dir) = dir else { return Ok(()) };
+    let img = error_picture(gt.width, gt.height, pred, (&gt.values, &gt.valid), max);
+    save_png(&img, &dir.join(format!("{name}.png")))?;
+    Ok(())
 }
 
 /// The label space of a format's ground truth (empty for the stereo-only KITTI 2012,
@@ -244,6 +265,10 @@ pub fn score(args: &ScoreArgs) -> Result<Scores, CliError> {
     let set = data::open(args.format, &args.gt)?;
     let disp_dir = args.pred.join("disp_0");
     let sem_dir = args.pred.join("semantic");
+    // Beside the predictions (PRED/errors) is fine; among them, or in the ground truth, not.
+    if let Some(dir) = &args.error_maps {
+        output_folder(dir, &[&args.gt, &disp_dir, &sem_dir])?;
+    }
     // A stereo-only set has no labels to score semantic/ against.
     let (score_disp, score_sem) = (disp_dir.is_dir(), sem_dir.is_dir() && !classes.is_empty());
     if !score_disp && !score_sem {
@@ -296,6 +321,8 @@ fn score_frame(
             (gt_disp.width, gt_disp.height),
         )?;
         part.add_disparity(&path.display(), i, &pred.values, gt_disp)?;
+        let dir = args.error_maps.as_deref();
+        error_map(dir, &name, &pred.values, gt_disp, args.max_disparity)?;
     }
     if let (Some(_), Some(gt_labels)) = (&part.seg, &gt.labels) {
         let path = sem_dir.join(format!("{name}.png"));

@@ -1,4 +1,4 @@
-//! Pictures people look at: colour-mapped disparity, colour labels and overlays.
+//! Pictures people look at: colour-mapped disparity and its errors, colour labels and overlays.
 
 use image::{Rgb, RgbImage};
 use s3m_core::classes::{Class, IGNORE};
@@ -40,6 +40,55 @@ pub fn disparity_picture(
     })
 }
 
+/// Colours of the error picture by normalised error (upper bounds, the last open): KITTI's
+/// devkit log scale, blue within a sixteenth of the outlier threshold to dark red at 16 times it.
+const ERROR_COLOURS: [(f32, [u8; 3]); 10] = [
+    (0.0625, [49, 54, 149]),
+    (0.125, [69, 117, 180]),
+    (0.25, [116, 173, 209]),
+    (0.5, [171, 217, 233]),
+    (1.0, [224, 243, 248]),
+    (2.0, [254, 224, 144]),
+    (4.0, [253, 174, 97]),
+    (8.0, [244, 109, 67]),
+    (16.0, [215, 48, 39]),
+    (f32::INFINITY, [165, 0, 38]),
+];
+
+/// Where a predicted disparity is wrong, as KITTI's devkit draws it: each pixel with ground
+/// truth below `max` coloured by its error over the D1 outlier threshold,
+/// min(|d − gt| / 3 px, |d − gt| / (5 % of gt)), so that the warm colours (1 and above) start
+/// at D1's outlier threshold; pixels without ground truth, or at `max` and beyond, are black.
+pub fn error_picture(
+    width: u32,
+    height: u32,
+    pred: &[f32],
+    (gt, valid): (&[f32], &[bool]),
+    max: f32,
+) -> RgbImage {
+    RgbImage::from_fn(width, height, |x, y| {
+        let i = (y * width + x) as usize;
+        let (Some(&g), Some(true)) = (gt.get(i), valid.get(i).copied()) else {
+            return Rgb([0, 0, 0]);
+        };
+        if g >= max || g.is_nan() {
+            return Rgb([0, 0, 0]);
+        }
+        // A missing or non-finite prediction is the worst error.
+        let err = pred.get(i).map_or(f32::INFINITY, |&d| (d - g).abs());
+        let n = if err.is_nan() {
+            f32::INFINITY
+        } else {
+            (err / 3.0).min(err / (0.05 * g))
+        };
+        let (_, c) = ERROR_COLOURS
+            .iter()
+            .find(|(below, _)| n < *below)
+            .unwrap_or(&ERROR_COLOURS[ERROR_COLOURS.len() - 1]);
+        Rgb(*c)
+    })
+}
+
 /// Class ids drawn in their label space's colours; ignore and unknown ids are black.
 pub fn label_picture(width: u32, height: u32, ids: &[u8], classes: &[Class]) -> RgbImage {
     RgbImage::from_fn(width, height, |x, y| {
@@ -70,6 +119,29 @@ mod tests {
         assert_eq!(img.get_pixel(2, 0), img.get_pixel(1, 0)); // clamped
         let masked = disparity_picture(1, 1, &[50.0], Some(&[false]), 192.0);
         assert_eq!(masked.get_pixel(0, 0), &Rgb([0, 0, 0]));
+    }
+
+    /// 3 px at a near pixel and 5 % at a far one are both exactly the threshold (the first
+    /// warm colour); a tenth of it is blue; no ground truth, ground truth at the maximum and
+    /// NaN predictions are black, black and the darkest red.
+    #[test]
+    fn error_colours_follow_the_outlier_threshold() {
+        let gt = [30.0, 100.0, 100.0, 10.0, 50.0, 192.0, 40.0];
+        let valid = [true, true, true, true, false, true, true];
+        let pred = [33.0, 105.0, 100.5, 10.3, 0.0, 0.0, f32::NAN];
+        let img = error_picture(7, 1, &pred, (&gt, &valid), 192.0);
+        let px = |x| img.get_pixel(x, 0).0;
+        // 30 px: 3 / 3 = 1 (5 % is 1.5 px: 3 / 1.5 = 2; the minimum is 1).
+        assert_eq!(px(0), [254, 224, 144]);
+        // 100 px: min(5 / 3, 5 / 5) = 1.
+        assert_eq!(px(1), [254, 224, 144]);
+        // 0.5 px at 100: min(1/6, 1/10) = 0.1.
+        assert_eq!(px(2), [69, 117, 180]);
+        // 0.3 px at 10: min(0.1, 0.6) = 0.1.
+        assert_eq!(px(3), [69, 117, 180]);
+        assert_eq!(px(4), [0, 0, 0]);
+        assert_eq!(px(5), [0, 0, 0]);
+        assert_eq!(px(6), [165, 0, 38]);
     }
 
     #[test]
