@@ -4,7 +4,8 @@
 # FlyingThings3D TRAIN/A/0000/0006 and TRAIN/B/0749/0015), each at its own resolution, valid GT
 # below 192 px: each frame's EPE and D1, then the mean of the four (every frame weighs the same).
 # Everything comes from `s3m eval --per-frame --json` and `s3m score --per-frame --json`.
-# Usage: real-frames.sh MODEL OUT; writes OUT/*.json and OUT/real-frames.md (also printed).
+# Usage: real-frames.sh MODEL OUT; writes OUT/*.json, OUT/real-frames.md (also printed) and
+# each frame's error map (`--error-maps`) for both in OUT/errors-{model,sgbm}/FORMAT/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 model=${1:?usage: real-frames.sh MODEL OUT}
@@ -16,9 +17,11 @@ cargo build -q --release -p s3m
 mkdir -p "$out"
 for set in kitti2015:$shared/kitti2015/training kitti2012:$shared/kitti2012/training flyingthings3d:$shared/flyingthings3d; do
   format=${set%%:*} root=${set#*:}
-  $bin/s3m eval --model "$model" --data "$root" --format "$format" --per-frame --json >"$out/$format.model.json"
+  $bin/s3m eval --model "$model" --data "$root" --format "$format" --per-frame --json \
+    --error-maps "$out/errors-model/$format" >"$out/$format.model.json"
   python3 scripts/sgbm.py "$root" "$out/sgbm-$format" --format "$format" >/dev/null
-  $bin/s3m score --pred "$out/sgbm-$format" --gt "$root" --format "$format" --per-frame --json >"$out/$format.sgbm.json"
+  $bin/s3m score --pred "$out/sgbm-$format" --gt "$root" --format "$format" --per-frame --json \
+    --error-maps "$out/errors-sgbm/$format" >"$out/$format.sgbm.json"
 done
 python3 - "$out" "$model" <<'EOF' | tee "$out/real-frames.md"
 import json, pathlib, sys
