@@ -130,8 +130,10 @@ pub fn evaluate(args: &EvalArgs) -> Result<(Scores, SetTiming), CliError> {
             let frame = || format!("{}: frame {}", set.root().display(), set.id(i));
             if let (Some(d), Some(gt)) = (&pred.disparity, &sample.gt.disparity) {
                 acc.add_disparity(&frame(), i, d, gt)?;
-                let name = result_name(args.format, set.as_ref(), i);
-                error_map(args.error_maps.as_deref(), &name, d, gt, args.max_disparity)?;
+                if let Some(dir) = &args.error_maps {
+                    let name = result_name(args.format, set.as_ref(), i);
+                    error_map(dir, &name, d, gt, args.max_disparity)?;
+                }
             }
             if let (Some(ids), Some(gt)) = (&pred.labels, &sample.gt.labels) {
                 acc.add_labels(&frame(), ids, gt)?;

@@ -84,15 +84,14 @@ pub fn result_name(format: Format, set: &dyn StereoDataset, i: usize) -> String 
     }
 }
 
-/// Frame `name`'s error picture into `dir` (`--error-maps`; nothing without it).
+/// Frame `name`'s error picture into `dir` (`--error-maps`).
 pub fn error_map(
-    dir: Option<&Path>,
+    dir: &Path,
     name: &str,
     pred: &[f32],
     gt: &Disparity,
     max: f32,
 ) -> Result<(), CliError> {
-    let Some(dir) = dir else { return Ok(()) };
     let img = error_picture(gt.width, gt.height, pred, (&gt.values, &gt.valid), max);
     save_png(&img, &dir.join(format!("{name}.png")))?;
     Ok(())
@@ -321,8 +320,9 @@ fn score_frame(
             (gt_disp.width, gt_disp.height),
         )?;
         part.add_disparity(&path.display(), i, &pred.values, gt_disp)?;
-        let dir = args.error_maps.as_deref();
-        error_map(dir, &name, &pred.values, gt_disp, args.max_disparity)?;
+        if let Some(dir) = &args.error_maps {
+            error_map(dir, &name, &pred.values, gt_disp, args.max_disparity)?;
+        }
     }
     if let (Some(_), Some(gt_labels)) = (&part.seg, &gt.labels) {
         let path = sem_dir.join(format!("{name}.png"));
